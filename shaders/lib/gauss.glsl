@@ -1,0 +1,62 @@
+// 2x2 symmetric matrices packed as vec3(xx, xy, yy), and elliptical Gaussians built on them.
+// Cavalier et al. 2019, Eq. 3: g(x) = λ exp(-½ (x-μ)ᵀ Σ⁻¹ (x-μ)).
+
+float gauss_det(vec3 m)
+{
+    return m.x * m.z - m.y * m.y;
+}
+
+// Inverse of a symmetric 2x2 matrix; the caller guarantees det > 0 (a covariance).
+vec3 gauss_inverse(vec3 m)
+{
+    return vec3(m.z, -m.y, m.x) / gauss_det(m);
+}
+
+// xᵀ M x for symmetric M.
+float gauss_quadratic(vec3 m, vec2 x)
+{
+    return m.x * x.x * x.x + 2.0 * m.y * x.x * x.y + m.z * x.y * x.y;
+}
+
+// M x for symmetric M.
+vec2 gauss_apply(vec3 m, vec2 x)
+{
+    return vec2(m.x * x.x + m.y * x.y, m.y * x.x + m.z * x.y);
+}
+
+// R M Rᵀ with R the rotation whose first column is cs = (cos φ, sin φ).
+vec3 gauss_rotate(vec3 m, vec2 cs)
+{
+    float c = cs.x, s = cs.y;
+    float xx = c * c * m.x - 2.0 * c * s * m.y + s * s * m.z;
+    float xy = c * s * (m.x - m.z) + (c * c - s * s) * m.y;
+    float yy = s * s * m.x + 2.0 * c * s * m.y + c * c * m.z;
+    return vec3(xx, xy, yy);
+}
+
+// Largest eigenvalue of a symmetric 2x2 matrix.
+float gauss_max_eigenvalue(vec3 m)
+{
+    float half_trace = 0.5 * (m.x + m.z);
+    float half_diff = 0.5 * (m.x - m.z);
+    return half_trace + sqrt(half_diff * half_diff + m.y * m.y);
+}
+
+// The covariance with every eigenvalue above `limit` lowered to `limit` (eigenvectors kept).
+// Uses the spectral projector P1 = (M - l2 I)/(l1 - l2), so no eigenvector is normalised.
+vec3 gauss_clamp_eigenvalues(vec3 m, float limit)
+{
+    float half_trace = 0.5 * (m.x + m.z);
+    float half_diff = 0.5 * (m.x - m.z);
+    float radius = sqrt(half_diff * half_diff + m.y * m.y);
+    float l1 = half_trace + radius;
+    float l2 = half_trace - radius;
+    if (l1 <= limit) {
+        return m;
+    }
+    if (l2 >= limit) {
+        return vec3(limit, 0.0, limit);
+    }
+    vec3 projector = (m - vec3(l2, 0.0, l2)) / (l1 - l2);
+    return m - (l1 - limit) * projector;
+}

@@ -1,0 +1,296 @@
+// Local spot noise: Cavalier, Gilet, Ghazanfarpour 2019, "Local Spot Noise for Procedural
+// Surface Details Synthesis", Eq. 4, with the analytic footprint filter of Eqs. 5-6, the
+// slopes of Eqs. 7-8 and a far field the paper leaves open (see ../shared/MATH.md).
+//
+// Everything is in *noise space*: one grid cell is one unit. A kernel is a sum of N elliptical
+// Gaussians given in kernel units; impulse i rotates the whole kernel by φ_i and scales it by
+// s_i, so in noise space μ'_j = s R(φ) μ_j and Σ'_j = s² R(φ) Σ_j R(φ)ᵀ. Rather than building
+// Σ'_j per impulse, the shading point is moved into the kernel frame once per impulse
+// (q = R(-φ)(p - x_i)/s, footprint likewise) and every Gaussian is evaluated there.
+//
+// Options (set with #define before inclusion; the loader injects them after #version):
+//   LCSN_FILTER   1: convolve every Gaussian with the pixel footprint (default), 0: point sample
+//   LCSN_PAVIE    1: Pavie et al. 2016's homogeneous 3x3 form (paper §3), unfiltered baseline
+//   LCSN_CULLING  1: skip impulses and Gaussians whose support cannot reach the point
+//   LCSN_COUNT    1: count the Gaussians actually evaluated (benchmarks)
+//   LCSN_SLOPES   1: also accumulate the slopes of Eqs. 7-8 (default), 0: height and albedo
+//                 only, slope stays 0 (the paper's Fig. 5 variants "without partials")
+
+#include "lib/hash.glsl"
+#include "lib/gauss.glsl"
+
+#ifndef LCSN_MAX_GAUSSIANS
+#define LCSN_MAX_GAUSSIANS 16
+#endif
+#ifndef LCSN_FILTER
+#define LCSN_FILTER 1
+#endif
+#ifndef LCSN_PAVIE
+#define LCSN_PAVIE 0
+#endif
+#ifndef LCSN_CULLING
+#define LCSN_CULLING 1
+#endif
+#ifndef LCSN_COUNT
+#define LCSN_COUNT 0
+#endif
+#ifndef LCSN_SLOPES
+#define LCSN_SLOPES 1
+#endif
+
+// A Gaussian's support ends at 4 standard deviations: what is cut is below exp(-8) = 3.4e-4 of
+// its amplitude, under half an 8-bit step, so windows and culling change no visible value.
+#define LCSN_REACH_SIGMAS 4.0
+// Below this far-field contrast factor the pixel is the local mean to 1e-3 of the noise's
+// standard deviation, and nothing is evaluated.
+#define LCSN_FAR_FIELD_SKIP 1e-3
+#define LCSN_PI 3.14159265358979
+
+#define LCSN_CONTROL_ROTATION 1
+#define LCSN_CONTROL_SCALE 2
+#define LCSN_CONTROL_DENSITY 4
+#define LCSN_CONTROL_RANDOMNESS 8
+#define LCSN_CONTROL_COLOR 16
+#define LCSN_CONTROL_JITTER 32
+
+// The kernel, packed on the CPU by stylize.model.KernelPack.
+uniform int u_gaussian_count;
+uniform vec4 u_gauss_mean_amp[LCSN_MAX_GAUSSIANS]; // μ_j.xy, λ_j, |μ_j| + 4 σmax_j (kernel units)
+uniform vec4 u_gauss_cov[LCSN_MAX_GAUSSIANS];      // Σ_j (xx, xy, yy), σmax_j²
+uniform vec4 u_gauss_inv[LCSN_MAX_GAUSSIANS];      // Σ_j⁻¹ (a, b, c), √|Σ_j|
+uniform vec4 u_gauss_color[LCSN_MAX_GAUSSIANS];    // linear rgb of the Gaussian, unused
+#if LCSN_PAVIE
+uniform mat3 u_pavie_inverse[LCSN_MAX_GAUSSIANS];  // V_j⁻¹ = (M R S)^-T (M R S)^-1, paper Eq. 2
+#endif
+
+// The impulse distribution.
+uniform int u_impulses_per_cell;
+uniform uint u_seed_base;
+uniform float u_density;             // keep probability, 0..1
+uniform float u_jitter;              // 0: cell centre, 1: uniform in the cell
+uniform vec2 u_weight_range;         // w ~ U[min, max]
+uniform float u_rotation;            // φ0, radians
+uniform int u_rotation_mirror;       // 1: φ -> -φ in odd cells (cell.x + cell.y odd), Fig. 6
+uniform float u_rotation_randomness; // φ += randomness · π · U[-1, 1]
+uniform float u_scale;               // s0
+uniform float u_scale_randomness;    // s = s0 · 2^(randomness · U[-1, 1])
+uniform vec3 u_background;
+
+// Derived on the CPU (stylize.model.KernelPack) for windows and the far field.
+uniform float u_kernel_reach;        // max_j (|μ_j| + 4 σmax_j), kernel units
+uniform float u_scale_max;           // largest s any impulse can have
+uniform float u_footprint_limit;     // σ_c²: footprints are evaluated exactly up to this variance
+uniform float u_kernel_variance;     // effective isotropic kernel variance, kernel units
+uniform float u_mean_height_unit;    // Σ_j λ_j 2π √|Σ_j|
+uniform vec3 u_mean_albedo_unit;     // Σ_j c_j λ_j 2π √|Σ_j|
+uniform float u_mean_weight;         // E[w]
+uniform float u_scale_square_factor; // E[s²] / s0²
+
+// Control maps: images aligned with the output, sampled (nearest texel) at impulse positions.
+uniform int u_control_flags;
+uniform sampler2D t_control_params;  // rotation (added, rad), scale (x), density (x), randomness
+uniform sampler2D t_control_color;   // spot colour (x, linear rgb), jitter
+uniform vec4 u_control_from_noise;   // control uv = p * xy + zw
+
+struct LcsnSample {
+    float height;
+    vec3 albedo;
+    vec2 slope;      // ∂h/∂p in noise space
+    float evaluated; // Gaussians evaluated (LCSN_COUNT), else 0
+};
+
+ivec2 lcsn_control_texel(sampler2D map, vec2 p)
+{
+    ivec2 size = textureSize(map, 0);
+    vec2 uv = p * u_control_from_noise.xy + u_control_from_noise.zw;
+    return clamp(ivec2(floor(uv * vec2(size))), ivec2(0), size - 1);
+}
+
+// (rotation offset, scale factor, density factor, rotation randomness) at noise position p.
+vec4 lcsn_control_params(vec2 p)
+{
+    vec4 params = vec4(0.0, 1.0, 1.0, u_rotation_randomness);
+    if ((u_control_flags & (LCSN_CONTROL_ROTATION | LCSN_CONTROL_SCALE | LCSN_CONTROL_DENSITY
+                            | LCSN_CONTROL_RANDOMNESS)) != 0) {
+        vec4 texel = texelFetch(t_control_params, lcsn_control_texel(t_control_params, p), 0);
+        if ((u_control_flags & LCSN_CONTROL_ROTATION) != 0) params.x = texel.x;
+        if ((u_control_flags & LCSN_CONTROL_SCALE) != 0) params.y = texel.y;
+        if ((u_control_flags & LCSN_CONTROL_DENSITY) != 0) params.z = texel.z;
+        if ((u_control_flags & LCSN_CONTROL_RANDOMNESS) != 0) params.w = texel.w;
+    }
+    return params;
+}
+
+// (spot colour factor, jitter) at noise position p.
+vec4 lcsn_control_color(vec2 p)
+{
+    vec4 color = vec4(1.0, 1.0, 1.0, u_jitter);
+    if ((u_control_flags & (LCSN_CONTROL_COLOR | LCSN_CONTROL_JITTER)) != 0) {
+        vec4 texel = texelFetch(t_control_color, lcsn_control_texel(t_control_color, p), 0);
+        if ((u_control_flags & LCSN_CONTROL_COLOR) != 0) color.rgb = texel.rgb;
+        if ((u_control_flags & LCSN_CONTROL_JITTER) != 0) color.a = texel.a;
+    }
+    return color;
+}
+
+// Noise value, albedo and slope at noise position p, for a pixel footprint of covariance
+// `footprint` (noise units², Σ_P = σ² J Jᵀ with σ = 0.5 pixel; ignored when LCSN_FILTER is 0).
+LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
+{
+    LcsnSample result = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0);
+
+    // Far field (MATH.md): footprints wider than the window can cover are evaluated at the
+    // clamped size σ_c², then the deviation from the analytic local mean is scaled by the
+    // ratio of standard deviations the wider footprint would leave, computed for an
+    // isotropic kernel of the same variance. Mean exact; contrast -> 0 as the footprint grows.
+#if LCSN_FILTER
+    vec3 clamped = gauss_clamp_eigenvalues(footprint, u_footprint_limit);
+#else
+    vec3 clamped = vec3(0.0);
+#endif
+    vec4 local = lcsn_control_params(p);
+    vec4 local_color = lcsn_control_color(p);
+    float local_scale = u_scale * local.y;
+    float kernel_variance = u_kernel_variance * local_scale * local_scale;
+    float height_contrast = 1.0;
+    float slope_contrast = 1.0;
+#if LCSN_FILTER
+    if (clamped != footprint) {
+        vec3 wide = footprint + vec3(kernel_variance, 0.0, kernel_variance);
+        vec3 narrow = clamped + vec3(kernel_variance, 0.0, kernel_variance);
+        float ratio = gauss_det(narrow) / gauss_det(wide);
+        slope_contrast = sqrt(ratio);
+        height_contrast = sqrt(slope_contrast);
+    }
+#endif
+    float intensity = float(u_impulses_per_cell) * u_density * local.z;
+    float mean_amount = intensity * u_mean_weight * u_scale_square_factor
+                        * local_scale * local_scale;
+    float mean_height = mean_amount * u_mean_height_unit;
+    vec3 mean_albedo = u_background + mean_amount * u_mean_albedo_unit * local_color.rgb;
+    if (height_contrast < LCSN_FAR_FIELD_SKIP) {
+        result.height = mean_height;
+        result.albedo = mean_albedo;
+        return result;
+    }
+
+    // The window: every cell whose impulses can reach p. Impulses stay inside their cell
+    // (jitter <= 1), and a filtered Gaussian reaches at most s(|μ| + 4σ) + 4 sqrt(Σ_P,xx)
+    // along x (sqrt(a² + b²) <= a + b), likewise along y.
+    float reach = u_scale_max * u_kernel_reach;
+    vec2 extent = vec2(reach) + LCSN_REACH_SIGMAS * sqrt(clamped.xz);
+    ivec2 first = ivec2(floor(p - extent));
+    ivec2 last = ivec2(floor(p + extent));
+    float footprint_max = gauss_max_eigenvalue(clamped);
+    float footprint_reach = LCSN_REACH_SIGMAS * sqrt(footprint_max);
+
+    float height = 0.0;
+    vec3 albedo = vec3(0.0);
+    vec2 slope = vec2(0.0);
+    float evaluated = 0.0;
+
+    for (int cy = first.y; cy <= last.y; ++cy) {
+        for (int cx = first.x; cx <= last.x; ++cx) {
+            ivec2 cell = ivec2(cx, cy);
+            vec2 corner = vec2(cell);
+            // Negative cells wrap to large unsigned values, as uint32 does in numpy.
+            uvec2 cell_bits = uvec2(cell);
+            bool odd = ((cx + cy) & 1) != 0;
+            float jitter = lcsn_control_color(corner + 0.5).a;
+            for (int k = 0; k < u_impulses_per_cell; ++k) {
+                vec3 r0 = hash_unit3(hash_pcg3d(uvec3(cell_bits, u_seed_base + uint(2 * k))));
+                vec2 impulse = corner + 0.5 + jitter * (r0.xy - 0.5);
+                vec4 control = lcsn_control_params(impulse);
+                // Density first: a rejected impulse costs one hash (paper §3, δ(ξ < d)).
+                if (r0.z >= u_density * control.z) {
+                    continue;
+                }
+                vec3 r1 = hash_unit3(hash_pcg3d(uvec3(cell_bits, u_seed_base + uint(2 * k + 1))));
+                float s = u_scale * control.y * exp2(u_scale_randomness * (2.0 * r1.z - 1.0));
+                vec2 d = p - impulse;
+#if LCSN_CULLING
+                float impulse_reach = s * u_kernel_reach + footprint_reach;
+                if (dot(d, d) > impulse_reach * impulse_reach) {
+                    continue;
+                }
+#endif
+                float w = mix(u_weight_range.x, u_weight_range.y, r1.x);
+                float phi = u_rotation + control.x;
+                if (u_rotation_mirror != 0 && odd) {
+                    phi = -phi;
+                }
+                phi += control.w * LCSN_PI * (2.0 * r1.y - 1.0);
+                vec2 cs = vec2(cos(phi), sin(phi));
+                float inv_s = 1.0 / s;
+                // Kernel frame: q = R(-φ) d / s, footprint R(-φ) Σ_P R(-φ)ᵀ / s².
+                vec2 q = vec2(cs.x * d.x + cs.y * d.y, -cs.y * d.x + cs.x * d.y) * inv_s;
+#if LCSN_FILTER
+                vec3 footprint_q = gauss_rotate(clamped, vec2(cs.x, -cs.y)) * (inv_s * inv_s);
+                float footprint_q_max = footprint_max * inv_s * inv_s;
+#else
+                float footprint_q_max = 0.0;
+#endif
+                float spot_height = 0.0;
+                vec3 spot_albedo = vec3(0.0);
+                vec2 spot_gradient = vec2(0.0);
+                for (int j = 0; j < u_gaussian_count; ++j) {
+                    vec4 mean_amp = u_gauss_mean_amp[j];
+                    vec2 e = q - mean_amp.xy;
+#if LCSN_CULLING
+                    float gauss_reach2 = LCSN_REACH_SIGMAS * LCSN_REACH_SIGMAS
+                                         * (u_gauss_cov[j].w + footprint_q_max);
+                    if (dot(e, e) > gauss_reach2) {
+                        continue;
+                    }
+#endif
+#if LCSN_COUNT
+                    evaluated += 1.0;
+#endif
+#if LCSN_PAVIE
+                    vec3 homogeneous = vec3(q, 1.0);
+                    vec3 vq = u_pavie_inverse[j] * homogeneous;
+                    float g = mean_amp.z * exp(-0.5 * dot(homogeneous, vq));
+#if LCSN_SLOPES
+                    vec2 gradient = -g * vq.xy;
+#endif
+#elif LCSN_FILTER
+                    // Eq. 6 in the form of MATH.md: λ sqrt(|Σ|/|Σ+Σ_P|) exp(-½ eᵀ(Σ+Σ_P)⁻¹e),
+                    // and its exact derivative (not the paper's printed §6 formula).
+                    vec3 widened = u_gauss_cov[j].xyz + footprint_q;
+                    float det = gauss_det(widened);
+                    vec3 inverse = vec3(widened.z, -widened.y, widened.x) / det;
+                    float g = mean_amp.z * u_gauss_inv[j].w * inversesqrt(det)
+                              * exp(-0.5 * gauss_quadratic(inverse, e));
+#if LCSN_SLOPES
+                    vec2 gradient = -g * gauss_apply(inverse, e);
+#endif
+#else
+                    vec3 inverse = u_gauss_inv[j].xyz;
+                    float g = mean_amp.z * exp(-0.5 * gauss_quadratic(inverse, e));
+#if LCSN_SLOPES
+                    vec2 gradient = -g * gauss_apply(inverse, e);
+#endif
+#endif
+                    spot_height += g;
+                    spot_albedo += g * u_gauss_color[j].rgb;
+#if LCSN_SLOPES
+                    spot_gradient += gradient;
+#endif
+                }
+                height += w * spot_height;
+                albedo += w * spot_albedo * lcsn_control_color(impulse).rgb;
+#if LCSN_SLOPES
+                // ∇_p = R(φ) ∇_q / s (chain rule through q = R(-φ)(p - x_i)/s).
+                slope += w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
+                                          cs.y * spot_gradient.x + cs.x * spot_gradient.y);
+#endif
+            }
+        }
+    }
+
+    result.height = mean_height + height_contrast * (height - mean_height);
+    result.albedo = mean_albedo + height_contrast * (u_background + albedo - mean_albedo);
+    result.slope = slope_contrast * slope;
+    result.evaluated = evaluated;
+    return result;
+}

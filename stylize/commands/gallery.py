@@ -1,0 +1,73 @@
+"""``stylize gallery OUT``: render every bundled preset into a folder, plus a contact sheet."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import StylizeError
+from ..images import srgb_decode, srgb_encode, write_image
+from ..model import bundled_preset_names, load_preset
+from ..progress import Progress
+from ..renderer import Renderer
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gallery", help="render every bundled preset into a folder",
+                              description="Writes OUT/NAME.png for every bundled texture "
+                                          "preset and OUT/gallery.png, a labelled contact sheet.")
+    p.add_argument("output", metavar="OUT", help="folder (made if missing)")
+    p.add_argument("--size", type=int, default=512, help="side of each render (default 512)")
+    p.set_defaults(run=run)
+
+
+def texture_presets() -> list[str]:
+    """Bundled presets meant for textures (photo presets carry a "photo" section)."""
+    return [n for n in bundled_preset_names() if "photo" not in load_preset(n).extra]
+
+
+def labelled(albedo: np.ndarray, label: str) -> np.ndarray:
+    """The render with its name written along the bottom (drawn in sRGB, returned linear)."""
+    image = np.ascontiguousarray((srgb_encode(albedo) * 255).astype(np.uint8))
+    height = image.shape[0]
+    scale = max(0.4, height / 512)
+    cv2.rectangle(image, (0, height - int(28 * scale)), (image.shape[1], height), (0, 0, 0), -1)
+    cv2.putText(image, label, (int(8 * scale), height - int(8 * scale)),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return srgb_decode(image.astype(np.float32) / 255)
+
+
+def contact_sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
+    rows = []
+    blank = np.zeros_like(tiles[0])
+    for start in range(0, len(tiles), columns):
+        row = tiles[start : start + columns]
+        row += [blank] * (columns - len(row))
+        rows.append(np.hstack(row))
+    return np.vstack(rows)
+
+
+def run(args) -> int:
+    if not 16 <= args.size <= 4096:
+        raise StylizeError(f"--size: {args.size} is out of range (16 to 4096)")
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    names = texture_presets()
+    tiles = []
+    with Renderer() as renderer, Progress("gallery", len(names)) as bar:
+        for index, name in enumerate(names, start=1):
+            preset = load_preset(name)
+            result = renderer.render_texture(preset, size=(args.size, args.size))
+            params = preset.to_dict()
+            params.update(size=[args.size, args.size], uv=[0.0, 0.0, 1.0, 1.0],
+                          filter="analytic")
+            write_image(out / f"{name}.png", result.albedo, params=params)
+            tiles.append(labelled(result.albedo, name))
+            bar.update(index)
+    write_image(out / "gallery.png", contact_sheet(tiles))
+    print(f"wrote {len(names)} presets and the contact sheet to {out}/ "
+          f"(open {out / 'gallery.png'})", file=sys.stderr)
+    return 0

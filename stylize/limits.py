@@ -1,0 +1,7 @@
+"""Documented limits on what one request may ask for (README: "Limits")."""
+
+MAX_SIDE = 8192
+"""Largest output width or height, in pixels."""
+
+MAX_PIXELS = 8192 * 8192
+"""Largest output area, in pixels (64 Mpx: 1.5 GiB of float32 channels)."""

@@ -1,0 +1,1 @@
+"""Photograph handling for stylisation: analysis of photos into spot-noise control maps."""

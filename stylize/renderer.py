@@ -1,0 +1,324 @@
+"""The one object that owns GPU resources: contexts, programs, textures, framebuffers.
+
+Scene and parameter descriptions (:mod:`stylize.model`, :mod:`stylize.controls`) are plain
+Python; a :class:`Renderer` turns them into pixels and releases everything it made, explicitly
+or as a context manager::
+
+    with Renderer() as renderer:
+        result = renderer.render_texture(load_preset("hive"), size=(256, 256))
+        result.albedo  # (256, 256, 3) float32, linear
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from . import gl
+from .controls import ControlMaps
+from .errors import StylizeError
+from .glsl import ShaderSource, load_shader
+from .model import FILTERS, MAX_GAUSSIANS, KernelPack, Preset, pack_kernel
+
+PARAMETERIZATIONS = ("covariance", "pavie")
+TILE = 1024
+"""Tile side in pixels: bounds one draw call's duration (GPU watchdogs) and reports progress."""
+
+
+class ShaderCompileError(StylizeError):
+    """A GLSL program failed to compile or link; the log names the file and line."""
+
+
+@dataclass
+class TextureResult:
+    """A flat render; every array is float32, row 0 first (v = V0 + ½ Δv)."""
+
+    albedo: np.ndarray  # (H, W, 3) linear RGB
+    height: np.ndarray  # (H, W)
+    dhdu: np.ndarray  # (H, W), height per unit of u
+    dhdv: np.ndarray  # (H, W)
+    evaluated: np.ndarray | None = None  # (H, W) Gaussians evaluated, when counted
+
+    def normals(self, bump: float) -> np.ndarray:
+        """(H, W, 3) tangent-space unit normals normalize(-α ∂h/∂u, -α ∂h/∂v, 1) (paper Eq. 9)."""
+        n = np.dstack([-bump * self.dhdu, -bump * self.dhdv, np.ones_like(self.height)])
+        return (n / np.linalg.norm(n, axis=2, keepdims=True)).astype(np.float32)
+
+    def channels(self) -> tuple[np.ndarray, list[str]]:
+        """(H, W, 6) stack and the EXR channel names of the texture contract."""
+        stack = np.dstack([self.albedo, self.height, self.dhdu, self.dhdv])
+        return stack.astype(np.float32), ["R", "G", "B", "height", "dhdu", "dhdv"]
+
+
+def noise_defines(
+    filter: str = "analytic",
+    parameterization: str = "covariance",
+    culling: bool = True,
+    count: bool = False,
+    slopes: bool = True,
+) -> dict[str, int]:
+    """The ``#define``s of ``lib/lcsn.glsl`` for a filter mode and parameterization;
+    ``slopes=False`` skips the slope arithmetic (the paper's Fig. 5 "without partials")."""
+    if filter not in FILTERS:
+        raise StylizeError(f"filter: {filter!r} is not one of {', '.join(FILTERS)}")
+    if parameterization not in PARAMETERIZATIONS:
+        raise StylizeError(f"parameterization: {parameterization!r} is not one of "
+                           f"{', '.join(PARAMETERIZATIONS)}")
+    if parameterization == "pavie" and filter != "none":
+        raise StylizeError("the pavie parameterization is the unfiltered baseline: "
+                           "use filter 'none'")
+    return {
+        "LCSN_MAX_GAUSSIANS": MAX_GAUSSIANS,
+        "LCSN_FILTER": int(filter == "analytic"),
+        "LCSN_PAVIE": int(parameterization == "pavie"),
+        "LCSN_CULLING": int(culling),
+        "LCSN_COUNT": int(count),
+        "LCSN_SLOPES": int(slopes),
+    }
+
+
+def _padded(rows: np.ndarray, width: int) -> bytes:
+    out = np.zeros((MAX_GAUSSIANS, width), dtype=np.float32)
+    out[: rows.shape[0]] = rows.reshape(rows.shape[0], -1)
+    return out.tobytes()
+
+
+class Renderer:
+    """Owns a GL context (its own EGL one, or ``ctx`` borrowed from the caller) and every
+    program, texture and framebuffer it creates. Use from the thread that made it."""
+
+    def __init__(self, ctx: moderngl.Context | None = None):
+        self._owns_context = ctx is None
+        self.ctx = ctx if ctx is not None else gl.create_context()
+        self._programs: dict[tuple, moderngl.Program] = {}
+        self._vaos: dict[tuple, moderngl.VertexArray] = {}
+        self._neutral: tuple[moderngl.Texture, moderngl.Texture] | None = None
+        self._idle_target = self.ctx.renderbuffer((1, 1))
+        self._idle = self.ctx.framebuffer(color_attachments=[self._idle_target])
+        self._released = False
+
+    # -- lifetime -------------------------------------------------------------------------
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def release(self) -> None:
+        """Free every GPU object this renderer made, then its context if it owns one."""
+        if self._released:
+            return
+        self._released = True
+        for vao in self._vaos.values():
+            vao.release()
+        for program in self._programs.values():
+            program.release()
+        if self._neutral:
+            for texture in self._neutral:
+                texture.release()
+        self._vaos.clear()
+        self._programs.clear()
+        self._idle.release()
+        self._idle_target.release()
+        if self._owns_context:
+            gl.collect(self.ctx)
+            self.ctx.release()
+
+    @property
+    def info(self) -> dict[str, str]:
+        return gl.context_info(self.ctx)
+
+    # -- programs -------------------------------------------------------------------------
+    def program(self, vertex: str, fragment: str, defines: dict | None = None):
+        """A cached program from two entry points in ``shaders/`` with ``defines``."""
+        key = (vertex, fragment, tuple(sorted((defines or {}).items())))
+        if key not in self._programs:
+            vs = load_shader(vertex, defines)
+            fs = load_shader(fragment, defines)
+            self._programs[key] = self._build(vs, fs)
+        return self._programs[key]
+
+    def _build(self, vs: ShaderSource, fs: ShaderSource) -> moderngl.Program:
+        try:
+            return self.ctx.program(vertex_shader=vs.text, fragment_shader=fs.text)
+        except moderngl.Error as exc:
+            message = str(exc)
+            source = fs if "fragment" in message.lower() else vs
+            raise ShaderCompileError(source.translate_log(message)) from None
+
+    def fullscreen(self, program: moderngl.Program) -> moderngl.VertexArray:
+        key = id(program)
+        if key not in self._vaos:
+            self._vaos[key] = self.ctx.vertex_array(program, [])
+        return self._vaos[key]
+
+    def release_framebuffer(self, fbo: moderngl.Framebuffer, *attachments) -> None:
+        """Release a framebuffer (and its attachments) without leaving it bound.
+
+        A standalone context has no default framebuffer, and moderngl re-binds the last bound
+        one when it creates the next: if that one was deleted, GL reports INVALID_OPERATION.
+        Binding a 1x1 framebuffer first keeps the binding valid.
+        """
+        self._idle.use()
+        fbo.release()
+        for attachment in attachments:
+            attachment.release()
+
+    def check_error(self, where: str) -> None:
+        error = self.ctx.error
+        if error != "GL_NO_ERROR":
+            raise RuntimeError(f"OpenGL error after {where}: {error}")
+
+    # -- noise uniforms -------------------------------------------------------------------
+    def bind_noise(
+        self,
+        program: moderngl.Program,
+        preset: Preset,
+        controls: ControlMaps | None = None,
+        control_from_noise: tuple[float, float, float, float] = (1.0, 1.0, 0.0, 0.0),
+        pack: KernelPack | None = None,
+        texture_units: tuple[int, int] = (0, 1),
+    ) -> list[moderngl.Texture]:
+        """Set every ``lcsn.glsl`` uniform of ``program`` and bind the control textures.
+
+        Returns the textures made for ``controls``; the caller releases them after drawing.
+        """
+        pack = pack or pack_kernel(preset)
+        scale_max = preset.scale * 2.0**preset.scale_randomness
+        made: list[moderngl.Texture] = []
+        flags = 0
+        if controls is not None and controls.present():
+            controls.validate()
+            flags = controls.flags()
+            scale_max *= controls.max_scale()
+            params, color = controls.packed()
+            height, width = params.shape[:2]
+            for array in (params, color):
+                texture = self.ctx.texture((width, height), 4, np.ascontiguousarray(array),
+                                           dtype="f4")
+                texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                made.append(texture)
+            textures = tuple(made)
+        else:
+            textures = self._neutral_textures()
+        values = {
+            "u_gaussian_count": pack.count,
+            "u_impulses_per_cell": preset.impulses_per_cell,
+            "u_seed_base": pack.seed_base,
+            "u_density": preset.density,
+            "u_jitter": preset.jitter,
+            "u_weight_range": preset.weights,
+            "u_rotation": preset.rotation,
+            "u_rotation_mirror": int(preset.rotation_mode == "mirror"),
+            "u_rotation_randomness": preset.rotation_randomness,
+            "u_scale": preset.scale,
+            "u_scale_randomness": preset.scale_randomness,
+            "u_background": preset.background,
+            "u_kernel_reach": pack.kernel_reach,
+            "u_scale_max": scale_max,
+            "u_footprint_limit": pack.footprint_limit,
+            "u_kernel_variance": pack.kernel_variance,
+            "u_mean_height_unit": pack.mean_height_unit,
+            "u_mean_albedo_unit": tuple(pack.mean_albedo_unit),
+            "u_mean_weight": pack.mean_weight,
+            "u_scale_square_factor": pack.scale_square_factor,
+            "u_control_flags": flags,
+            "u_control_from_noise": control_from_noise,
+            "t_control_params": texture_units[0],
+            "t_control_color": texture_units[1],
+        }
+        for name, value in values.items():
+            if name in program:
+                program[name].value = value
+        arrays = {
+            "u_gauss_mean_amp": (pack.mean_amp, 4),
+            "u_gauss_cov": (pack.cov, 4),
+            "u_gauss_inv": (pack.inv, 4),
+            "u_gauss_color": (pack.color, 4),
+            "u_pavie_inverse": (pack.pavie_inverse, 9),
+        }
+        for name, (rows, width) in arrays.items():
+            if name in program:
+                program[name].write(_padded(rows, width))
+        for unit, texture in zip(texture_units, textures, strict=True):
+            texture.use(unit)
+        return made
+
+    def _neutral_textures(self) -> tuple[moderngl.Texture, moderngl.Texture]:
+        if self._neutral is None:
+            params, color = ControlMaps().packed()
+            self._neutral = tuple(self.ctx.texture((1, 1), 4, array.tobytes(), dtype="f4")
+                                  for array in (params, color))
+            for texture in self._neutral:
+                texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return self._neutral
+
+    # -- flat textures --------------------------------------------------------------------
+    def render_texture(
+        self,
+        preset: Preset,
+        size: tuple[int, int] = (1024, 1024),
+        uv: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0),
+        filter: str = "analytic",
+        controls: ControlMaps | None = None,
+        parameterization: str = "covariance",
+        culling: bool = True,
+        count: bool = False,
+        progress: Callable[[int, int], None] | None = None,
+        slopes: bool = True,
+    ) -> TextureResult:
+        """Render the noise over the uv window ``uv = (U0, V0, U1, V1)`` at ``size = (W, H)``.
+
+        Pixel (c, r) is centred at u = U0 + (c+½)(U1-U0)/W, v = V0 + (r+½)(V1-V0)/H. Control
+        maps, if any, cover the same window (row 0 at V0). ``slopes=False`` leaves dhdu and dhdv
+        zero and skips their arithmetic.
+        """
+        width, height = size
+        program = self.program(
+            "fullscreen.vert", "texture.frag",
+            noise_defines(filter, parameterization, culling, count, slopes),
+        )
+        u0, v0, u1, v1 = uv
+        du, dv = (u1 - u0) / width, (v1 - v0) / height
+        f = preset.frequency
+        # control uv = (p/f - U0) / (U1 - U0), so the map spans exactly the output window.
+        control_from_noise = (1.0 / (f * (u1 - u0)), 1.0 / (f * (v1 - v0)),
+                              -u0 / (u1 - u0), -v0 / (v1 - v0))
+        made = self.bind_noise(program, preset, controls, control_from_noise)
+        program["u_uv_origin"].value = (u0, v0)
+        program["u_uv_per_pixel"].value = (du, dv)
+        program["u_frequency"].value = f
+        vao = self.fullscreen(program)
+
+        out0 = np.empty((height, width, 4), dtype=np.float32)
+        out1 = np.empty((height, width, 4), dtype=np.float32)
+        tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
+        tile_w, tile_h = min(TILE, width), min(TILE, height)
+        targets = [self.ctx.texture((tile_w, tile_h), 4, dtype="f4") for _ in range(2)]
+        fbo = self.ctx.framebuffer(color_attachments=targets)
+        try:
+            fbo.use()
+            for done, (x, y) in enumerate(tiles, start=1):
+                w, h = min(TILE, width - x), min(TILE, height - y)
+                fbo.viewport = (0, 0, w, h)
+                program["u_tile_origin"].value = (x, y)
+                vao.render(moderngl.TRIANGLES, vertices=3)
+                for index, out in enumerate((out0, out1)):
+                    data = fbo.read(viewport=(0, 0, w, h), components=4, attachment=index,
+                                    dtype="f4")
+                    out[y : y + h, x : x + w] = np.frombuffer(data, np.float32).reshape(h, w, 4)
+                if progress:
+                    progress(done, len(tiles))
+            self.check_error("render_texture")
+        finally:
+            self.release_framebuffer(fbo, *targets, *made)
+        return TextureResult(
+            albedo=np.ascontiguousarray(out0[..., :3]),
+            height=np.ascontiguousarray(out0[..., 3]),
+            dhdu=np.ascontiguousarray(out1[..., 0]),
+            dhdv=np.ascontiguousarray(out1[..., 1]),
+            evaluated=np.ascontiguousarray(out1[..., 2]) if count else None,
+        )

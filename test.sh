@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Set up what is missing (Chromium included, for the browser tests), lint, run every test.
+# Extra arguments go to pytest: ./test.sh -k filter
+set -euo pipefail
+cd "$(dirname "$0")"
+scripts/setup.sh --browser
+.venv/bin/python -m ruff check .
+exec .venv/bin/python -m pytest "$@"

@@ -1,0 +1,46 @@
+"""Shared fixtures: one GL context for the whole session (creating contexts is slow and
+llvmpipe has a per-process limit), a renderer on it, and a check that fails any test that
+leaves a GL error behind (as moderngl's own test-suite does)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+ARTIFACTS = ROOT / "test-artifacts"
+
+
+@pytest.fixture(scope="session")
+def gl_context():
+    from stylize import gl
+
+    ctx = gl.create_context()
+    yield ctx
+    gl.collect(ctx)
+    ctx.release()
+
+
+@pytest.fixture(scope="session")
+def renderer(gl_context):
+    from stylize.renderer import Renderer
+
+    with Renderer(ctx=gl_context) as r:
+        yield r
+
+
+@pytest.fixture(autouse=True)
+def _no_gl_error(request):
+    yield
+    if "gl_context" in request.fixturenames or "renderer" in request.fixturenames:
+        ctx = request.getfixturevalue("gl_context")
+        error = ctx.error
+        assert error == "GL_NO_ERROR", f"test left a GL error: {error}"
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    """Folder for pictures tests keep for people to look at (git-ignored)."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    return ARTIFACTS
