@@ -57,7 +57,6 @@ def context_info(ctx: moderngl.Context) -> dict[str, str]:
         "renderer": info.get("GL_RENDERER", "?"),
         "vendor": info.get("GL_VENDOR", "?"),
         "version": info.get("GL_VERSION", "?"),
-        "glsl": info.get("GL_SHADING_LANGUAGE_VERSION", "?"),
         "version_code": str(ctx.version_code),
     }
 

@@ -38,7 +38,7 @@ def run(args) -> int:
         kind = "software (CPU)" if gl.is_software(info["renderer"]) else "hardware"
         print(f"GL renderer  {info['renderer']} [{kind}]")
         print(f"GL version   {info['version']}")
-        print(f"GLSL         {info['glsl']}")
+        print(f"GL context   {info['version_code']} core (needs {gl.GL_REQUIRED})")
     except GLUnavailableError as exc:
         print(f"GL           unavailable: {exc}")
         status = 1
