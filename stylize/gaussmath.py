@@ -3,7 +3,7 @@
 These are the CPU reference formulas behind the shaders: evaluation, slopes, analytic
 filtering by a Gaussian pixel footprint, and the far-field mean and variance of the noise.
 Every one is checked against brute force (quadrature, finite differences, simulation) in
-``tests/test_gaussmath.py``; the derivations are in ``/work/shared/MATH.md``.
+``tests/test_gaussmath.py``; the derivations are in ``../shared/MATH.md`` (beside the repository).
 
 Conventions, shared by all functions:
 
