@@ -69,6 +69,12 @@ def _is_linear(spec: oiio.ImageSpec) -> bool:
     return "lin" in space and "srgb" not in space
 
 
+def _first_line(message: str) -> str:
+    """A library's (often multi-line, repeated) error as one line for a one-line message."""
+    lines = message.strip().splitlines()
+    return lines[0] if lines else ""
+
+
 def read_header(path: str | os.PathLike, max_pixels: int = MAX_PIXELS) -> oiio.ImageSpec:
     """The image's spec, read from its header only; checks the pixel limit before decoding."""
     path = str(path)
@@ -90,19 +96,23 @@ def read_header(path: str | os.PathLike, max_pixels: int = MAX_PIXELS) -> oiio.I
     return spec
 
 
-def read_image(path: str | os.PathLike, max_pixels: int = MAX_PIXELS) -> Image:
-    """Decode an image to linear float32, EXIF orientation applied, sRGB decoded."""
+def read_image(path: str | os.PathLike, max_pixels: int = MAX_PIXELS, raw: bool = False) -> Image:
+    """Decode an image to linear float32, EXIF orientation applied, sRGB decoded.
+
+    ``raw=True`` keeps the values as stored (no sRGB decoding), for images that hold data
+    rather than colour, such as control maps.
+    """
     spec = read_header(path, max_pixels)
     path = str(path)
     buf = oiio.ImageBuf(path)
     if buf.has_error:
-        raise ImageError(f"{path}: cannot decode ({buf.geterror().strip()})")
+        raise ImageError(f"{path}: cannot decode ({_first_line(buf.geterror())})")
     if int(spec.getattribute("Orientation") or 1) != 1:
         buf = oiio.ImageBufAlgo.reorient(buf)
     pixels = buf.get_pixels(oiio.FLOAT)
     if buf.has_error or pixels is None:
         raise ImageError(f"{path}: cannot decode, the file may be truncated "
-                         f"({buf.geterror().strip() or 'no pixels'})")
+                         f"({_first_line(buf.geterror()) or 'no pixels'})")
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[..., None]
@@ -111,7 +121,7 @@ def read_image(path: str | os.PathLike, max_pixels: int = MAX_PIXELS) -> Image:
     if not np.all(np.isfinite(pixels)):
         pixels = np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0)
     names = list(spec.channelnames)
-    if not _is_linear(spec):
+    if not raw and not _is_linear(spec):
         colour = min(pixels.shape[2], 3) if pixels.shape[2] != 2 else 1
         pixels[..., :colour] = srgb_decode(pixels[..., :colour])
     metadata = {}

@@ -1,0 +1,365 @@
+"""Live framebuffer post-processing (paper Fig. 10e): stylize another program's frames on the GPU.
+
+The caller owns a ModernGL context and renders its frame into a colour texture (optionally a
+depth texture and a normal texture). A :class:`FramePostProcessor` made on that context
+(``Renderer(ctx=their_ctx)``) draws the stylized frame into the caller's framebuffer, frame
+after frame, with no round trip to the CPU::
+
+    renderer = Renderer(ctx=ctx)
+    post = FramePostProcessor(renderer, load_preset("hatching"), (640, 480))
+    while running:
+        draw_scene(scene_fbo)                        # the caller's own rendering
+        post.process(color, depth_texture=depth, target_framebuffer=ctx.screen)
+    post.release()
+
+Per frame, at a reduced *control* resolution: the frame's structure tensor, colour and
+lightness (``live_analysis.frag``), Gaussian blurs of the tensor and of the shape cues
+(``live_blur.frag``), then per layer of the preset the control maps (``live_controls.frag``,
+the GPU counterpart of :func:`stylize.photo.controls.layer_controls`) and the filtered noise
+laid on the canvas (``post.frag``, compositing as :mod:`stylize.photo.compose`). Every texture
+and framebuffer is made once, in the constructor, and released by :meth:`release`.
+
+Differences from photographs: luminance drives density, image structure or (where the surface
+is seen at a slant) screen-space normals drive rotation, depth drives scale when a depth
+texture is given (near = large strokes); the orientation is smoothed by a plain Gaussian (no
+edge-aware smoothing, no fill of flat areas), ``levels`` and ``sharpen`` are not applied,
+``residual`` density reads ``detail`` and ``saliency`` is not available. Impulses are fixed
+to the screen, so strokes stay in place while the scene moves under them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+
+from .controls import (
+    FLAG_COLOR,
+    FLAG_DENSITY,
+    FLAG_RANDOMNESS,
+    FLAG_ROTATION,
+    FLAG_SCALE,
+)
+from .errors import StylizeError
+from .limits import MAX_SIDE
+from .model import KernelPack, Preset, pack_kernel
+from .photo.style import LayerStyle, photo_style
+from .renderer import Renderer, noise_defines
+
+DETAIL_REFERENCE = 0.1
+"""RMS gradient of L*/100 per control texel that counts as full detail (``detail`` 1). A photo
+normalises by its own 95th percentile (:func:`stylize.photo.analysis.detail_scale`); a frame
+cannot afford that per frame, so this is a typical value: the 95th percentiles of the sample
+photographs at half resolution, with the live tensor blur, are 0.08 to 0.15."""
+
+_ROTATION = {"none": 0, "structure": 1}
+_SCALE = {"none": 0, "detail": 1}
+# "residual" (where the canvas so far misses the photo) would need the canvas read back per
+# layer; live frames use "detail" for it, which is where the coarse layers miss most.
+_DENSITY = {"none": 0, "darkness": 1, "lightness": 2, "detail": 3, "residual": 3}
+_RANDOMNESS = {"none": 0, "coherence": 1}
+_COLOR = {"preset": 0, "photo": 1}
+_SCALE_FROM_DEPTH = 2
+
+
+@dataclass(frozen=True)
+class _Layer:
+    style: LayerStyle
+    noise: Preset
+    pack: KernelPack
+    flags: int
+    scale_max: float
+
+
+def _layer(style: LayerStyle, noise: Preset, where: str) -> _Layer:
+    if style.density not in _DENSITY:
+        raise StylizeError(f"{where}.density: {style.density!r} is not available for live "
+                           f"frames (use {', '.join(_DENSITY)})")
+    flags = ((FLAG_ROTATION if style.rotation != "none" else 0)
+             | (FLAG_SCALE if style.scale != "none" else 0)
+             | (FLAG_DENSITY if style.density != "none" else 0)
+             | (FLAG_RANDOMNESS if style.randomness != "none" else 0)
+             | (FLAG_COLOR if style.color == "photo" else 0))
+    largest = max(style.scale_range) if style.scale != "none" else 1.0
+    scale_max = noise.scale * 2.0**noise.scale_randomness * largest
+    return _Layer(style, noise, pack_kernel(noise), flags, scale_max)
+
+
+class FramePostProcessor:
+    """Stylizes frames of ``size`` = (W, H) with ``preset`` in the renderer's context.
+
+    Args:
+        renderer: a :class:`~stylize.renderer.Renderer`, typically ``Renderer(ctx=theirs)``.
+        preset: a photo preset (its ``"photo"`` section, as for photographs).
+        size: frame (W, H) in pixels; ``frequency`` is grid cells per frame height.
+        control_scale: control maps' resolution relative to the frame (0.5: half).
+        srgb_input: the colour texture holds sRGB-encoded values (else linear).
+        srgb_output: write sRGB-encoded values (for an 8-bit framebuffer shown as it is).
+        rows_down: row 0 of the frame is the top of the picture (this project's convention,
+            a ``Framebuffer.read`` needs no flip); False for a GL window, where it is the
+            bottom. Decides which way normals point on screen and where impasto light is.
+        depth_range: the camera's (near, far) to linearize a perspective depth buffer; None
+            reads the depth texture as linear 0..1.
+        normals_encoded: the normal texture stores 0.5 + 0.5 n (8-bit) instead of n.
+    """
+
+    def __init__(
+        self,
+        renderer: Renderer,
+        preset: Preset,
+        size: tuple[int, int],
+        *,
+        control_scale: float = 0.5,
+        srgb_input: bool = False,
+        srgb_output: bool = False,
+        rows_down: bool = True,
+        depth_range: tuple[float, float] | None = None,
+        normals_encoded: bool = False,
+    ):
+        width, height = (int(v) for v in size)
+        if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
+            raise StylizeError(f"frame size {width}x{height} is out of range "
+                               f"(each side 1 to {MAX_SIDE})")
+        if not 0.05 <= control_scale <= 1.0:
+            raise StylizeError(f"control_scale: {control_scale:g} is out of range (0.05 to 1)")
+        if depth_range is not None and not 0 < depth_range[0] < depth_range[1]:
+            raise StylizeError(f"depth_range: expected 0 < near < far, got {depth_range}")
+        self.renderer = renderer
+        self.size = (width, height)
+        self.style = photo_style(preset)
+        self._layers = [
+            _layer(style, noise, "photo" if index == 0 else f"photo.layers.{index - 1}")
+            for index, (style, noise) in enumerate(zip(self.style.layers, self.style.noise,
+                                                       strict=True))
+        ]
+        self._options = {
+            "u_srgb_input": int(srgb_input), "u_normal_encoded": int(normals_encoded),
+            "u_rows_down": 1.0 if rows_down else -1.0,
+            "u_depth_range": tuple(depth_range) if depth_range else (0.0, 0.0),
+        }
+        self._srgb_output = int(srgb_output)
+        self.control_size = (max(1, round(width * control_scale)),
+                             max(1, round(height * control_scale)))
+        self._control_scale = control_scale
+        self._released = False
+        self._objects: list = []
+        try:
+            self._build()
+        except BaseException:
+            self.release()
+            raise
+
+    # -- GPU objects, all made here -------------------------------------------------------
+    def _texture(self, size, filter_=moderngl.NEAREST) -> moderngl.Texture:
+        texture = self.renderer.ctx.texture(size, 4, dtype="f4")
+        texture.filter = (filter_, filter_)
+        texture.repeat_x = texture.repeat_y = False
+        self._objects.append(texture)
+        return texture
+
+    def _framebuffer(self, *textures) -> moderngl.Framebuffer:
+        fbo = self.renderer.ctx.framebuffer(color_attachments=list(textures))
+        self._objects.append(fbo)
+        return fbo
+
+    def _build(self) -> None:
+        ctx, renderer = self.renderer.ctx, self.renderer
+        control = self.control_size
+        self._tensor = [self._texture(control) for _ in range(2)]
+        self._color = self._texture(control)
+        self._shape = [self._texture(control) for _ in range(2)]
+        self._base = [self._texture(control, moderngl.LINEAR) for _ in range(2)]
+        self._params = self._texture(control)
+        self._spot = self._texture(control)
+        self._canvas = [self._texture(self.size) for _ in range(2)]
+        self._analysis_fbo = self._framebuffer(self._tensor[0], self._color, self._shape[0])
+        self._fbo = {id(t): self._framebuffer(t)
+                     for t in (*self._tensor, *self._shape, *self._base, *self._canvas)}
+        self._controls_fbo = self._framebuffer(self._params, self._spot)
+        # Samplers for the caller's textures: bilinear, clamped, no depth comparison, so
+        # their own texture parameters are never changed.
+        self._sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
+                                    repeat_y=False, compare_func="")
+        self._objects.append(self._sampler)
+        # Turns the caller's depth test, blending and culling off for our passes and back on
+        # after every frame.
+        self._scope = ctx.scope(framebuffer=self._analysis_fbo, enable_only=moderngl.NOTHING)
+        self._objects.append(self._scope)
+        self._analysis = renderer.program("fullscreen.vert", "live_analysis.frag")
+        self._blur = renderer.program("fullscreen.vert", "live_blur.frag")
+        self._controls = renderer.program("fullscreen.vert", "live_controls.frag")
+        self._post = {
+            layer.noise.filter or "analytic": renderer.program(
+                "fullscreen.vert", "post.frag", noise_defines(layer.noise.filter or "analytic"))
+            for layer in self._layers
+        }
+
+    # -- lifetime -------------------------------------------------------------------------
+    def __enter__(self) -> FramePostProcessor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def release(self) -> None:
+        """Free every texture, framebuffer and sampler this processor made (programs belong
+        to the renderer)."""
+        if self._released:
+            return
+        self._released = True
+        fbos = [o for o in self._objects if isinstance(o, moderngl.Framebuffer)]
+        others = [o for o in self._objects if not isinstance(o, moderngl.Framebuffer)]
+        for fbo in fbos:
+            self.renderer.release_framebuffer(fbo)
+        for obj in reversed(others):
+            obj.release()
+        self._objects.clear()
+
+    @property
+    def output_texture(self) -> moderngl.Texture:
+        """Where the frame is drawn when ``process`` gets no target framebuffer (linear, or
+        sRGB-encoded with ``srgb_output``)."""
+        return self._canvas[(len(self._layers) - 1) % 2]
+
+    # -- per frame ------------------------------------------------------------------------
+    def _draw(self, program, fbo: moderngl.Framebuffer, viewport=None) -> None:
+        fbo.use()
+        kept = fbo.viewport
+        fbo.viewport = viewport or (0, 0, *fbo.size)
+        self.renderer.fullscreen(program).render(moderngl.TRIANGLES, vertices=3)
+        fbo.viewport = kept  # the caller's framebuffer keeps its own viewport
+
+    def _blur_pair(self, source, scratch, target, sigma: float) -> None:
+        """Separable Gaussian of ``source`` into ``target`` through ``scratch``."""
+        for direction, src, dst in (((1.0, 0.0), source, scratch), ((0.0, 1.0), scratch, target)):
+            src.use(0)
+            self._set(self._blur, {"t_source": 0, "u_direction": direction, "u_sigma": sigma})
+            self._draw(self._blur, self._fbo[id(dst)])
+
+    @staticmethod
+    def _set(program, values: dict) -> None:
+        for name, value in values.items():
+            if name in program:
+                program[name].value = value
+
+    def process(
+        self,
+        color_texture: moderngl.Texture,
+        depth_texture: moderngl.Texture | None = None,
+        normal_texture: moderngl.Texture | None = None,
+        target_framebuffer: moderngl.Framebuffer | None = None,
+    ) -> moderngl.Framebuffer:
+        """Stylize one frame; draws into ``target_framebuffer`` (its viewport (0, 0, W, H)),
+        or into :attr:`output_texture` when None. Returns the framebuffer drawn into.
+
+        Leaves the caller's enable flags and framebuffer binding as they were; texture units
+        0 to 3 hold this processor's textures afterwards.
+        """
+        if self._released:
+            raise StylizeError("this FramePostProcessor was released")
+        if tuple(color_texture.size) != self.size:
+            raise StylizeError(f"colour texture is {color_texture.size[0]}x"
+                               f"{color_texture.size[1]}, the processor was made for "
+                               f"{self.size[0]}x{self.size[1]}")
+        style = self.style
+        ctx = self.renderer.ctx
+        bound = ctx.fbo  # moderngl's record of the caller's bound framebuffer
+        with self._scope:
+            self._analyse(color_texture, depth_texture, normal_texture)
+            smoothing = max(1.0, (style.structure_sigma + 0.25 * style.structure_smoothing)
+                            * self._control_scale)
+            self._blur_pair(self._tensor[0], self._tensor[1], self._tensor[0], smoothing)
+            if normal_texture is not None or depth_texture is not None:
+                self._blur_pair(self._shape[0], self._shape[1], self._shape[0], smoothing)
+            base_sigma = style.base_blur * self.control_size[1] / self._layers[0].noise.frequency
+            if style.base_photo > 0 and base_sigma > 0.3:
+                self._blur_pair(self._color, self._base[1], self._base[0], base_sigma)
+                base = self._base[0]
+            else:
+                base = self._color
+            drawn = None
+            for index, layer in enumerate(self._layers):
+                self._layer_controls(layer, index, depth_texture is not None)
+                last = index == len(self._layers) - 1
+                if last and target_framebuffer is not None:
+                    target, viewport = target_framebuffer, (0, 0, *self.size)
+                else:
+                    target, viewport = self._fbo[id(self._canvas[index % 2])], None
+                self._lay(layer, index, base, target, viewport, last)
+                drawn = target
+        if bound is not None:
+            bound.use()  # the scope restores the enable flags, not the binding
+        self.renderer.check_error("FramePostProcessor.process")
+        return drawn
+
+    def _analyse(self, color, depth, normal) -> None:
+        units = [(0, color)]
+        if normal is not None:
+            units.append((1, normal))
+        if depth is not None:
+            units.append((2, depth))
+        for unit, texture in units:
+            texture.use(unit)
+            self._sampler.use(unit)
+        self._set(self._analysis, {
+            "t_frame": 0, "t_normal": 1, "t_depth": 2, **self._options,
+            "u_has_normal": int(normal is not None), "u_has_depth": int(depth is not None),
+            "u_control_size": tuple(float(v) for v in self.control_size),
+        })
+        if normal is None or depth is None:
+            # Unused samplers still need a texture of a matching type bound: our own.
+            for unit, missing in ((1, normal), (2, depth)):
+                if missing is None:
+                    self._shape[1].use(unit)
+        self._draw(self._analysis, self._analysis_fbo)
+        for unit, _ in units:
+            self._sampler.clear(unit)
+
+    def _layer_controls(self, layer: _Layer, index: int, has_depth: bool) -> None:
+        style = layer.style
+        scale_source = _SCALE[style.scale]
+        if scale_source and has_depth:
+            scale_source = _SCALE_FROM_DEPTH
+        self._tensor[0].use(0)
+        self._color.use(1)
+        self._shape[0].use(2)
+        self._set(self._controls, {
+            "t_tensor": 0, "t_color": 1, "t_shape": 2,
+            "u_rotation_source": _ROTATION[style.rotation], "u_scale_source": scale_source,
+            "u_density_source": _DENSITY[style.density],
+            "u_randomness_source": _RANDOMNESS[style.randomness],
+            "u_color_source": _COLOR[style.color], "u_scale_range": style.scale_range,
+            "u_density_gamma": style.density_gamma, "u_density_range": style.density_range,
+            "u_randomness_range": style.randomness_range, "u_saturation": style.saturation,
+            "u_color_variation": style.color_variation,
+            "u_tint_variation": style.tint_variation,
+            "u_detail_reference": DETAIL_REFERENCE, "u_jitter": layer.noise.jitter,
+            "u_seed": (layer.noise.seed + index) & 0xFFFFFFFF,
+        })
+        self._draw(self._controls, self._controls_fbo)
+
+    def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool) -> None:
+        program = self._post[layer.noise.filter or "analytic"]
+        width, height = self.size
+        f = layer.noise.frequency
+        # Control uv = p / (f W/H, f): the control maps cover the frame exactly.
+        self.renderer.bind_noise(program, layer.noise, control_from_noise=(
+            height / (f * width), 1.0 / f, 0.0, 0.0), pack=layer.pack)
+        # bind_noise bound neutral maps (no controls given): these come from the GPU instead.
+        program["u_control_flags"].value = layer.flags
+        program["u_scale_max"].value = layer.scale_max
+        self._params.use(0)
+        self._spot.use(1)
+        self._canvas[(index - 1) % 2].use(2)
+        base.use(3)
+        style = self.style
+        self._set(program, {
+            "t_canvas": 2, "t_base": 3, "u_frame_size": (float(width), float(height)),
+            "u_frequency": f, "u_first_layer": int(index == 0), "u_paper": style.paper,
+            "u_base_photo": style.base_photo, "u_opacity": layer.style.opacity,
+            "u_impasto": layer.style.impasto,
+            "u_multiply": int(layer.style.composite == "multiply"),
+            "u_rows_down": self._options["u_rows_down"],
+            "u_srgb_output": self._srgb_output if last else 0,
+        })
+        self._draw(program, target, viewport)
