@@ -15,6 +15,9 @@
 //   LCSN_COUNT    1: count the Gaussians actually evaluated (benchmarks)
 //   LCSN_SLOPES   1: also accumulate the slopes of Eqs. 7-8 (default), 0: height and albedo
 //                 only, slope stays 0 (the paper's Fig. 5 variants "without partials")
+//   LCSN_MOMENTS  1: also the slope covariance the footprint hides (LcsnSample.slope_covariance)
+//                 for filtered normal shading (default 0); needs LCSN_SLOPES, and is 0
+//                 unless LCSN_FILTER (a point footprint hides nothing)
 
 #include "lib/hash.glsl"
 #include "lib/gauss.glsl"
@@ -36,6 +39,12 @@
 #endif
 #ifndef LCSN_SLOPES
 #define LCSN_SLOPES 1
+#endif
+#ifndef LCSN_MOMENTS
+#define LCSN_MOMENTS 0
+#endif
+#if LCSN_MOMENTS && !LCSN_SLOPES
+#error "LCSN_MOMENTS needs LCSN_SLOPES"
 #endif
 
 // A Gaussian's support ends at 4 standard deviations: what is cut is below exp(-8) = 3.4e-4 of
@@ -91,13 +100,49 @@ uniform int u_control_flags;
 uniform sampler2D t_control_params;  // rotation (added, rad), scale (x), density (x), randomness
 uniform sampler2D t_control_color;   // spot colour (x, linear rgb), jitter
 uniform vec4 u_control_from_noise;   // control uv = p * xy + zw
+#if LCSN_MOMENTS
+// Far-field slope variance per axis per unit impulse intensity, E[w²] Σ_j ½ tr ∫∇g_j∇g_jᵀ
+// (stylize.mesh.moments.stationary_slope_variance_unit; set by the caller, not bind_noise).
+uniform float u_slope_moment_unit;
+#endif
 
 struct LcsnSample {
     float height;
     vec3 albedo;
     vec2 slope;      // ∂h/∂p in noise space
     float evaluated; // Gaussians evaluated (LCSN_COUNT), else 0
+#if LCSN_MOMENTS
+    vec3 slope_covariance; // Cov over the footprint of ∂h/∂p (xx, xy, yy), noise space
+#endif
 };
+
+#if LCSN_MOMENTS
+// Cov_P[∇g] = E_P[∇g∇gᵀ] - ∇(g⊛k_P)∇(g⊛k_P)ᵀ for one Gaussian (λ, Σ) at offset e from its
+// mean, footprint Σ_P: the slope variance filtering hides. stylize/mesh/moments.py derives
+// E_P[∇g∇gᵀ] = ¼λ²√(|S|/|W|) exp(-½eᵀW⁻¹e)(S⁻¹Σ_P W⁻¹ + W⁻¹eeᵀW⁻¹), S = Σ/2, W = S + Σ_P,
+// and tests/test_mesh_moments.py checks it by quadrature. `mean_gradient` is the filtered
+// gradient already computed. Float32: the rank-one parts cancel to ~1e-7 of g²|Σ⁻¹e|².
+vec3 lcsn_slope_covariance(vec2 e, float amplitude, vec3 cov, vec3 inverse_cov,
+                           float sqrt_det_cov, vec3 footprint, vec2 mean_gradient)
+{
+    vec3 widened = 0.5 * cov + footprint;
+    float det = gauss_det(widened);
+    vec3 widened_inverse = vec3(widened.z, -widened.y, widened.x) / det;
+    vec2 we = gauss_apply(widened_inverse, e);
+    // ¼ λ² √|Σ/2| / √|W|, with √|Σ/2| = ½ √|Σ|.
+    float scale = 0.125 * amplitude * amplitude * sqrt_det_cov * inversesqrt(det)
+                  * exp(-0.5 * dot(e, we));
+    // S⁻¹ - W⁻¹ = S⁻¹ Σ_P W⁻¹ (S⁻¹ = 2Σ⁻¹): this product form does not cancel for small Σ_P.
+    mat2 hidden = 2.0 * mat2(inverse_cov.x, inverse_cov.y, inverse_cov.y, inverse_cov.z)
+                  * mat2(footprint.x, footprint.y, footprint.y, footprint.z)
+                  * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
+                         widened_inverse.z);
+    vec3 second = scale * (vec3(hidden[0][0], 0.5 * (hidden[0][1] + hidden[1][0]), hidden[1][1])
+                           + vec3(we.x * we.x, we.x * we.y, we.y * we.y));
+    return second - vec3(mean_gradient.x * mean_gradient.x, mean_gradient.x * mean_gradient.y,
+                         mean_gradient.y * mean_gradient.y);
+}
+#endif
 
 ivec2 lcsn_control_texel(sampler2D map, vec2 p)
 {
@@ -137,7 +182,11 @@ vec4 lcsn_control_color(vec2 p)
 // `footprint` (noise units², Σ_P = σ² J Jᵀ with σ = 0.5 pixel; ignored when LCSN_FILTER is 0).
 LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 {
+#if LCSN_MOMENTS
+    LcsnSample result = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0, vec3(0.0));
+#else
     LcsnSample result = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0);
+#endif
 
     // Far field (MATH.md): footprints wider than the window can cover are evaluated at the
     // clamped size σ_c², then the deviation from the analytic local mean is scaled by the
@@ -171,6 +220,10 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     if (height_contrast < LCSN_FAR_FIELD_SKIP) {
         result.height = mean_height;
         result.albedo = mean_albedo;
+#if LCSN_MOMENTS
+        // All the slope is hidden: the stationary variance, isotropic (Campbell's theorem).
+        result.slope_covariance = vec3(1.0, 0.0, 1.0) * (intensity * u_slope_moment_unit);
+#endif
         return result;
     }
 
@@ -188,6 +241,9 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     vec3 albedo = vec3(0.0);
     vec2 slope = vec2(0.0);
     float evaluated = 0.0;
+#if LCSN_MOMENTS
+    vec3 slope_covariance = vec3(0.0);
+#endif
 
     for (int cy = first.y; cy <= last.y; ++cy) {
         for (int cx = first.x; cx <= last.x; ++cx) {
@@ -233,6 +289,9 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
                 float spot_height = 0.0;
                 vec3 spot_albedo = vec3(0.0);
                 vec2 spot_gradient = vec2(0.0);
+#if LCSN_MOMENTS
+                vec3 spot_covariance = vec3(0.0);
+#endif
                 for (int j = 0; j < u_gaussian_count; ++j) {
                     vec4 mean_amp = u_gauss_mean_amp[j];
                     vec2 e = q - mean_amp.xy;
@@ -264,6 +323,11 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #if LCSN_SLOPES
                     vec2 gradient = -g * gauss_apply(inverse, e);
 #endif
+#if LCSN_MOMENTS
+                    spot_covariance += lcsn_slope_covariance(
+                        e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
+                        footprint_q, gradient);
+#endif
 #else
                     vec3 inverse = u_gauss_inv[j].xyz;
                     float g = mean_amp.z * exp(-0.5 * gauss_quadratic(inverse, e));
@@ -284,6 +348,10 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
                 slope += w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
                                           cs.y * spot_gradient.x + cs.x * spot_gradient.y);
 #endif
+#if LCSN_MOMENTS
+                // Spots assumed not to overlap: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i².
+                slope_covariance += (w * w * inv_s * inv_s) * gauss_rotate(spot_covariance, cs);
+#endif
             }
         }
     }
@@ -292,5 +360,13 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     result.albedo = mean_albedo + height_contrast * (u_background + albedo - mean_albedo);
     result.slope = slope_contrast * slope;
     result.evaluated = evaluated;
+#if LCSN_MOMENTS
+    // The far field scales the mean slope m by c; the second moment it came from stays, so
+    // (1 - c²) m mᵀ of it becomes hidden variance (exactly 0 when unclamped, c = 1).
+    float hidden = 1.0 - slope_contrast * slope_contrast;
+    result.slope_covariance = slope_covariance
+                              + hidden * vec3(slope.x * slope.x, slope.x * slope.y,
+                                              slope.y * slope.y);
+#endif
     return result;
 }

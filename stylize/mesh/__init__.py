@@ -1,1 +1,12 @@
-"""stylize.mesh"""
+"""Meshes and scenes (trimesh loading, pyrender scene description) and the ModernGL shading
+pass of ``stylize mesh`` and ``stylize compare``.
+
+- :mod:`.geometry`: built-in shapes with UVs, tangent frames, the box-projection UV fallback;
+- :mod:`.scene`: loading files and built-ins into a pyrender scene with a camera and a light;
+- :mod:`.render`: :class:`~.render.MeshRenderer`, the filter modes and the reference;
+- :mod:`.moments`: closed forms of the slope variance a pixel footprint hides;
+- :mod:`.settings`: a preset's ``mesh`` section plus command-line values;
+- :mod:`.compare`: every mode against the reference, metrics and the figure.
+
+Importing this package imports neither pyrender nor trimesh; :mod:`.scene` does, when used.
+"""

@@ -1,0 +1,86 @@
+"""``stylize compare``: every filter mode of a mesh render against the supersampled reference."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import StylizeError
+from ..progress import Progress
+from ._common import check_output
+from .mesh import add_mesh_arguments, load_inputs
+
+DEFAULT_SPP = 64
+DEFAULT_SIZE = "320x240"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "compare", help="compare none, mipmap and analytic filtering with the reference",
+        description="Render MESH with every filter mode and the supersampled reference; write "
+                    "a PNG figure (renders and error heat maps, albedo and lit) and a JSON of "
+                    "each mode's RMSE against the reference. Defaults: grazing camera, "
+                    f"{DEFAULT_SIZE}, {DEFAULT_SPP} samples per pixel.",
+    )
+    add_mesh_arguments(p)
+    p.add_argument("--spp", type=int, default=DEFAULT_SPP, metavar="N",
+                   help=f"reference samples per pixel (default {DEFAULT_SPP})")
+    p.add_argument("--json", metavar="FILE",
+                   help="where the metrics go (default: OUT with a .json suffix)")
+    p.set_defaults(run=run)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    """Write beside the target and rename into place: no partial file on failure."""
+    fd, temp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".json", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            json.dump(data, handle, indent=2, sort_keys=True)
+            handle.write("\n")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
+        os.replace(temp, path)
+    except OSError as exc:
+        raise StylizeError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        if os.path.exists(temp):
+            os.unlink(temp)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..images import write_image
+    from ..mesh.compare import MODES, compare, figure
+    from ..mesh.render import MeshRenderer
+    from ..renderer import Renderer
+    from .mesh import BACKGROUND
+
+    out = check_output(args.output)
+    if out.suffix.lower() != ".png":
+        raise StylizeError(f"{args.output}: the figure is written as .png")
+    json_path = Path(args.json) if args.json else out.with_suffix(".json")
+    if json_path.suffix.lower() != ".json":
+        raise StylizeError(f"{json_path}: the metrics file must end in .json")
+    if not (json_path.parent if str(json_path.parent) else Path(".")).is_dir():
+        raise StylizeError(f"{json_path}: the folder {json_path.parent} does not exist")
+    spp = args.spp
+    args.spp = None  # the modes are chosen here; the reference takes `spp` below
+    preset, settings, scene = load_inputs(args, {"camera": "grazing", "size": DEFAULT_SIZE})
+    with Renderer() as renderer, MeshRenderer(renderer, args.bake_size) as meshes, \
+            Progress("compare", 2 + len(MODES)) as bar:
+        comparison = compare(meshes, scene, preset, settings.size, spp, settings.shading,
+                             progress=None if args.quiet else bar)
+    picture = figure(comparison, background=BACKGROUND)
+    metrics = comparison.metrics
+    write_image(out, picture, ["R", "G", "B"], {"stylize:compare": metrics["modes"]})
+    _write_json(json_path, metrics)
+    if not args.quiet:
+        for mode, entry in metrics["modes"].items():
+            print(f"{mode:<22} albedo RMSE {entry['albedo_rmse']:.5f}  "
+                  f"lit RMSE {entry['lit_rmse']:.5f}", file=sys.stderr)
+        print(f"wrote {os.fspath(out)} and {os.fspath(json_path)}", file=sys.stderr)
+    return 0

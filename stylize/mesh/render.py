@@ -1,0 +1,396 @@
+"""The mesh shading pass: a :class:`MeshScene` and a preset in, linear float32 images out.
+
+Four ways to get the noise onto the surface (``filter``):
+
+* ``analytic``: the spot noise evaluated per fragment with the footprint Σ_P = σ² J Jᵀ from
+  ``dFdx``/``dFdy`` (paper Eqs. 5-6), and, past the paper, the slope variance the footprint hides
+  added to the specular roughness (``slope_variance``; LEAN mapping's idea);
+* ``none``: one point sample per pixel (Pavie et al. 2016, the paper's baseline);
+* ``mipmap``: what a user would otherwise do: bake albedo and a tangent-space normal map once at
+  2048² (analytically filtered at the bake's own texel size), then let the hardware filter them
+  (mip chain, trilinear, 16× anisotropic). pyrender's own material path would sample the same
+  two textures with trilinear filtering only and through its gamma-and-clamp shader, so the
+  textures are sampled here, in the same shader and BRDF as the other modes: the comparison
+  then measures filtering and nothing else;
+* ``spp=N``: the reference: N passes with the projection jittered by sub-pixel offsets drawn
+  from the Gaussian pixel filter (σ = 0.5 pixel), each point-sampling the noise, averaged.
+  As N grows this converges to the image the analytic filter approximates in closed form.
+
+GPU objects are made by a :class:`MeshRenderer`, which borrows a :class:`stylize.Renderer`
+(its context, program cache and :meth:`~stylize.Renderer.bind_noise`) and releases what it made.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from statistics import NormalDist
+
+import moderngl
+import numpy as np
+
+from ..errors import StylizeError
+from ..model import Preset
+from ..renderer import TILE, Renderer, noise_defines
+from .geometry import MeshArrays
+from .moments import stationary_slope_variance_unit
+from .scene import MeshScene
+
+MESH_FILTERS = ("analytic", "none", "mipmap")
+SHADES = ("lit", "albedo", "normals")
+PIXEL_SIGMA = 0.5
+"""Standard deviation of the Gaussian pixel filter, pixels (paper Eq. 5's σ)."""
+BAKE_SIZE = 2048
+ANISOTROPY = 16.0
+MAX_SPP = 4096
+_TARGETS = ("lit", "albedo", "normal", "surface", "slope_covariance")
+SHADING_RANGES = {
+    "uv_scale": (1e-6, 1e6),
+    "roughness": (0.01, 2.0),  # Beckmann α; below 0.01 the lobe is narrower than float32 slopes
+    "specular": (0.0, 1.0),
+    "ambient": (0.0, 100.0),
+    "bump": (0.0, 100.0),  # the preset's own range (stylize.model)
+}
+"""Allowed (low, high) of each numeric :class:`Shading` field."""
+
+
+@dataclass(frozen=True)
+class Shading:
+    """Material and mapping parameters of the mesh pass (plain values, no GPU)."""
+
+    bump: float
+    uv_scale: float = 1.0
+    roughness: float = 0.3  # Beckmann α of the base material
+    specular: float = 0.04  # Fresnel reflectance at normal incidence (dielectric)
+    ambient: float = 0.1  # radiance per unit albedo from the surroundings
+    slope_variance: bool = True  # analytic only: hidden slope variance widens the lobe
+
+    def validate(self) -> None:
+        for name, (low, high) in SHADING_RANGES.items():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and low <= value <= high):
+                raise StylizeError(f"{name}: {value:g} is out of range ({low:g} to {high:g})")
+
+
+@dataclass
+class MeshResult:
+    """One render; every array is float32, row 0 at the top of the image.
+
+    Colour arrays are weighted by coverage (zero where no surface is seen), so a pixel half
+    covered by the surface holds half its colour: composite with :meth:`image`.
+    """
+
+    lit: np.ndarray  # (H, W, 3) linear radiance
+    albedo: np.ndarray  # (H, W, 3) linear
+    normal: np.ndarray  # (H, W, 3) world-space shading normal (unit where covered)
+    coverage: np.ndarray  # (H, W) fraction of the pixel's samples on the surface
+    uv: np.ndarray  # (H, W, 2) scaled uv, averaged over covered samples
+    slope: np.ndarray  # (H, W, 2) surface slope α ∂h/∂(u, v), mean over the pixel
+    slope_covariance: np.ndarray  # (H, W, 3) its covariance within the pixel (uu, uv, vv)
+    mode: str
+    spp: int
+    seconds: float
+
+    def image(self, shade: str, background=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """(H, W, 3) ``lit`` or ``albedo`` over ``background``, or ``normals`` (world xyz)."""
+        if shade == "normals":
+            return self.normal
+        colour = self.lit if shade == "lit" else self.albedo
+        rest = (1.0 - self.coverage)[..., None]
+        return (colour + rest * np.asarray(background, np.float32)).astype(np.float32)
+
+    def covered(self) -> np.ndarray:
+        """Pixels every sample of which hit the surface."""
+        return self.coverage >= 1.0 - 1e-6
+
+
+def pixel_filter_offsets(
+    count: int, sigma: float = PIXEL_SIGMA, shift: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
+    """(count, 2) sub-pixel offsets, equally weighted, distributed as N(0, σ² I).
+
+    Stratified: the 2-D Hammersley set ((i + ½)/N, radical inverse of i + ½/N), which puts one
+    point in every one of N equal strata along each axis (and in every elementary interval when
+    N is a power of two), mapped through the inverse normal CDF. Importance sampling the
+    Gaussian this way gives every pass the same weight. ``count = 1`` is the pixel centre.
+    ``shift`` rotates the unit square first (Cranley-Patterson), for independent replicates.
+    """
+    if not 1 <= count <= MAX_SPP:
+        raise StylizeError(f"--spp: {count} is out of range (1 to {MAX_SPP})")
+    normal = NormalDist(0.0, sigma)
+    offsets = np.empty((count, 2))
+    for i in range(count):
+        bits, radical, base = i, 0.0, 0.5
+        while bits:
+            radical += base * (bits & 1)
+            bits >>= 1
+            base *= 0.5
+        unit = np.array([(i + 0.5) / count, radical + 0.5 / count]) + shift
+        unit = np.clip(unit % 1.0, 1e-12, 1.0 - 1e-12)
+        offsets[i] = (normal.inv_cdf(unit[0]), normal.inv_cdf(unit[1]))
+    return offsets
+
+
+def _write_matrix(program: moderngl.Program, name: str, matrix: np.ndarray) -> None:
+    # GLSL matrices are column-major.
+    program[name].write(np.ascontiguousarray(matrix.T, dtype=np.float32).tobytes())
+
+
+def _set_uniforms(program: moderngl.Program, values: dict) -> None:
+    """Set the uniforms the program kept (the compiler drops unused ones per mode)."""
+    for name, value in values.items():
+        if name in program:
+            program[name].value = value
+
+
+class MeshRenderer:
+    """Draws :class:`MeshScene`s with a borrowed :class:`Renderer`; releases what it makes.
+
+    Use as a context manager (or call :meth:`release`) on the renderer's thread. Geometry
+    buffers and mipmap bakes are cached for the renderer's lifetime, so ``compare`` renders
+    every mode from one upload and one bake.
+    """
+
+    def __init__(self, renderer: Renderer, bake_size: int = BAKE_SIZE):
+        self.renderer = renderer
+        self.ctx = renderer.ctx
+        self.bake_size = bake_size
+        self._geometry: dict[int, tuple[MeshArrays, moderngl.Buffer, moderngl.Buffer]] = {}
+        self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
+        self._bakes: dict[tuple, tuple[Preset, moderngl.Texture, moderngl.Texture]] = {}
+        self._released = False
+
+    def __enter__(self) -> MeshRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    def release(self) -> None:
+        if self._released:
+            return
+        self._released = True
+        for vao in self._vaos.values():
+            vao.release()
+        for _, vbo, ibo in self._geometry.values():
+            vbo.release()
+            ibo.release()
+        for _, albedo, normal in self._bakes.values():
+            albedo.release()
+            normal.release()
+        self._vaos.clear()
+        self._geometry.clear()
+        self._bakes.clear()
+
+    # -- resources ------------------------------------------------------------------------
+    def _program(self, mode: str, slope_variance: bool) -> moderngl.Program:
+        defines = noise_defines("analytic" if mode == "analytic" else "none")
+        defines["LCSN_MOMENTS"] = int(mode == "analytic" and slope_variance)
+        defines["MESH_BAKED"] = int(mode == "mipmap")
+        return self.renderer.program("mesh.vert", "mesh.frag", defines)
+
+    def _vao(self, program: moderngl.Program, mesh: MeshArrays) -> moderngl.VertexArray:
+        key = id(mesh)
+        if key not in self._geometry:
+            vbo = self.ctx.buffer(mesh.interleaved().tobytes())
+            ibo = self.ctx.buffer(np.ascontiguousarray(mesh.indices, np.uint32).tobytes())
+            # Keep `mesh` referenced so its id cannot be reused by another array set.
+            self._geometry[key] = (mesh, vbo, ibo)
+        _, vbo, ibo = self._geometry[key]
+        vao_key = (id(program), key)
+        if vao_key not in self._vaos:
+            self._vaos[vao_key] = self.ctx.vertex_array(
+                program, [(vbo, "3f 3f 4f 2f", "in_position", "in_normal", "in_tangent",
+                           "in_uv")], index_buffer=ibo, index_element_size=4)
+        return self._vaos[vao_key]
+
+    def bake(self, preset: Preset, window: tuple[float, float, float, float], bump: float
+             ) -> tuple[moderngl.Texture, moderngl.Texture]:
+        """Albedo and tangent-space normal textures of the noise over the uv ``window``.
+
+        Rendered by :meth:`Renderer.render_texture` with the analytic filter at the bake's
+        own texel size (a bake a user would make), stored as linear half floats (no 8-bit
+        quantisation: the best case for mipmapping), with a full mip chain, trilinear
+        minification and 16× anisotropic filtering, clamped at the edges.
+        """
+        key = (id(preset), window, bump, self.bake_size)
+        if key not in self._bakes:
+            size = (self.bake_size, self.bake_size)
+            flat = self.renderer.render_texture(preset, size=size, uv=window)
+            normals = flat.normals(bump)
+            textures = []
+            for rgb in (flat.albedo, normals):
+                rgba = np.dstack([rgb, np.ones(rgb.shape[:2], np.float32)]).astype(np.float16)
+                texture = self.ctx.texture(size, 4, np.ascontiguousarray(rgba).tobytes(),
+                                           dtype="f2")
+                texture.build_mipmaps()
+                texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+                texture.anisotropy = min(ANISOTROPY, self.ctx.max_anisotropy)
+                texture.repeat_x = texture.repeat_y = False
+                textures.append(texture)
+            # The preset stays referenced so its id cannot be reused by another one.
+            self._bakes[key] = (preset, *textures)
+        _, albedo, normal = self._bakes[key]
+        return albedo, normal
+
+    # -- drawing --------------------------------------------------------------------------
+    def render(
+        self,
+        scene: MeshScene,
+        preset: Preset,
+        size: tuple[int, int],
+        filter: str = "analytic",
+        spp: int | None = None,
+        shading: Shading | None = None,
+        progress: Callable[[int, int], None] | None = None,
+        offsets: np.ndarray | None = None,
+    ) -> MeshResult:
+        """Render ``scene`` at ``size`` = (W, H); ``spp`` renders the reference instead.
+
+        ``filter`` is ignored by the reference (it point-samples by definition). ``offsets``
+        ((N, 2) pixels) renders the reference with those sub-pixel samples instead of
+        :func:`pixel_filter_offsets` (``compare`` renders one sample set in two halves).
+        """
+        shading = shading or Shading(bump=preset.bump)
+        shading.validate()
+        if filter not in MESH_FILTERS:
+            raise StylizeError(f"filter: {filter!r} is not one of {', '.join(MESH_FILTERS)}")
+        mode = "reference" if spp is not None or offsets is not None else filter
+        if offsets is None:
+            offsets = pixel_filter_offsets(spp) if spp is not None else np.zeros((1, 2))
+        start = time.perf_counter()
+        program = self._program(mode, shading.slope_variance)
+        vao = self._vao(program, scene.mesh)
+        self._bind(program, scene, preset, size, mode, shading)
+        width, height = size
+        clip_from_world, _ = scene.view(size)
+        sums = _Accumulator(width, height)
+        tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
+        total = len(tiles) * len(offsets)
+        targets = [self.ctx.texture(size, 4, dtype="f4") for _ in _TARGETS]
+        depth = self.ctx.depth_renderbuffer(size)
+        fbo = self.ctx.framebuffer(color_attachments=targets, depth_attachment=depth)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        try:
+            fbo.use()
+            fbo.viewport = (0, 0, width, height)
+            for index, (ox, oy) in enumerate(offsets):
+                # Shift NDC by (2 ox / W, 2 oy / H): x_clip += (2 ox / W) w_clip.
+                jitter = np.eye(4)
+                jitter[0, 3], jitter[1, 3] = 2.0 * ox / width, 2.0 * oy / height
+                _write_matrix(program, "u_clip_from_world", jitter @ clip_from_world)
+                fbo.scissor = None
+                fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+                for done, (x, y) in enumerate(tiles, start=1):
+                    # Scissored tiles bound one draw's duration (GPU watchdogs); the
+                    # derivatives, hence every value, are those of one full-frame draw.
+                    fbo.scissor = (x, y, min(TILE, width - x), min(TILE, height - y))
+                    vao.render(moderngl.TRIANGLES)
+                    if progress:
+                        progress(index * len(tiles) + done, total)
+                sums.add([_read(fbo, i, size) for i in range(len(_TARGETS))])
+            self.renderer.check_error("mesh render")
+        finally:
+            self.ctx.disable(moderngl.DEPTH_TEST)
+            fbo.scissor = None
+            self.renderer.release_framebuffer(fbo, depth, *targets)
+        return sums.result(mode, len(offsets), time.perf_counter() - start)
+
+    def _bind(self, program, scene: MeshScene, preset: Preset, size, mode: str,
+              shading: Shading) -> None:
+        self.renderer.bind_noise(program, preset)
+        _, eye = scene.view(size)
+        forward, step_x, step_y = scene.rays(size)
+        toward, irradiance = scene.light_direction()
+        values = {
+            "u_forward": tuple(forward),
+            "u_ray_step_x": tuple(step_x),
+            "u_ray_step_y": tuple(step_y),
+            "u_uv_scale": shading.uv_scale,
+            "u_frequency": preset.frequency,
+            "u_bump": shading.bump,
+            "u_eye": tuple(eye),
+            "u_light_direction": tuple(toward),
+            "u_light_irradiance": tuple(irradiance),
+            "u_ambient": (shading.ambient,) * 3,
+            "u_roughness": shading.roughness,
+            "u_specular": shading.specular,
+            "u_slope_variance": int(shading.slope_variance),
+            "u_slope_moment_unit": stationary_slope_variance_unit(preset),
+        }
+        if mode == "mipmap":
+            u0, v0, u1, v1 = scene.mesh.uv_bounds(shading.uv_scale)
+            albedo, normal = self.bake(preset, (u0, v0, u1, v1), shading.bump)
+            albedo.use(2)
+            normal.use(3)
+            values.update(t_albedo=2, t_normal=3, u_texture_from_uv=(
+                1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
+        _set_uniforms(program, values)
+
+
+def _read(fbo: moderngl.Framebuffer, attachment: int, size) -> np.ndarray:
+    """(H, W, 4) float32 of one colour attachment, row 0 at the top of the image (GL's row 0
+    is the bottom, gl_FragCoord.y = 0.5, so the rows are flipped)."""
+    width, height = size
+    data = fbo.read(components=4, attachment=attachment, dtype="f4")
+    return np.frombuffer(data, np.float32).reshape(height, width, 4)[::-1]
+
+
+class _Accumulator:
+    """Float64 sums over passes: colours, coverage, and the slope's first and second moments."""
+
+    def __init__(self, width: int, height: int):
+        shape = (height, width)
+        self.lit = np.zeros((*shape, 3))
+        self.albedo = np.zeros((*shape, 3))
+        self.normal = np.zeros((*shape, 3))
+        self.hits = np.zeros(shape)
+        self.uv = np.zeros((*shape, 2))
+        self.slope = np.zeros((*shape, 2))
+        self.slope_outer = np.zeros((*shape, 3))
+        self.hidden = np.zeros((*shape, 3))
+        self.passes = 0
+
+    def add(self, layers: list[np.ndarray]) -> None:
+        lit, albedo, normal, surface, hidden = layers
+        self.lit += lit[..., :3]
+        self.albedo += albedo[..., :3]
+        self.normal += normal[..., :3]
+        self.hits += lit[..., 3]
+        self.uv += surface[..., :2]
+        s = surface[..., 2:].astype(np.float64)
+        self.slope += s
+        self.slope_outer += np.stack([s[..., 0] ** 2, s[..., 0] * s[..., 1], s[..., 1] ** 2], -1)
+        self.hidden += hidden[..., :3]
+        self.passes += 1
+
+    def result(self, mode: str, spp: int, seconds: float) -> MeshResult:
+        n = float(self.passes)
+        hits = np.maximum(self.hits, 1.0)[..., None]
+        slope = self.slope / hits
+        outer = np.stack([slope[..., 0] ** 2, slope[..., 0] * slope[..., 1],
+                          slope[..., 1] ** 2], -1)
+        # One pass: the shader's hidden covariance; several: the samples' own covariance.
+        covariance = self.hidden / hits if self.passes == 1 else self.slope_outer / hits - outer
+        length = np.linalg.norm(self.normal, axis=-1, keepdims=True)
+        normal = np.where(length > 0, self.normal / np.maximum(length, 1e-30), 0.0)
+        return MeshResult(
+            lit=(self.lit / n).astype(np.float32),
+            albedo=(self.albedo / n).astype(np.float32),
+            normal=normal.astype(np.float32),
+            coverage=(self.hits / n).astype(np.float32),
+            uv=(self.uv / hits).astype(np.float32),
+            slope=slope.astype(np.float32),
+            slope_covariance=covariance.astype(np.float32),
+            mode=mode,
+            spp=int(n),
+            seconds=seconds,
+        )
+
+
+__all__ = [
+    "ANISOTROPY", "BAKE_SIZE", "MESH_FILTERS", "MeshRenderer", "MeshResult", "PIXEL_SIGMA",
+    "SHADES", "Shading", "pixel_filter_offsets",
+]

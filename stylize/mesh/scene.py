@@ -1,0 +1,346 @@
+"""Scenes for the mesh pass, described with pyrender's classes; no GL context is ever made here.
+
+Why pyrender only describes, and ModernGL draws (the choice the issue leaves open):
+
+* the spot-noise shading is GLSL compiled by :class:`stylize.renderer.Renderer`; pyrender's
+  own shaders can only be replaced through its private program cache, and they gamma-correct
+  (1/2.2) and clamp, so none of its modes would give linear values to measure;
+* ``pyrender.OffscreenRenderer`` makes its own EGL context current, which would fight the
+  one-context rule of the tests (``tests/conftest.py``) and of :class:`Renderer`;
+* its textures are trilinear without anisotropy (``pyrender/texture.py``), so the
+  ``mipmap`` mode the issue asks for (16× anisotropic) cannot be had from it anyway.
+
+So trimesh loads (glTF/GLB, OBJ, PLY), ``pyrender.Mesh.from_trimesh`` and
+``pyrender.Scene.from_trimesh_scene`` turn files into primitives and node poses, the camera is a
+``pyrender.PerspectiveCamera`` node and the light a ``pyrender.DirectionalLight`` node, and
+:func:`mesh_arrays` reads world-space triangles back out of the scene for ModernGL to draw.
+pyrender imports PyOpenGL, which picks its platform at import time: ``PYOPENGL_PLATFORM=egl``
+is set first (unless the user set one), since Mesa removed OSMesa and there is no display.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import StylizeError
+from .geometry import BUILTIN_SHAPES, MeshArrays, builtin, make_arrays
+
+MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
+CAMERAS = ("front", "grazing")
+YFOV = math.radians(40.0)
+"""Vertical field of view of every camera; with the pose it fixes the view for an aspect."""
+FRONT_DISTANCE = 2.8
+"""Front and orbit distances are in bounding-sphere radii: 2.8 frames a sphere in a 40° fov."""
+GRAZING_HEIGHT = 0.026
+"""Grazing eye height above the surface, in lengths of the surface ahead: the far edge is
+atan(0.026) = 1.5° below the horizon, so the last rows show the horizon's far field."""
+GRAZING_PITCH = math.radians(10.0)
+"""Downward tilt of the grazing camera: the horizon sits at 10°/20° = half-way up the top half."""
+
+
+class MeshError(StylizeError):
+    """A mesh file or built-in name that cannot be used; the message names it."""
+
+
+def import_pyrender():
+    """pyrender, imported with an EGL PyOpenGL platform (it never creates a context here)."""
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    import pyrender
+
+    return pyrender
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """``front``, ``grazing`` or an orbit ``AZ,EL,DIST`` (degrees, degrees, bounding radii)."""
+
+    kind: str  # "front" | "grazing" | "orbit"
+    azimuth: float = 0.0
+    elevation: float = 0.0
+    distance: float = FRONT_DISTANCE
+
+    def __str__(self) -> str:
+        if self.kind == "orbit":
+            return f"{self.azimuth:g},{self.elevation:g},{self.distance:g}"
+        return self.kind
+
+
+def parse_camera(text: str, where: str = "--camera") -> CameraSpec:
+    text = str(text).strip().lower()
+    if text in CAMERAS:
+        return CameraSpec(text)
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise StylizeError(f"{where}: expected front, grazing or AZ,EL,DIST (degrees, "
+                           f"degrees, bounding radii), got {text!r}")
+    azimuth, elevation, distance = values
+    if not -90.0 < elevation < 90.0:
+        raise StylizeError(f"{where}: elevation {elevation:g} must be between -90 and 90")
+    if not 1.05 <= distance <= 1000.0:
+        raise StylizeError(f"{where}: distance {distance:g} must be 1.05 to 1000 bounding "
+                           f"radii (the eye must stay outside the mesh's bounding sphere)")
+    return CameraSpec("orbit", azimuth, elevation, distance)
+
+
+@dataclass(frozen=True)
+class LightSpec:
+    """A directional light: azimuth and elevation in degrees, relative to the camera.
+
+    Azimuth 0 lights the scene from behind the camera, 90 from its right, 180 from straight
+    ahead (a back light); elevation is above the camera's horizontal plane.
+    """
+
+    azimuth: float
+    elevation: float
+    intensity: float = 3.0
+
+
+DEFAULT_LIGHTS = {
+    "front": LightSpec(-35.0, 35.0),
+    "orbit": LightSpec(-35.0, 35.0),
+    # Ahead and low: the specular glint lies on the far plane, where filtering matters most;
+    # dimmer, since the Fresnel term and 1/(4 cos θ_v) make grazing glints bright.
+    "grazing": LightSpec(160.0, 20.0, 2.0),
+}
+
+
+def parse_light(text: str, where: str = "--light") -> LightSpec:
+    parts = str(text).split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
+        raise StylizeError(f"{where}: expected AZ,EL or AZ,EL,INTENSITY, got {text!r}")
+    if not -90.0 <= values[1] <= 90.0:
+        raise StylizeError(f"{where}: elevation {values[1]:g} must be between -90 and 90")
+    if len(values) == 3 and not 0.0 <= values[2] <= 1000.0:
+        raise StylizeError(f"{where}: intensity {values[2]:g} must be 0 to 1000")
+    return LightSpec(*values)
+
+
+def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """world_from_camera for a camera at ``eye`` looking at ``target`` (OpenGL: -z forward)."""
+    forward = target - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, forward)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, true_up, -forward, eye
+    return pose
+
+
+def view_up(spec: CameraSpec) -> np.ndarray:
+    """The world direction that is image-up for a camera (+z along the grazed face, else +y)."""
+    return np.array([0.0, 0.0, 1.0]) if spec.kind == "grazing" else np.array([0.0, 1.0, 0.0])
+
+
+def camera_pose(spec: CameraSpec, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, float]:
+    """(world_from_camera, distance to the far side of the bounds) for the bounds [lo, hi].
+
+    Depends on the mesh bounds only, never on the image size; with the fixed vertical field
+    of view and the image's aspect ratio this fixes every pixel's ray, so renders at two sizes
+    of the same aspect line up pixel for pixel.
+    """
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
+    if spec.kind == "grazing":
+        # Along the front (+z) face from its bottom edge toward its top edge: on the built-in
+        # plane, the paper's grazing view of a surface running to its horizon. Image-up is +z
+        # (the surface normal), so the horizon is horizontal.
+        length = max(float(hi[1] - lo[1]), 1e-6)
+        eye = np.array([centre[0], lo[1] + 0.02 * length, hi[2] + GRAZING_HEIGHT * length])
+        ahead = np.array([0.0, math.cos(GRAZING_PITCH), -math.sin(GRAZING_PITCH)])
+        pose = _look_at(eye, eye + ahead, view_up(spec))
+        return pose, float(np.linalg.norm(hi - eye)) + radius
+    if spec.kind == "front":
+        azimuth, elevation, distance = 0.0, 0.0, FRONT_DISTANCE
+    else:
+        azimuth, elevation, distance = spec.azimuth, spec.elevation, spec.distance
+    az, el = math.radians(azimuth), math.radians(elevation)
+    direction = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+    eye = centre + distance * radius * direction
+    pose = _look_at(eye, centre, view_up(spec))
+    return pose, (distance + 1.0) * radius
+
+
+def light_pose(light: LightSpec, world_from_camera: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """world_from_light for a pyrender DirectionalLight (it shines along its local -z).
+
+    The light's azimuth turns about the view's up direction ``up`` from the camera's back
+    (toward the viewer) and its elevation rises from the plane normal to ``up``, so a tilted
+    camera does not tilt the light.
+    """
+    az, el = math.radians(light.azimuth), math.radians(light.elevation)
+    right = world_from_camera[:3, 0]
+    back = np.cross(right, up)
+    toward = (math.cos(el) * (math.sin(az) * right + math.cos(az) * back) + math.sin(el) * up)
+    other = np.array([1.0, 0.0, 0.0]) if abs(toward[1]) > 0.99 else np.array([0.0, 1.0, 0.0])
+    return _look_at(np.zeros(3), -toward, other)
+
+
+@dataclass
+class MeshScene:
+    """A pyrender scene (mesh nodes, one camera node, one directional light node) and the
+    world-space triangles read from it."""
+
+    scene: object  # pyrender.Scene
+    mesh: MeshArrays
+    name: str
+    camera: CameraSpec
+    light: LightSpec
+
+    def view(self, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """(clip_from_world 4×4, eye position) for an image of ``size`` = (W, H)."""
+        node = self.scene.main_camera_node
+        world_from_camera = self.scene.get_pose(node)
+        clip_from_camera = node.camera.get_projection_matrix(*size)
+        return clip_from_camera @ np.linalg.inv(world_from_camera), world_from_camera[:3, 3]
+
+    def rays(self, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(forward, step_x, step_y): the unit viewing axis and the world image-plane steps of
+        one pixel along +x and +y (GL's, upward) at unit distance along it."""
+        node = self.scene.main_camera_node
+        world_from_camera = self.scene.get_pose(node)
+        projection = node.camera.get_projection_matrix(*size)
+        width, height = size
+        right, up, back = (world_from_camera[:3, i] for i in range(3))
+        # NDC spans 2 over the image; at unit depth x = ndc_x / P[0, 0], y = ndc_y / P[1, 1].
+        return (-back, right * (2.0 / (width * projection[0, 0])),
+                up * (2.0 / (height * projection[1, 1])))
+
+    def light_direction(self) -> tuple[np.ndarray, np.ndarray]:
+        """(unit direction toward the light, irradiance rgb at normal incidence)."""
+        node = next(iter(self.scene.directional_light_nodes))
+        pose = self.scene.get_pose(node)
+        toward = pose[:3, 2] / np.linalg.norm(pose[:3, 2])
+        light = node.light
+        return toward, np.asarray(light.color[:3], float) * float(light.intensity)
+
+
+def _reason(exc: Exception) -> str:
+    """One line for a loader's exception; bare messages (a KeyError's 'y') get the type."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return text if " " in text else f"{type(exc).__name__}: {text}".rstrip(": ")
+
+
+def _load_trimesh_scene(spec: str):
+    """A trimesh.Scene for a built-in name or a mesh file; MeshError names the problem."""
+    import trimesh
+
+    if spec in BUILTIN_SHAPES:
+        positions, normals, uvs, faces = builtin(spec)
+        mesh = trimesh.Trimesh(positions, faces, vertex_normals=normals, process=False,
+                               visual=trimesh.visual.TextureVisuals(uv=uvs))
+        return trimesh.Scene(mesh)
+    path = Path(spec)
+    if not path.exists():
+        raise MeshError(f"{spec}: no such file, and not a built-in mesh "
+                        f"({', '.join(BUILTIN_SHAPES)})")
+    if not path.is_file():
+        raise MeshError(f"{spec}: is not a file")
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise MeshError(f"{spec}: unsupported mesh format {path.suffix or '(none)'} "
+                        f"(use {', '.join(MESH_SUFFIXES)})")
+    if path.stat().st_size == 0:
+        raise MeshError(f"{spec}: the file is empty")
+    try:
+        loaded = trimesh.load(str(path), force="scene", process=False)
+    except Exception as exc:  # trimesh raises anything from ValueError to struct.error
+        raise MeshError(f"{spec}: cannot load the mesh ({_reason(exc)})") from None
+    # Point clouds and line paths have nothing to shade (and pyrender rejects them here).
+    others = [name for name, geometry in loaded.geometry.items()
+              if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0]
+    if len(others) == len(loaded.geometry):
+        raise MeshError(f"{spec}: the mesh has no triangles")
+    for name in others:
+        loaded.delete_geometry(name)
+    return loaded
+
+
+def mesh_arrays(scene) -> MeshArrays:
+    """World-space triangles of every visible triangle primitive of a pyrender scene.
+
+    Node poses are applied to positions (and their inverse transpose to normals). UVs come from
+    ``texcoord_0``; if any primitive lacks them, the whole mesh falls back to box-projected
+    UVs (:func:`stylize.mesh.geometry.box_projection`), so one parameterisation covers it.
+    """
+    pyrender = import_pyrender()
+    positions, normals, uvs, faces = [], [], [], []
+    offset = 0
+    for node in scene.mesh_nodes:
+        if not node.mesh.is_visible:
+            continue
+        pose = scene.get_pose(node)
+        normal_matrix = np.linalg.inv(pose[:3, :3]).T
+        for primitive in node.mesh.primitives:
+            if primitive.mode != pyrender.constants.GLTF.TRIANGLES:
+                continue
+            p = np.asarray(primitive.positions, np.float64)
+            idx = (np.arange(len(p)).reshape(-1, 3) if primitive.indices is None
+                   else np.asarray(primitive.indices, np.int64).reshape(-1, 3))
+            if len(p) == 0 or len(idx) == 0:
+                continue
+            n = primitive.normals
+            positions.append(p @ pose[:3, :3].T + pose[:3, 3])
+            normals.append(None if n is None else np.asarray(n, np.float64) @ normal_matrix.T)
+            uvs.append(None if primitive.texcoord_0 is None
+                       else np.asarray(primitive.texcoord_0, np.float64)[:, :2])
+            faces.append(idx + offset)
+            offset += len(p)
+    if not faces:
+        raise MeshError("the mesh has no triangles")
+    all_positions = np.concatenate(positions)
+    if not np.all(np.isfinite(all_positions)):
+        raise MeshError("the mesh has vertices that are not finite numbers")
+    if any(n is None for n in normals):
+        all_normals = None
+    else:
+        all_normals = np.concatenate(normals)
+    all_uvs = None if any(u is None for u in uvs) else np.concatenate(uvs)
+    return make_arrays(all_positions, all_normals, all_uvs, np.concatenate(faces))
+
+
+def load_scene(
+    spec: str,
+    camera: CameraSpec | str = "front",
+    light: LightSpec | None = None,
+) -> MeshScene:
+    """Load a mesh file or built-in (``plane``, ``sphere``, ``torus``, ``cube``) into a
+    pyrender scene with a camera and a light; :class:`MeshError` if it cannot be used."""
+    pyrender = import_pyrender()
+    if isinstance(camera, str):
+        camera = parse_camera(camera)
+    light = light or DEFAULT_LIGHTS[camera.kind]
+    loaded = _load_trimesh_scene(spec)
+    try:
+        scene = pyrender.Scene.from_trimesh_scene(loaded, bg_color=(0.0, 0.0, 0.0, 0.0))
+    except Exception as exc:
+        raise MeshError(f"{spec}: cannot use the mesh ({_reason(exc)})") from None
+    try:
+        arrays = mesh_arrays(scene)
+    except MeshError as exc:
+        raise MeshError(f"{spec}: {exc}") from None
+    lo, hi = arrays.bounds()
+    if not np.all(hi - lo >= 0) or float(np.max(hi - lo)) <= 0.0:
+        raise MeshError(f"{spec}: the mesh has no extent")
+    pose, far = camera_pose(camera, lo, hi)
+    # Depth range: far side of the bounds, and a near plane 1/20000 of it (24-bit depth keeps
+    # ~1e-3 relative precision at the far end, far below a pixel on any surface).
+    scene.add(pyrender.PerspectiveCamera(yfov=YFOV, znear=far / 20000.0, zfar=far * 1.01),
+              pose=pose, name="camera")
+    scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=light.intensity),
+              pose=light_pose(light, pose, view_up(camera)), name="light")
+    name = spec if spec in BUILTIN_SHAPES else Path(spec).name
+    return MeshScene(scene=scene, mesh=arrays, name=name, camera=camera, light=light)

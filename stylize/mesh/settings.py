@@ -1,0 +1,117 @@
+"""Settings of a mesh render: a preset's ``mesh`` section, then command-line values on top.
+
+The ``mesh`` object of a preset (``stylize.model`` keeps it as ``Preset.extra["mesh"]``) may set
+any of :data:`KEYS`; outputs store the settings they were made with there, so
+``stylize info out.png > p.json; stylize mesh plane --preset p.json -o again.png`` repeats a
+render, as ``stylize texture`` does with ``size``, ``uv`` and ``filter``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+from ..errors import PresetError, StylizeError
+from ..model import Preset, parse_size
+from .render import MAX_SPP, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
+from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
+
+DEFAULT_SIZE = (640, 480)
+SHADING_DEFAULTS = Shading(bump=0.0)
+"""Where the material defaults live (the bump always comes from the preset)."""
+KEYS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
+        "specular", "ambient", "slope_variance")
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    size: tuple[int, int]
+    camera: CameraSpec
+    light: LightSpec
+    filter: str
+    spp: int | None
+    shade: str
+    shading: Shading
+
+    def to_dict(self) -> dict:
+        """The preset ``mesh`` section that reproduces these settings."""
+        data = {
+            "size": list(self.size),
+            "camera": str(self.camera),
+            "light": f"{self.light.azimuth:g},{self.light.elevation:g},{self.light.intensity:g}",
+            "filter": self.filter,
+            "shade": self.shade,
+            "uv_scale": self.shading.uv_scale,
+            "roughness": self.shading.roughness,
+            "specular": self.shading.specular,
+            "ambient": self.shading.ambient,
+            "slope_variance": self.shading.slope_variance,
+        }
+        if self.spp is not None:
+            data["spp"] = self.spp
+        return data
+
+
+def _number(value, where: str, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise PresetError(f"{where}: expected a number, got {json.dumps(value)}")
+    if not low <= value <= high:
+        raise PresetError(f"{where}: {value:g} is out of range (allowed {low:g} to {high:g})")
+    return float(value)
+
+
+def _choice(value, where: str, choices) -> str:
+    if value not in choices:
+        raise PresetError(f"{where}: {json.dumps(value)} is not one of {', '.join(choices)}")
+    return value
+
+
+def resolve(preset: Preset, cli: dict, defaults: dict | None = None) -> MeshSettings:
+    """Settings from ``preset.extra["mesh"]`` overridden by the non-None values in ``cli``.
+
+    ``cli`` holds the command-line values under the names of :data:`KEYS` (strings as typed,
+    numbers as parsed); errors name the key, as ``mesh.KEY`` when it came from the preset.
+    ``defaults`` replaces built-in defaults (``compare`` starts from the grazing camera).
+    """
+    section = preset.extra.get("mesh", {})
+    unknown = set(section) - set(KEYS)
+    if unknown:
+        raise PresetError(f"mesh.{sorted(unknown)[0]}: unknown key (allowed: {', '.join(KEYS)})")
+    merged = {key: (cli[key], f"--{key.replace('_', '-')}") for key in KEYS
+              if cli.get(key) is not None}
+    for key, value in section.items():
+        merged.setdefault(key, (value, f"mesh.{key}"))
+
+    def get(key, default):
+        return merged.get(key, ((defaults or {}).get(key, default), key))
+
+    size, where = get("size", DEFAULT_SIZE)
+    size = size if isinstance(size, tuple) else parse_size(size, where)
+    camera, where = get("camera", "front")
+    camera = parse_camera(camera, where) if isinstance(camera, str) else camera
+    light, where = get("light", None)
+    light = DEFAULT_LIGHTS[camera.kind] if light is None else (
+        parse_light(light, where) if isinstance(light, str) else light)
+    filter_, where = get("filter", "analytic")
+    filter_ = _choice(filter_, where, MESH_FILTERS)
+    spp, where = get("spp", None)
+    if spp is not None:
+        if isinstance(spp, bool) or not isinstance(spp, int) or not 1 <= spp <= MAX_SPP:
+            raise PresetError(f"{where}: expected a whole number of samples 1 to {MAX_SPP}, "
+                              f"got {json.dumps(spp)}")
+    shade, where = get("shade", "lit")
+    shade = _choice(shade, where, SHADES)
+    numbers = {}
+    for key in ("uv_scale", "roughness", "specular", "ambient"):
+        value, where = get(key, getattr(SHADING_DEFAULTS, key))
+        numbers[key] = _number(value, where, *SHADING_RANGES[key])
+    slope_variance, where = get("slope_variance", True)
+    if not isinstance(slope_variance, bool):
+        raise PresetError(f"{where}: expected true or false, got {json.dumps(slope_variance)}")
+    if spp is not None and cli.get("filter") not in (None, "none"):
+        raise StylizeError("--spp renders the point-sampled reference: it cannot be combined "
+                           f"with --filter {cli['filter']}")
+    shading = Shading(bump=preset.bump, slope_variance=slope_variance, **numbers)
+    return MeshSettings(size=size, camera=camera, light=light, filter=filter_, spp=spp,
+                        shade=shade, shading=shading)

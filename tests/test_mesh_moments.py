@@ -1,0 +1,140 @@
+"""Brute-force checks of the slope-moment closed forms in :mod:`stylize.mesh.moments`.
+
+These formulas feed ``lcsn.glsl``'s ``LCSN_MOMENTS`` (filtered normal shading, past the paper),
+so they are checked like the engine's own (tests/test_gaussmath.py), by quadrature written
+independently of the module (``numpy.linalg``, explicit sums).
+
+Quadrature tolerance. ``E_P[f](x) = ∫ f(x + L z) φ(z) dz`` with ``L Lᵀ = Σ_P`` is summed on a
+uniform grid of step ``h`` over ``z ∈ [-8, 8]²``. The integrand is a polynomial of degree ≤ 2
+times a Gaussian in z whose smallest standard deviation is ``s_min`` (computed per case from
+the product of φ with ``g²``); the grid keeps ``h ≤ s_min / 4``, where the trapezoid rule's
+Poisson-summation error ``2 exp(-2π² s²/h²) (1 + 2πs/h)²`` is below 1e-130, and the ±8 box
+loses under ``2.4e-15`` of the mass. What remains is float64 rounding of ~10⁶ terms
+(≈ 20 ε relative): ``rtol = 1e-9`` leaves four orders of magnitude of margin.
+
+Simulation tolerance (stationary variance). Samples are taken 2 cells apart, farther than any
+kernel reaches (4σ = 0.32 cell), so they are independent; the bound is 4 standard errors of the
+sample mean plus 3% for the Poisson approximation of a jittered grid (MATH.md, "Far field").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from stylize import preset_from_dict
+from stylize.gaussmath import covariance
+from stylize.mesh.moments import (
+    filtered_slope_covariance,
+    slope_energy,
+    slope_second_moment,
+    stationary_slope_variance_unit,
+)
+from stylize.reference import evaluate
+
+CASES = [
+    # MATH.md's worked case: Σ1, μ1, λ1, footprint Σ2, point x.
+    (np.array([[0.02, 0.01], [0.01, 0.05]]), np.array([0.1, -0.05]), 1.3,
+     np.array([[0.03, -0.005], [-0.005, 0.01]]), np.array([0.2, 0.1])),
+    # Isotropic Gaussian, footprint a tenth of its size, off centre.
+    (np.eye(2) * 0.04, np.zeros(2), 0.7, np.eye(2) * 0.004, np.array([0.15, -0.1])),
+    # The hive's elongated spot, a footprint longer than it along another axis.
+    (covariance(0.6, 0.16, 0.05), np.array([0.02, 0.01]), -1.1,
+     covariance(-0.3, 0.2, 0.03), np.array([-0.1, 0.12])),
+]
+
+
+def _gradient(y: np.ndarray, amplitude, mean, cov) -> np.ndarray:
+    inverse = np.linalg.inv(cov)
+    e = y - mean
+    g = amplitude * np.exp(-0.5 * np.einsum("...i,ij,...j->...", e, inverse, e))
+    return -g[..., None] * (e @ inverse)
+
+
+def _quadrature_moments(amplitude, mean, cov, footprint, x):
+    """(E_P[∇g∇gᵀ], E_P[∇g]) by the trapezoid rule in the footprint's whitened coordinates."""
+    lower = np.linalg.cholesky(footprint)
+    # g² in z has precision Lᵀ (Σ/2)⁻¹ L; times φ's identity, the product's smallest std:
+    precision = np.eye(2) + lower.T @ np.linalg.inv(0.5 * cov) @ lower
+    s_min = 1.0 / math.sqrt(np.linalg.eigvalsh(precision).max())
+    step = min(s_min / 4.0, 0.02)
+    n = int(math.ceil(16.0 / step)) + 1
+    assert n <= 2401, "case too sharp for the test grid"
+    z = np.linspace(-8.0, 8.0, n)
+    h = z[1] - z[0]
+    zz = np.stack(np.meshgrid(z, z, indexing="ij"), -1)
+    weight = np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * h * h
+    gradient = _gradient(x + zz @ lower.T, amplitude, mean, cov)
+    second = np.einsum("ij,ija,ijb->ab", weight, gradient, gradient)
+    first = np.einsum("ij,ija->a", weight, gradient)
+    return second, first
+
+
+@pytest.mark.parametrize("cov, mean, amplitude, footprint, x", CASES)
+def test_second_moment_and_covariance_match_quadrature(cov, mean, amplitude, footprint, x):
+    second, first = _quadrature_moments(amplitude, mean, cov, footprint, x)
+    scale = np.abs(second).max()
+    closed = slope_second_moment(x, amplitude, mean, cov, footprint)
+    np.testing.assert_allclose(closed, second, rtol=1e-9, atol=1e-9 * scale)
+    hidden = filtered_slope_covariance(x, amplitude, mean, cov, footprint)
+    np.testing.assert_allclose(hidden, second - np.outer(first, first), rtol=1e-9,
+                               atol=1e-9 * scale)
+    # A covariance: symmetric, positive semi-definite (to rounding).
+    assert np.allclose(hidden, hidden.T, atol=1e-14 * scale)
+    assert np.linalg.eigvalsh(hidden).min() >= -1e-12 * scale
+
+
+def test_a_point_footprint_hides_nothing():
+    cov, mean, amplitude, _, x = CASES[0]
+    gradient = _gradient(x, amplitude, mean, cov)
+    second = slope_second_moment(x, amplitude, mean, cov, np.zeros((2, 2)))
+    np.testing.assert_allclose(second, np.outer(gradient, gradient), rtol=1e-13)
+    hidden = filtered_slope_covariance(x, amplitude, mean, cov, np.zeros((2, 2)))
+    assert np.abs(hidden).max() <= 1e-13 * np.abs(second).max()
+
+
+def test_a_wide_footprint_hides_the_spots_whole_slope_energy():
+    # Σ_P ≫ Σ: the footprint density is flat over the spot, k_P(y - x) ≈ k_P(0), so
+    # E_P[∇g∇gᵀ](x) → k_P(0) ∫∇g∇gᵀ and the mean slope → 0 (relative error O(|Σ|/|Σ_P|),
+    # here ~(0.16/10)² ≈ 3e-4): links the local form to the one the far field uses.
+    cov, mean, amplitude = CASES[2][:3]
+    footprint = np.eye(2) * 100.0
+    density_at_centre = 1.0 / (2 * math.pi * math.sqrt(np.linalg.det(footprint)))
+    hidden = filtered_slope_covariance(mean, amplitude, mean, cov, footprint)
+    np.testing.assert_allclose(hidden, density_at_centre * slope_energy(amplitude, cov),
+                               rtol=2e-3)
+
+
+@pytest.mark.parametrize("cov, amplitude", [(CASES[0][0], 1.3), (CASES[2][0], -1.1)])
+def test_slope_energy_matches_quadrature(cov, amplitude):
+    # ±8 standard deviations of g along its widest axis (g² is narrower), step a quarter of
+    # g²'s (covariance Σ/2) narrowest standard deviation.
+    eigenvalues = np.linalg.eigvalsh(cov)
+    step = math.sqrt(0.5 * eigenvalues.min()) / 4.0
+    half = 8.0 * math.sqrt(eigenvalues.max())
+    n = int(math.ceil(2 * half / step)) + 1
+    t = np.linspace(-half, half, n)
+    h = t[1] - t[0]
+    grid = np.stack(np.meshgrid(t, t, indexing="ij"), -1)
+    gradient = _gradient(grid, amplitude, np.zeros(2), cov)
+    energy = np.einsum("ija,ijb->ab", gradient, gradient) * h * h
+    np.testing.assert_allclose(slope_energy(amplitude, cov), energy, rtol=1e-9,
+                               atol=1e-9 * np.abs(energy).max())
+
+
+def test_stationary_slope_variance_matches_simulation():
+    preset = preset_from_dict({
+        "frequency": 1, "impulses_per_cell": 3, "density": 1.0, "jitter": 1.0,
+        "weights": [0.5, 1.5], "seed": 7, "rotation_randomness": 1.0,
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.08, 0.048], "angle": 0.4}],
+    })
+    rng = np.random.default_rng(1)
+    cells = np.stack(np.meshgrid(np.arange(200), np.arange(200)), -1).reshape(-1, 2)
+    points = 2.0 * cells + rng.random(cells.shape)
+    slope = evaluate(preset, points)["slope"]
+    per_axis = 0.5 * np.sum(slope * slope, axis=1)
+    predicted = preset.impulses_per_cell * preset.density * stationary_slope_variance_unit(preset)
+    error = 4.0 * per_axis.std() / math.sqrt(len(per_axis)) + 0.03 * predicted
+    assert abs(per_axis.mean() - predicted) < error

@@ -1,0 +1,242 @@
+"""The mesh shading pass on the GPU: filtering at grazing angles, the horizon, normals, frames.
+
+The grazing plane (the paper's hardest case, Figs. 2, 3 and 8) is rendered once per module by
+:func:`stylize.mesh.compare.compare`, the code behind ``stylize compare``: the reference with
+256 stratified samples per pixel (two independent halves, which also estimate its own noise),
+then ``none``, ``mipmap``, ``analytic`` with mean slopes and ``analytic`` with the slope
+variance. 64×48 pixels keep it fast on llvmpipe; the plane's 48 cells still run from ~20 pixels
+wide at the bottom to a fraction of a pixel at the horizon, through the engine's far field.
+
+Scene choices. ``filter_reach`` 4 is what ``stylize mesh`` uses by default. The bump is 0.004
+(slopes up to ~0.6) rather than the hive's 0.01 (up to ~1.45, 55°): the slope-variance lobe
+models the slopes inside a pixel as Gaussian (LEAN mapping), which steep sparse spots on a flat
+background are not; docs/readme/mesh.md shows the default bump too. The mipmap bake is 1024²,
+not the CLI's 2048², to save 4 s: at 64×48 it changes mipmap's RMSE by about 10% (measured),
+inside the margins below.
+
+Tolerances. A point sample's error is the spread of the signal inside the pixel footprint; an
+exact filter's would be only the reference's Monte Carlo noise, that spread / √256 at most
+(stratification does better), so the ideal albedo ratio is below 1/16: 0.25 leaves a factor 4
+for the far field and the footprint's linearisation. Lit shading is a non-linear function of the
+slope, so no filtered mean is exact; "much closer" is taken as at least twice as close.
+Against mipmap the claim is only "closer": 0.8 keeps a 25% margin. Each RMSE averages ~2000
+pixels, so its own sampling error is ~2% of it; the reference noise (estimated from the two
+halves) is also checked to be smaller than the gap between mipmap and analytic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from stylize import load_preset, preset_from_dict
+from stylize.images import write_image
+from stylize.mesh.compare import compare, figure
+from stylize.mesh.geometry import builtin
+from stylize.mesh.render import MeshRenderer, Shading
+from stylize.mesh.scene import LightSpec, load_scene
+from stylize.model import analytic_mean
+from stylize.reference import evaluate
+
+SIZE = (64, 48)
+SPP = 256
+GRAZING_SHADING = Shading(bump=0.004, uv_scale=4.0)
+
+
+@pytest.fixture(scope="module")
+def meshes(renderer):
+    with MeshRenderer(renderer, bake_size=1024) as mesh_renderer:
+        yield mesh_renderer
+
+
+@pytest.fixture(scope="module")
+def grazing(meshes):
+    preset = load_preset("hive", ["filter_reach=4"])
+    scene = load_scene("plane", "grazing")
+    return compare(meshes, scene, preset, SIZE, SPP, GRAZING_SHADING)
+
+
+def luminance(rgb: np.ndarray) -> np.ndarray:
+    return rgb @ np.array([0.2126, 0.7152, 0.0722])
+
+
+@pytest.mark.parametrize("shade, versus_none", [("albedo", 0.25), ("lit", 0.5)])
+def test_grazing_analytic_beats_none_and_mipmap(grazing, artifacts, shade, versus_none):
+    modes = grazing.metrics["modes"]
+    analytic = modes["analytic"][f"{shade}_rmse"]
+    assert analytic < versus_none * modes["none"][f"{shade}_rmse"], modes
+    assert analytic < 0.8 * modes["mipmap"][f"{shade}_rmse"], modes
+    # The reference's own noise is below every difference asserted here.
+    noise = grazing.metrics["reference_noise"][shade]
+    assert noise < modes["mipmap"][f"{shade}_rmse"] - analytic
+    # Most of the frame is the plane (the rest is sky above its far edge).
+    assert grazing.metrics["pixels_compared"] > 0.5 * SIZE[0] * SIZE[1]
+    write_image(artifacts / "mesh_grazing_compare.png", figure(grazing))
+
+
+def test_slope_variance_brings_grazing_lit_closer(grazing):
+    modes = grazing.metrics["modes"]
+    assert modes["analytic"]["lit_rmse"] < 0.8 * modes["analytic_mean_slopes"]["lit_rmse"]
+    # It only widens the specular lobe: albedo is the same filtered albedo.
+    assert modes["analytic"]["albedo_rmse"] == modes["analytic_mean_slopes"]["albedo_rmse"]
+
+
+def test_no_dark_horizon_band(meshes, grazing):
+    """Far-field handling on a mesh (paper Fig. 3): the rows nearest the horizon are the
+    analytic mean, not darker. Checked with the engine's default filter_reach (1.5), where the
+    far field covers the most rows, and with the mesh default (4)."""
+    scene = load_scene("plane", "grazing")
+    mask = grazing.mask
+    rows = np.nonzero(mask.all(axis=1))[0]
+    top, lower = rows[:4], rows[12:24]
+    reference = luminance(grazing.reference.albedo)
+    for reach in (1.5, 4.0):
+        preset = load_preset("hive", [f"filter_reach={reach}"])
+        expected = float(luminance(analytic_mean(preset)[1]))
+        result = meshes.render(scene, preset, SIZE, shading=GRAZING_SHADING)
+        albedo = luminance(result.albedo)
+        # 256 pixels whose residual contrast is < 15% of the mean (the far field scales it
+        # down): their mean is within 15%/√256 ≈ 1% of the truth; 3% allows for the far
+        # field's approximate contrast. A dark band (paper Fig. 3, top) is tens of percent.
+        horizon = float(albedo[top].mean())
+        assert abs(horizon - expected) < 0.03 * expected, (reach, horizon, expected)
+        assert abs(float(reference[top].mean()) - expected) < 0.03 * expected
+        # Converging: contrast falls toward the horizon instead of aliasing.
+        assert albedo[top].std() < 0.5 * albedo[lower].std()
+
+
+def _bump_preset(bump: float) -> dict:
+    """One isotropic Gaussian bump at the centre of each of 2×2 cells over the plane."""
+    return {
+        "frequency": 2, "impulses_per_cell": 1, "density": 1.0, "jitter": 0.0,
+        "weights": [1.0, 1.0], "seed": 1, "bump": bump, "color": [0.5, 0.5, 0.5],
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.12], "angle": 0.0}],
+    }
+
+
+def test_normals_are_unit_and_match_the_cpu_reference(meshes):
+    """Point-sampled normals of the front plane against stylize.reference through the frame
+    T = +x, B = -y (v down), N = +z: checks slopes, the uv chain rule, Eq. 9 and handedness."""
+    preset = preset_from_dict(_bump_preset(0.06) | {"jitter": 0.6, "density": 0.8})
+    scene = load_scene("plane", "front")
+    result = meshes.render(scene, preset, SIZE, filter="none", shading=Shading(bump=0.06))
+    covered = result.covered()
+    normal = result.normal[covered]
+    assert np.abs(np.linalg.norm(normal, axis=1) - 1).max() < 1e-5
+    uv = result.uv[covered].astype(np.float64)
+    slope = evaluate(preset, uv * preset.frequency)["slope"] * preset.frequency * 0.06
+    tangent = np.column_stack([-slope, np.ones(len(slope))])
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    world = tangent * [1.0, -1.0, 1.0]
+    # float32 noise against float64: slopes agree to ~1e-5 relative; uv read back as float32.
+    assert np.abs(normal - world).max() < 1e-3
+    # Not a flat plane: slopes reach ~0.6, normals tilt by ~30° somewhere.
+    assert normal[:, 2].min() < 0.9
+
+
+@pytest.mark.parametrize("azimuth, elevation, axis, sign", [
+    (90.0, 20.0, 0, 1.0),    # from the camera's right: +x = +u
+    (-90.0, 20.0, 0, -1.0),  # from its left: -u
+    (0.0, -60.0, 1, 1.0),    # from below the camera: -y = +v (v grows downward)
+])
+def test_a_bump_lit_from_a_side_brightens_the_side_facing_it(meshes, azimuth, elevation, axis,
+                                                             sign):
+    preset = preset_from_dict(_bump_preset(0.06))
+    scene = load_scene("plane", "front", LightSpec(azimuth, elevation))
+    shading = Shading(bump=0.06, specular=0.0, ambient=0.0)
+    result = meshes.render(scene, preset, (96, 96), filter="analytic", shading=shading)
+    lit = luminance(result.lit)
+    covered = result.covered()
+    # Offsets from the nearest bump centre (cells are 0.5 uv, centres at 0.25 and 0.75).
+    offset = (result.uv % 0.5) - 0.25
+    along, across = offset[..., axis], offset[..., 1 - axis]
+    near = covered & (np.abs(across) < 0.02)
+    facing = near & (sign * along > 0.02) & (sign * along < 0.08)
+    away = near & (sign * along < -0.02) & (sign * along > -0.08)
+    assert facing.sum() > 20 and away.sum() > 20
+    # Flank slopes reach α f max|∂h/∂p| = 0.06 · 2 · e^-½/0.12 ≈ 0.6 (31°): the facing flank's
+    # diffuse cosine rises and the far flank's falls by far more than 20% (the albedo, the
+    # Gaussian itself, is symmetric about the centre and cancels).
+    assert lit[facing].mean() > 1.2 * lit[away].mean()
+    tilt = result.normal[..., axis] * (1.0 if axis == 0 else -1.0)  # world +x = +u, -y = +v
+    assert np.all(sign * tilt[facing] > 0)
+
+
+def test_loaded_gltf_renders_like_the_builtin(meshes, tmp_path):
+    positions, normals, uvs, faces = builtin("torus")
+    path = tmp_path / "torus.glb"
+    trimesh.Trimesh(positions, faces, vertex_normals=normals, process=False,
+                    visual=trimesh.visual.TextureVisuals(uv=uvs)).export(path)
+    preset = load_preset("hive")
+    shading = Shading(bump=preset.bump, uv_scale=2.0)
+    images = []
+    for spec in ("torus", str(path)):
+        scene = load_scene(spec, "20,35,2.6")
+        images.append(meshes.render(scene, preset, SIZE, shading=shading))
+    builtin_result, gltf_result = images
+    assert np.array_equal(builtin_result.coverage, gltf_result.coverage)
+    assert builtin_result.coverage.mean() > 0.2
+    # glTF keeps float32 vertices (differences of a few ulps): the frames, hence the shading
+    # normals, agree to ~1e-5; the noise sees the same uv.
+    for name in ("normal", "albedo", "lit"):
+        difference = np.abs(getattr(builtin_result, name) - getattr(gltf_result, name)).max()
+        assert difference < 1e-4, name
+
+
+def test_renders_at_two_sizes_line_up(meshes):
+    # Front view of the plane: screen to plane is affine (constant depth), so the centre of a
+    # 2×2 block of the double-size render is exactly the single pixel's centre.
+    scene = load_scene("plane", "front")
+    preset = load_preset("hive")
+    small = meshes.render(scene, preset, SIZE, filter="none")
+    large = meshes.render(scene, preset, (2 * SIZE[0], 2 * SIZE[1]), filter="none")
+    blocks = large.uv.reshape(SIZE[1], 2, SIZE[0], 2, 2).mean(axis=(1, 3))
+    full = large.covered().reshape(SIZE[1], 2, SIZE[0], 2).all(axis=(1, 3)) & small.covered()
+    assert full.mean() > 0.3
+    assert np.abs(blocks[full] - small.uv[full]).max() < 1e-5
+
+
+def test_hidden_slope_covariance_matches_the_reference_on_isolated_spots(meshes):
+    """The LCSN_MOMENTS closed form on the GPU against the sample covariance of the
+    supersampled reference's point-sampled slopes. Spots here never overlap, where the
+    per-Gaussian sum is exact: a per-pixel sample covariance from 128 samples has ~12% relative
+    error, averaged over ~2000 pixels ~0.3%; 5% leaves room for the linearised footprint."""
+    sparse = preset_from_dict({
+        "frequency": 6, "impulses_per_cell": 1, "density": 1.0, "jitter": 0.4,
+        "weights": [1, 1], "seed": 3, "bump": 0.004, "color": [0.8, 0.6, 0.3],
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.07], "angle": 0.3}],
+    })
+    scene = load_scene("plane", "grazing")
+    spp = 128
+    reference = meshes.render(scene, sparse, SIZE, spp=spp, shading=GRAZING_SHADING)
+    analytic = meshes.render(scene, sparse, SIZE, shading=GRAZING_SHADING)
+    covered = reference.covered()
+    unbiased = spp / (spp - 1)
+
+    def trace(covariance):
+        return covariance[..., 0] + covariance[..., 2]
+
+    ref_trace = unbiased * trace(reference.slope_covariance)[covered]
+    gpu_trace = trace(analytic.slope_covariance)[covered]
+    assert abs(gpu_trace.mean() - ref_trace.mean()) < 0.05 * ref_trace.mean()
+    assert np.corrcoef(gpu_trace, ref_trace)[0, 1] > 0.9
+    slope_error = np.sqrt(np.mean((analytic.slope - reference.slope)[covered] ** 2))
+    assert slope_error < 0.15 * np.sqrt(np.mean(reference.slope[covered] ** 2))
+
+
+def test_a_mesh_without_uvs_renders_with_box_projection(meshes, tmp_path):
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(subdivisions=3).export(path)
+    scene = load_scene(str(path), "front")
+    assert scene.mesh.uv_source == "box"
+    preset = load_preset("hive")
+    result = meshes.render(scene, preset, SIZE)
+    covered = result.covered()
+    assert covered.mean() > 0.15
+    albedo = luminance(result.albedo)[covered]
+    assert np.all(np.isfinite(albedo))
+    expected = float(luminance(analytic_mean(preset)[1]))
+    # ~12 cells across: a few hundred pixels average the noise to within ~25% of its mean.
+    assert abs(albedo.mean() - expected) < 0.25 * expected
+    assert albedo.std() > 0.1 * expected
