@@ -1,0 +1,104 @@
+// Shared helpers: talking to the server, showing errors and status, colour conversions.
+
+export const clientId = (crypto.randomUUID ? crypto.randomUUID()
+  : String(Math.random()).slice(2)).slice(0, 32);
+
+const errorBox = document.getElementById("error");
+const errorText = document.getElementById("error-text");
+let errorTimer = null;
+
+// Every failure ends up here: the page shows it and stays usable.
+export function showError(message) {
+  errorText.textContent = String(message);
+  errorBox.hidden = false;
+  clearTimeout(errorTimer);
+  errorTimer = setTimeout(clearError, 12000);
+}
+
+export function clearError() {
+  errorBox.hidden = true;
+}
+
+document.getElementById("error-close").addEventListener("click", clearError);
+
+export function setStatus(id, text, cls) {
+  const el = document.getElementById(id);
+  el.textContent = text;
+  if (cls !== undefined) el.className = "pill " + cls;
+}
+
+// The server answers every error with JSON {"error": "..."}; anything else is a network error.
+async function errorOf(response) {
+  try {
+    const body = await response.json();
+    if (body && body.error) return body.error;
+  } catch (_) { /* not JSON: fall through */ }
+  return `${response.status} ${response.statusText}`;
+}
+
+export class HttpError extends Error {
+  constructor(status, message) { super(message); this.status = status; }
+}
+
+export async function getJSON(url) {
+  const response = await fetch(url);
+  if (!response.ok) throw new HttpError(response.status, await errorOf(response));
+  return response.json();
+}
+
+export async function postJSON(url, body, headers = {}) {
+  const response = await fetch(url, {
+    method: "POST",
+    headers: { "Content-Type": "application/json", ...headers },
+    body: JSON.stringify(body),
+  });
+  if (!response.ok) throw new HttpError(response.status, await errorOf(response));
+  return response;
+}
+
+export async function postForm(url, form, headers = {}) {
+  const response = await fetch(url, { method: "POST", body: form, headers });
+  if (!response.ok) throw new HttpError(response.status, await errorOf(response));
+  return response;
+}
+
+export function download(blob, filename) {
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = filename;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+}
+
+// IEC 61966-2-1: presets hold linear RGB, colour pickers speak sRGB hex.
+export function linearToSrgb(x) {
+  const c = Math.min(1, Math.max(0, x));
+  return c <= 0.0031308 ? 12.92 * c : 1.055 * Math.pow(c, 1 / 2.4) - 0.055;
+}
+
+export function srgbToLinear(x) {
+  return x <= 0.04045 ? x / 12.92 : Math.pow((x + 0.055) / 1.055, 2.4);
+}
+
+export function linearToHex(rgb) {
+  return "#" + rgb.map((v) => Math.round(linearToSrgb(v) * 255).toString(16).padStart(2, "0")).join("");
+}
+
+export function hexToLinear(hex) {
+  const n = parseInt(hex.slice(1), 16);
+  return [(n >> 16) & 255, (n >> 8) & 255, n & 255].map((v) => +srgbToLinear(v / 255).toFixed(4));
+}
+
+// (w, h) scaled down, keeping the aspect, to at most maxPixels: the server's frame limit.
+export function fitPixels(w, h, maxPixels) {
+  if (w * h <= maxPixels) return [w, h];
+  const k = Math.sqrt(maxPixels / (w * h));
+  return [Math.floor(w * k), Math.floor(h * k)];
+}
+
+export function clone(value) {
+  return JSON.parse(JSON.stringify(value));
+}

@@ -1,0 +1,114 @@
+// Start-up: ask the server what it offers, build the tabs it supports, open on a result.
+
+import { getJSON, setStatus, showError } from "./api.js";
+import { Editor, newDocument } from "./editor.js";
+import { PhotoTab } from "./photo.js";
+import { LiveTab, MeshTab } from "./scene.js";
+import { Stream } from "./stream.js";
+import { TextureTab } from "./texture.js";
+
+const DEFAULT_TEXTURE = "hive";
+const DEFAULT_PHOTO = "painterly";
+const DEFAULT_LIVE = "stipple";
+
+async function start() {
+  const [health, presets, samples] = await Promise.all([
+    getJSON("/healthz"), getJSON("/api/presets"), getJSON("/api/samples"),
+  ]);
+  const gl = health.gl ? health.gl.renderer : `unavailable: ${health.gl_error}`;
+  setStatus("status-gl", `GL ${gl}`);
+  if (health.gl_error) showError(`the server has no OpenGL: ${health.gl_error}`);
+  if (!presets.length) throw new Error("the server has no presets");
+
+  const editor = new Editor(presets);
+  const byName = (name) => presets.find((p) => p.name === name);
+  const photoPresets = presets.filter((p) => p.kind === "photo");
+  const tabs = {};
+
+  const stream = new Stream({
+    // Frames say which kind of request they answer; each kind belongs to one tab.
+    onFrame: (header, bitmap) => {
+      const tab = tabs[header.kind];
+      if (tab) tab.view.onFrame(header, bitmap); else bitmap.close();
+    },
+    onError: (message) => {
+      showError(message.error);
+      if (tabs.live) tabs.live.view.onError();
+    },
+  });
+  const texturePreset = byName(DEFAULT_TEXTURE) || presets[0];
+  tabs.texture = {
+    view: new TextureTab({ editor, stream, limits: health.limits }),
+    doc: newDocument(texturePreset.data, texturePreset.name),
+    // Photo presets render as textures too, but their gallery pictures are photos: listed
+    // in the photo tab only, unless there is no photo tab.
+    filter: health.features.photo ? (p) => p.kind !== "photo" : () => true,
+  };
+  // A tab is offered only when the server has its feature: no dead buttons. Any preset
+  // stylizes a photo; the gallery shows the ones made for photos when there are some.
+  if (health.features.photo) {
+    const photoPreset = byName(DEFAULT_PHOTO) || photoPresets[0] || texturePreset;
+    tabs.photo = {
+      view: new PhotoTab({ editor, samples, limits: health.limits }),
+      doc: newDocument(photoPreset.data, photoPreset.name),
+      filter: photoPresets.length ? (p) => p.kind === "photo" : () => true,
+    };
+    document.getElementById("tab-photo").hidden = false;
+  }
+
+  if (health.features.mesh) {
+    tabs.mesh = {
+      view: new MeshTab({ editor, stream, limits: health.limits }),
+      doc: newDocument(texturePreset.data, texturePreset.name),
+      filter: tabs.texture.filter,
+    };
+    document.getElementById("tab-mesh").hidden = false;
+  }
+  if (health.features.live) {
+    const livePreset = byName(DEFAULT_LIVE) || photoPresets[0] || texturePreset;
+    tabs.live = {
+      view: new LiveTab({ editor, stream, limits: health.limits }),
+      doc: newDocument(livePreset.data, livePreset.name),
+      filter: photoPresets.length ? (p) => p.kind === "photo" : () => true,
+    };
+    document.getElementById("tab-live").hidden = false;
+  }
+
+  // The address names the tab and optionally a bundled preset: #texture, #photo/stipple.
+  const [wantedTab, wantedPreset] = location.hash.slice(1).split("/");
+  const linked = wantedPreset && byName(decodeURIComponent(wantedPreset));
+  if (tabs[wantedTab] && linked && tabs[wantedTab].filter(linked)) {
+    tabs[wantedTab].doc = newDocument(linked.data, linked.name);
+  }
+
+  let current = null;
+  const select = (name) => {
+    if (!tabs[name] || name === current) return;
+    if (current) tabs[current].view.deactivate();
+    current = name;
+    for (const button of document.querySelectorAll("#tabs button")) {
+      button.setAttribute("aria-selected", String(button.dataset.tab === name));
+    }
+    for (const view of document.querySelectorAll(".view")) view.hidden = view.dataset.view !== name;
+    editor.setDocument(tabs[name].doc, tabs[name].filter);
+    tabs[name].view.activate();
+    document.body.dataset.tab = name;
+    if (location.hash.split("/")[0] !== "#" + name) history.replaceState(null, "", "#" + name);
+  };
+  editor.onChange((doc, final) => {
+    if (current && tabs[current].doc === doc) tabs[current].view.presetChanged(final);
+  });
+  for (const button of document.querySelectorAll("#tabs button")) {
+    button.addEventListener("click", () => select(button.dataset.tab));
+  }
+  window.addEventListener("hashchange", () => select(location.hash.slice(1).split("/")[0]));
+  select(tabs[wantedTab] ? wantedTab : (tabs.photo ? "photo" : "texture"));
+  document.body.dataset.ready = "true";
+}
+
+window.addEventListener("error", (e) => showError(e.message));
+window.addEventListener("unhandledrejection", (e) => showError(e.reason && e.reason.message || e.reason));
+start().catch((err) => {
+  showError(`cannot start: ${err.message}`);
+  document.body.dataset.ready = "error";
+});

@@ -1,0 +1,202 @@
+// The mesh and live tabs: frames of a built-in mesh from the stream. Mesh: the spot noise
+// on the surface, one panel per filter mode, orbited by dragging. Live: the mesh turning,
+// each frame post-processed through the framebuffer API, as fast as frames come back.
+
+import { fitPixels, setStatus } from "./api.js";
+
+const ORBIT = { azimuth: 30, elevation: 20, distance: 2.8 };
+
+// A canvas that shows the newest frame, fitted to the stage.
+class FrameView {
+  constructor(canvasId, stageId) {
+    this.canvas = document.getElementById(canvasId);
+    this.stage = document.getElementById(stageId);
+    this.nextId = 1;
+    this.shownId = 0;
+    this.bitmap = null;
+    this.active = false;
+    new ResizeObserver(() => { if (this.active) { this.fit(); this.paint(); this.request(); } }).observe(this.stage);
+  }
+
+  fit() {
+    const dpr = Math.min(2, window.devicePixelRatio || 1);
+    this.canvas.width = Math.max(1, Math.round(this.stage.clientWidth * dpr));
+    this.canvas.height = Math.max(1, Math.round(this.stage.clientHeight * dpr));
+  }
+
+  accept(header, bitmap) {
+    if (header.id < this.shownId) { bitmap.close(); return false; }
+    this.shownId = header.id;
+    if (this.bitmap) this.bitmap.close();
+    this.bitmap = bitmap;
+    this.header = header;
+    setStatus("status-render", `${header.render_ms.toFixed(1)} ms`);
+    this.canvas.dataset.frameId = String(header.id);
+    this.paint();
+    return true;
+  }
+
+  paint() {
+    const ctx = this.canvas.getContext("2d");
+    ctx.fillStyle = "#000";
+    ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
+    if (!this.bitmap) return null;
+    const k = Math.min(this.canvas.width / this.bitmap.width, this.canvas.height / this.bitmap.height);
+    const w = this.bitmap.width * k, h = this.bitmap.height * k;
+    const x = (this.canvas.width - w) / 2, y = (this.canvas.height - h) / 2;
+    ctx.imageSmoothingEnabled = true;
+    ctx.drawImage(this.bitmap, x, y, w, h);
+    return { ctx, x, y, w, h };
+  }
+
+  activate() { this.active = true; this.fit(); this.paint(); this.request(); }
+  deactivate() { this.active = false; }
+  presetChanged() { this.request(); }
+}
+
+export class MeshTab extends FrameView {
+  constructor({ editor, stream, limits }) {
+    super("mesh-canvas", "mesh-stage");
+    this.editor = editor;
+    this.stream = stream;
+    this.maxPixels = limits.max_stream_pixels;
+    this.orbit = { ...ORBIT };
+    this.scheduled = false;
+    this.bind();
+  }
+
+  filters() {
+    return [...document.querySelectorAll(".mesh-filter")].filter((c) => c.checked).map((c) => c.value);
+  }
+
+  // While dragging: half resolution now, the full frame once the mouse rests.
+  request(interactive = false) {
+    if (!this.active) return;
+    clearTimeout(this.refine);
+    if (interactive) this.refine = setTimeout(() => this.request(false), 300);
+    this.scale = interactive ? 0.5 : 1;
+    if (this.scheduled) return;
+    this.scheduled = true;
+    requestAnimationFrame(() => { this.scheduled = false; this.send(this.scale); });
+  }
+
+  send(scale) {
+    const filters = this.filters();
+    if (!filters.length) return;
+    // Panels in 4:3 (the mesh pass's camera frames a 40° vertical view), as wide as fits.
+    const height = Math.min(this.canvas.height, Math.round(this.canvas.width / filters.length * 0.75));
+    const [w, h] = fitPixels(Math.round(this.canvas.width * scale), Math.round(height * scale), this.maxPixels);
+    const grazing = document.getElementById("mesh-camera").value === "grazing";
+    const o = this.orbit;
+    this.stream.send({
+      type: "mesh", id: this.nextId++, preset: this.editor.preset,
+      mesh: grazing ? "plane" : document.getElementById("mesh-shape").value,
+      camera: grazing ? "grazing" : [o.azimuth, o.elevation, o.distance],
+      filters, shade: document.getElementById("mesh-shade").value, size: [w, h],
+      uv_scale: +document.getElementById("mesh-uv").value,
+    });
+  }
+
+  onFrame(header, bitmap) {
+    if (!this.accept(header, bitmap)) return;
+    Object.assign(this.canvas.dataset, {
+      filters: header.filters.join(","), camera: header.camera, frameSize: `${header.width}x${header.height}`,
+    });
+  }
+
+  paint() {
+    const drawn = super.paint();
+    if (!drawn || !this.header) return drawn;
+    // Label each panel with its filter mode.
+    const { ctx, x, y, w } = drawn;
+    const panels = this.header.filters;
+    ctx.font = `${Math.round(12 * Math.min(2, window.devicePixelRatio || 1))}px sans-serif`;
+    panels.forEach((name, i) => {
+      const px = x + (i * w) / panels.length;
+      ctx.fillStyle = "rgba(0,0,0,0.6)";
+      ctx.fillRect(px + 6, y + 6, ctx.measureText(name).width + 12, 20);
+      ctx.fillStyle = "#e0a040";
+      ctx.fillText(name, px + 12, y + 21);
+    });
+    return drawn;
+  }
+
+  bind() {
+    let drag = null;
+    this.canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; this.canvas.setPointerCapture(e.pointerId); });
+    this.canvas.addEventListener("pointermove", (e) => {
+      if (!drag) return;
+      this.orbit.azimuth -= (e.clientX - drag[0]) * 0.5;
+      this.orbit.elevation = Math.max(-85, Math.min(85, this.orbit.elevation + (e.clientY - drag[1]) * 0.5));
+      drag = [e.clientX, e.clientY];
+      document.getElementById("mesh-camera").value = "orbit";
+      this.request(true);
+    });
+    const end = () => { drag = null; };
+    this.canvas.addEventListener("pointerup", end);
+    this.canvas.addEventListener("pointercancel", end);
+    this.canvas.addEventListener("wheel", (e) => {
+      e.preventDefault();
+      this.orbit.distance = Math.max(1.2, Math.min(12, this.orbit.distance * Math.exp(e.deltaY * 0.001)));
+      this.request(true);
+    }, { passive: false });
+    for (const el of document.querySelectorAll("#view-mesh select, .mesh-filter")) {
+      el.addEventListener("change", () => this.request());
+    }
+    // The grazing camera looks along the built-in plane: no other mesh to choose then.
+    const camera = document.getElementById("mesh-camera");
+    camera.addEventListener("change", () => {
+      document.getElementById("mesh-shape").disabled = camera.value === "grazing";
+    });
+    document.getElementById("mesh-reset").addEventListener("click", () => { this.orbit = { ...ORBIT }; this.request(); });
+  }
+}
+
+export class LiveTab extends FrameView {
+  constructor({ editor, stream, limits }) {
+    super("live-canvas", "live-stage");
+    this.editor = editor;
+    this.stream = stream;
+    this.maxPixels = limits.max_stream_pixels;
+    this.azimuth = 0;
+    this.last = 0;
+    this.inFlight = false;
+    for (const id of ["live-play", "live-scale", "live-shape"]) {
+      document.getElementById(id).addEventListener("change", () => this.request());
+    }
+  }
+
+  // One frame in flight: the next is asked for when one arrives, so the rate is whatever
+  // the renderer sustains and nothing queues.
+  request() {
+    const now = performance.now();
+    // A frame lost with a dropped connection must not stop the loop for good.
+    if (!this.active || (this.inFlight && now - this.sentAt < 15000)) return;
+    this.sentAt = now;
+    if (document.getElementById("live-play").checked && this.last) {
+      this.azimuth = (this.azimuth + (+document.getElementById("live-speed").value) * Math.min(0.5, (now - this.last) / 1000)) % 360;
+    }
+    this.last = now;
+    const scale = +document.getElementById("live-scale").value;
+    const [w, h] = fitPixels(Math.max(16, Math.round(this.canvas.width * scale)),
+      Math.max(16, Math.round(this.canvas.height * scale)), this.maxPixels);
+    this.inFlight = true;
+    this.stream.send({
+      type: "live", id: this.nextId++, preset: this.editor.preset,
+      mesh: document.getElementById("live-shape").value, azimuth: this.azimuth, size: [w, h],
+      quality: 80,
+    });
+  }
+
+  onFrame(header, bitmap) {
+    this.inFlight = false;
+    this.accept(header, bitmap);
+    if (this.active && document.getElementById("live-play").checked) this.request();
+  }
+
+  onError() { this.inFlight = false; }
+
+  presetChanged() { if (!this.inFlight) this.request(); }
+
+  deactivate() { super.deactivate(); this.last = 0; }
+}
