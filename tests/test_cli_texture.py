@@ -157,3 +157,23 @@ def test_python_api_example_from_the_readme():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+def test_gallery_renders_every_texture_preset_and_a_sheet(tmp_path):
+    from stylize.commands.gallery import texture_presets
+
+    stylize("gallery", str(tmp_path), "--size", "32", "--no-photos")
+    names = texture_presets()
+    assert FIG6 <= set(names)
+    for name in names:
+        image = read_image(tmp_path / f"{name}.png").pixels
+        assert image.shape == (32, 32, 3)
+        assert image.std() > 0.005, name  # a pattern, not a flat colour
+    sheet = read_image(tmp_path / "gallery.png").pixels
+    assert sheet.shape[1] == 4 * 32
+
+
+def test_gallery_names_a_missing_sample_photo(tmp_path):
+    result = stylize("gallery", str(tmp_path), "--size", "16", "--photo", "nope.jpg",
+                     check=False)
+    assert result.returncode == 2 and "bundled: " in result.stderr

@@ -18,9 +18,14 @@ from ..renderer import Renderer
 def register(subparsers) -> None:
     p = subparsers.add_parser("gallery", help="render every bundled preset into a folder",
                               description="Writes OUT/NAME.png for every bundled texture "
-                                          "preset and OUT/gallery.png, a labelled contact sheet.")
+                                          "preset, OUT/gallery.png (a labelled contact sheet), "
+                                          "and OUT/photo/NAME.png: every photo preset on a "
+                                          "bundled photograph.")
     p.add_argument("output", metavar="OUT", help="folder (made if missing)")
     p.add_argument("--size", type=int, default=512, help="side of each render (default 512)")
+    p.add_argument("--photo", default="chelsea.jpg",
+                   help="bundled sample photograph for the photo presets (default chelsea.jpg)")
+    p.add_argument("--no-photos", action="store_true", help="texture presets only")
     p.set_defaults(run=run)
 
 
@@ -70,4 +75,35 @@ def run(args) -> int:
     write_image(out / "gallery.png", contact_sheet(tiles))
     print(f"wrote {len(names)} presets and the contact sheet to {out}/ "
           f"(open {out / 'gallery.png'})", file=sys.stderr)
+    if not args.no_photos:
+        render_photo_presets(out / "photo", args.photo, args.size)
     return 0
+
+
+def render_photo_presets(out: Path, photo_name: str, longest: int) -> None:
+    """Every photo preset on one of the photographs the web app ships (so a wheel has it)."""
+    from importlib import resources
+
+    from ..images import read_image
+    from ..photo import photo_preset_names, stylize_photo
+
+    samples = resources.files("stylize.app") / "static" / "samples"
+    source = samples / photo_name
+    if not source.is_file():
+        available = sorted(p.name for p in samples.iterdir() if p.name.endswith(".jpg"))
+        raise StylizeError(f"--photo: no bundled photograph {photo_name!r} "
+                           f"(bundled: {', '.join(available)})")
+    with resources.as_file(source) as path:
+        rgb = read_image(path).rgb()
+    height, width = rgb.shape[:2]
+    factor = min(1.0, longest / max(width, height))
+    size = (max(1, round(width * factor)), max(1, round(height * factor)))
+    out.mkdir(parents=True, exist_ok=True)
+    names = photo_preset_names()
+    with Renderer() as renderer, Progress("photo presets", len(names)) as bar:
+        for index, name in enumerate(names, start=1):
+            preset = load_preset(name)
+            result = stylize_photo(renderer, rgb, preset, size=size)
+            write_image(out / f"{name}.png", result, params=preset.to_dict())
+            bar.update(index)
+    print(f"wrote {len(names)} photo presets on {photo_name} to {out}/", file=sys.stderr)
