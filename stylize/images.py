@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,7 +17,8 @@ import numpy as np
 import OpenImageIO as oiio
 
 from . import __version__
-from .errors import ImageError
+from .errors import ImageError, StylizeError
+from .files import reserve_temporary
 from .limits import MAX_PIXELS
 
 PARAMS_ATTRIBUTE = "stylize:params"
@@ -147,22 +147,6 @@ def read_params(path: str | os.PathLike) -> dict:
     raise ImageError(f"{path}: no stylize parameters in the metadata")
 
 
-def _reserve_temporary(folder: Path, stem: str, ext: str) -> str:
-    """Create an empty, uniquely named file beside the target, with the permissions a plain
-    ``open`` would give (0666 less the umask; mkstemp's 0600 would survive the rename)."""
-    for _ in range(100):
-        name = folder / f".{stem}.{secrets.token_hex(4)}{ext}"
-        try:
-            os.close(os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            return str(name)
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise ImageError(f"{folder / (stem + ext)}: cannot write "
-                             f"({exc.strerror or exc})") from None
-    raise ImageError(f"{folder / (stem + ext)}: cannot create a temporary file")
-
-
 def write_image(
     path: str | os.PathLike,
     pixels: np.ndarray,
@@ -214,7 +198,10 @@ def write_image(
     if ext in (".jpg", ".jpeg", ".webp"):
         spec.attribute("Compression", "jpeg:95" if ext != ".webp" else "webp:95")
 
-    temp = _reserve_temporary(folder, path.stem, ext)
+    try:
+        temp = str(reserve_temporary(folder, path.stem, ext))
+    except StylizeError as exc:
+        raise ImageError(str(exc)) from None
     try:
         out = oiio.ImageOutput.create(temp)
         if out is None or not out.open(temp, spec):

@@ -151,17 +151,19 @@ def _number(value, where: str) -> float:
     return float(value)
 
 
-def _ranged(value, where: str, low: float, high: float) -> float:
+def ranged_number(value, where: str, low: float, high: float) -> float:
+    """``value`` as a float in [low, high]; the error names the field ``where``."""
     number = _number(value, where)
     if not low <= number <= high:
         raise PresetError(f"{where}: {number:g} is out of range (allowed {low:g} to {high:g})")
     return number
 
 
-def _vector(value, where: str, length: int, low: float, high: float) -> tuple[float, ...]:
+def ranged_vector(value, where: str, length: int, low: float, high: float) -> tuple[float, ...]:
+    """A list of ``length`` numbers in [low, high]; errors name the element (``where.i``)."""
     if not isinstance(value, list | tuple) or len(value) != length:
         raise PresetError(f"{where}: expected a list of {length} numbers")
-    return tuple(_ranged(v, f"{where}.{i}", low, high) for i, v in enumerate(value))
+    return tuple(ranged_number(v, f"{where}.{i}", low, high) for i, v in enumerate(value))
 
 
 def _integer(value, where: str, low: int, high: int) -> int:
@@ -187,11 +189,12 @@ def _gaussian(data, where: str) -> Gaussian:
     limits = _GAUSSIAN_LIMITS
     color = data.get("color")
     return Gaussian(
-        amplitude=_ranged(data["amplitude"], f"{where}.amplitude", *limits["amplitude"]),
-        offset=_vector(data["offset"], f"{where}.offset", 2, *limits["offset"]),
-        scale=_vector(data["scale"], f"{where}.scale", 2, *limits["scale"]),
-        angle=_ranged(data["angle"], f"{where}.angle", *limits["angle"]),
-        color=None if color is None else _vector(color, f"{where}.color", 3, *limits["color"]),
+        amplitude=ranged_number(data["amplitude"], f"{where}.amplitude", *limits["amplitude"]),
+        offset=ranged_vector(data["offset"], f"{where}.offset", 2, *limits["offset"]),
+        scale=ranged_vector(data["scale"], f"{where}.scale", 2, *limits["scale"]),
+        angle=ranged_number(data["angle"], f"{where}.angle", *limits["angle"]),
+        color=(None if color is None
+               else ranged_vector(color, f"{where}.color", 3, *limits["color"])),
     )
 
 
@@ -227,17 +230,22 @@ def parse_uv(value, where: str = "uv") -> tuple[float, float, float, float]:
             value = [float(v) for v in value.split(",")]
         except ValueError:
             raise PresetError(f"{where}: expected U0,V0,U1,V1, got {value!r}") from None
-    uv = _vector(value, where, 4, -1e7, 1e7)
+    uv = ranged_vector(value, where, 4, -1e7, 1e7)
     if uv[0] == uv[2] or uv[1] == uv[3]:
         raise PresetError(f"{where}: the range is empty ({uv[0]:g},{uv[1]:g} to "
                           f"{uv[2]:g},{uv[3]:g})")
     return uv
 
 
-def parse_filter(value, where: str = "filter") -> str:
-    if value not in FILTERS:
-        raise PresetError(f"{where}: {json.dumps(value)} is not one of {', '.join(FILTERS)}")
+def choice(value, where: str, choices) -> str:
+    """``value`` if it is one of ``choices``; the error names the field and lists them."""
+    if value not in choices:
+        raise PresetError(f"{where}: {json.dumps(value)} is not one of {', '.join(choices)}")
     return value
+
+
+def parse_filter(value, where: str = "filter") -> str:
+    return choice(value, where, FILTERS)
 
 
 def preset_from_dict(data, name: str = "custom") -> Preset:
@@ -254,14 +262,14 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
                 raise PresetError(f"{key}: missing")
             values[key] = default
         else:
-            values[key] = _ranged(data[key], key, low, high)
+            values[key] = ranged_number(data[key], key, low, high)
     for key in ("impulses_per_cell", "weights", "seed", "kernel"):
         if key not in data:
             raise PresetError(f"{key}: missing")
     values["impulses_per_cell"] = _integer(
         data["impulses_per_cell"], "impulses_per_cell", 1, MAX_IMPULSES_PER_CELL
     )
-    weights = _vector(data["weights"], "weights", 2, *_WEIGHT_LIMITS)
+    weights = ranged_vector(data["weights"], "weights", 2, *_WEIGHT_LIMITS)
     if weights[0] > weights[1]:
         raise PresetError(f"weights: min {weights[0]:g} is above max {weights[1]:g}")
     values["weights"] = weights
@@ -270,14 +278,11 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
     if not isinstance(kernel, list) or not 1 <= len(kernel) <= MAX_GAUSSIANS:
         raise PresetError(f"kernel: expected a list of 1 to {MAX_GAUSSIANS} Gaussians")
     values["kernel"] = tuple(_gaussian(g, f"kernel.{i}") for i, g in enumerate(kernel))
-    mode = data.get("rotation_mode", "constant")
-    if mode not in ROTATION_MODES:
-        raise PresetError(f"rotation_mode: {json.dumps(mode)} is not one of "
-                          f"{', '.join(ROTATION_MODES)}")
-    values["rotation_mode"] = mode
+    values["rotation_mode"] = choice(data.get("rotation_mode", "constant"), "rotation_mode",
+                                     ROTATION_MODES)
     for key in ("background", "color"):
         if key in data:
-            values[key] = _vector(data[key], key, 3, *_COLOR_LIMITS)
+            values[key] = ranged_vector(data[key], key, 3, *_COLOR_LIMITS)
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise PresetError(f"{key}: expected text")

@@ -6,10 +6,10 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 from ..errors import StylizeError
+from ..files import write_text_atomic
 from ..progress import Progress
 from ._common import check_output
 from .mesh import add_mesh_arguments, load_inputs
@@ -32,24 +32,6 @@ def register(subparsers) -> None:
     p.add_argument("--json", metavar="FILE",
                    help="where the metrics go (default: OUT with a .json suffix)")
     p.set_defaults(run=run)
-
-
-def _write_json(path: Path, data: dict) -> None:
-    """Write beside the target and rename into place: no partial file on failure."""
-    fd, temp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            json.dump(data, handle, indent=2, sort_keys=True)
-            handle.write("\n")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
-        os.replace(temp, path)
-    except OSError as exc:
-        raise StylizeError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        if os.path.exists(temp):
-            os.unlink(temp)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     picture = figure(comparison, background=BACKGROUND)
     metrics = comparison.metrics
     write_image(out, picture, ["R", "G", "B"], {"stylize:compare": metrics["modes"]})
-    _write_json(json_path, metrics)
+    write_text_atomic(json_path, json.dumps(metrics, indent=2, sort_keys=True) + "\n")
     if not args.quiet:
         for mode, entry in metrics["modes"].items():
             print(f"{mode:<22} albedo RMSE {entry['albedo_rmse']:.5f}  "

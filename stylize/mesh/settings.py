@@ -9,11 +9,10 @@ render, as ``stylize texture`` does with ``size``, ``uv`` and ``filter``.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 
 from ..errors import PresetError, StylizeError
-from ..model import Preset, parse_size
+from ..model import Preset, choice, parse_size, ranged_number
 from .render import MAX_SPP, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
 from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
 
@@ -53,20 +52,6 @@ class MeshSettings:
         return data
 
 
-def _number(value, where: str, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise PresetError(f"{where}: expected a number, got {json.dumps(value)}")
-    if not low <= value <= high:
-        raise PresetError(f"{where}: {value:g} is out of range (allowed {low:g} to {high:g})")
-    return float(value)
-
-
-def _choice(value, where: str, choices) -> str:
-    if value not in choices:
-        raise PresetError(f"{where}: {json.dumps(value)} is not one of {', '.join(choices)}")
-    return value
-
-
 def resolve(preset: Preset, cli: dict, defaults: dict | None = None) -> MeshSettings:
     """Settings from ``preset.extra["mesh"]`` overridden by the non-None values in ``cli``.
 
@@ -94,18 +79,18 @@ def resolve(preset: Preset, cli: dict, defaults: dict | None = None) -> MeshSett
     light = DEFAULT_LIGHTS[camera.kind] if light is None else (
         parse_light(light, where) if isinstance(light, str) else light)
     filter_, where = get("filter", "analytic")
-    filter_ = _choice(filter_, where, MESH_FILTERS)
+    filter_ = choice(filter_, where, MESH_FILTERS)
     spp, where = get("spp", None)
     if spp is not None:
         if isinstance(spp, bool) or not isinstance(spp, int) or not 1 <= spp <= MAX_SPP:
             raise PresetError(f"{where}: expected a whole number of samples 1 to {MAX_SPP}, "
                               f"got {json.dumps(spp)}")
     shade, where = get("shade", "lit")
-    shade = _choice(shade, where, SHADES)
+    shade = choice(shade, where, SHADES)
     numbers = {}
     for key in ("uv_scale", "roughness", "specular", "ambient"):
         value, where = get(key, getattr(SHADING_DEFAULTS, key))
-        numbers[key] = _number(value, where, *SHADING_RANGES[key])
+        numbers[key] = ranged_number(value, where, *SHADING_RANGES[key])
     slope_variance, where = get("slope_variance", True)
     if not isinstance(slope_variance, bool):
         raise PresetError(f"{where}: expected true or false, got {json.dumps(slope_variance)}")

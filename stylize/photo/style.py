@@ -50,7 +50,7 @@ import json
 from dataclasses import dataclass, field, replace
 
 from ..errors import PresetError
-from ..model import Preset, _ranged, _vector, preset_from_dict  # photo fields fail alike
+from ..model import Preset, preset_from_dict, ranged_number, ranged_vector
 
 ROTATION_SOURCES = ("structure", "none")
 SCALE_SOURCES = ("detail", "none")
@@ -134,9 +134,9 @@ def _layer(data: dict, where: str, inherited: LayerStyle) -> LayerStyle:
                                   f"{', '.join(_CHOICES[key])}")
             values[key] = value
         elif key in _NUMBERS:
-            values[key] = _ranged(value, here, *_NUMBERS[key])
+            values[key] = ranged_number(value, here, *_NUMBERS[key])
         else:
-            values[key] = _vector(value, here, 2, *_RANGES[key])
+            values[key] = ranged_vector(value, here, 2, *_RANGES[key])
     layer = replace(inherited, **values)
     small, large = layer.scale_range
     if small > large:
@@ -171,10 +171,10 @@ def photo_style(preset: Preset) -> PhotoStyle:
     values: dict = {}
     if "paper" in data:
         paper = data["paper"]
-        values["paper"] = _vector(paper, "photo.paper", 3, 0.0, 10.0)
+        values["paper"] = ranged_vector(paper, "photo.paper", 3, 0.0, 10.0)
     for key, limits in _GLOBAL_NUMBERS.items():
         if key in data:
-            values[key] = _ranged(data[key], f"photo.{key}", *limits)
+            values[key] = ranged_number(data[key], f"photo.{key}", *limits)
     first = _layer(data, "photo", LayerStyle())
     layers = [first]
     noise = [preset]
