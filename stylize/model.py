@@ -22,7 +22,7 @@ from .errors import PresetError
 
 MAX_GAUSSIANS = 16
 MAX_IMPULSES_PER_CELL = 64
-REACH_SIGMAS = 4.0
+REACH_SIGMAS = 4.5
 """A Gaussian's support, in standard deviations (lcsn.glsl's LCSN_REACH_SIGMAS)."""
 
 FILTERS = ("analytic", "none")

@@ -59,9 +59,11 @@ def noise_defines(
     culling: bool = True,
     count: bool = False,
     slopes: bool = True,
+    controls: bool = True,
 ) -> dict[str, int]:
     """The ``#define``s of ``lib/lcsn.glsl`` for a filter mode and parameterization;
-    ``slopes=False`` skips the slope arithmetic (the paper's Fig. 5 "without partials")."""
+    ``slopes=False`` skips the slope arithmetic (the paper's Fig. 5 "without partials"),
+    ``controls=False`` compiles the control-map lookups out (for draws that bind no map)."""
     if filter not in FILTERS:
         raise StylizeError(f"filter: {filter!r} is not one of {', '.join(FILTERS)}")
     if parameterization not in PARAMETERIZATIONS:
@@ -77,6 +79,7 @@ def noise_defines(
         "LCSN_CULLING": int(culling),
         "LCSN_COUNT": int(count),
         "LCSN_SLOPES": int(slopes),
+        "LCSN_CONTROLS": int(controls),
     }
 
 
@@ -279,7 +282,8 @@ class Renderer:
         width, height = size
         program = self.program(
             "fullscreen.vert", "texture.frag",
-            noise_defines(filter, parameterization, culling, count, slopes),
+            noise_defines(filter, parameterization, culling, count, slopes,
+                          controls=controls is not None and bool(controls.present())),
         )
         u0, v0, u1, v1 = uv
         du, dv = (u1 - u0) / width, (v1 - v0) / height

@@ -13,6 +13,7 @@
 //   LCSN_PAVIE    1: Pavie et al. 2016's homogeneous 3x3 form (paper §3), unfiltered baseline
 //   LCSN_CULLING  1: skip impulses and Gaussians whose support cannot reach the point
 //   LCSN_COUNT    1: count the Gaussians actually evaluated (benchmarks)
+//   LCSN_CONTROLS 1: read the control maps (default), 0: constants only, no texture lookups
 //   LCSN_SLOPES   1: also accumulate the slopes of Eqs. 7-8 (default), 0: height and albedo
 //                 only, slope stays 0 (the paper's Fig. 5 variants "without partials")
 //   LCSN_MOMENTS  1: also the slope covariance the footprint hides (LcsnSample.slope_covariance)
@@ -43,13 +44,24 @@
 #ifndef LCSN_MOMENTS
 #define LCSN_MOMENTS 0
 #endif
+#ifndef LCSN_CONTROLS
+#define LCSN_CONTROLS 1
+#endif
+#if (LCSN_MAX_GAUSSIANS & (LCSN_MAX_GAUSSIANS - 1)) != 0
+#error "LCSN_MAX_GAUSSIANS must be a power of two (the Gaussian loop masks its index with it)"
+#endif
 #if LCSN_MOMENTS && !LCSN_SLOPES
 #error "LCSN_MOMENTS needs LCSN_SLOPES"
 #endif
 
-// A Gaussian's support ends at 4 standard deviations: what is cut is below exp(-8) = 3.4e-4 of
-// its amplitude, under half an 8-bit step, so windows and culling change no visible value.
-#define LCSN_REACH_SIGMAS 4.0
+// A Gaussian's support ends at 4.5 standard deviations: what is cut is below
+// exp(-10.125) = 4.0e-5 of its amplitude and its slope below 4.5 exp(-10.125) / exp(-½)
+// = 3.0e-4 of its steepest slope, so windows and culling change no visible value (at 4σ the
+// slope would keep 2.2e-3).
+#define LCSN_REACH_SIGMAS 4.5
+// exp(x) = exp2(x log2 e): GPUs evaluate exp that way anyway, and llvmpipe's exp2 is twice as
+// fast as its exp.
+#define LCSN_LOG2E 1.4426950408889634
 // Below this far-field contrast factor the pixel is the local mean to 1e-3 of the noise's
 // standard deviation, and nothing is evaluated.
 #define LCSN_FAR_FIELD_SKIP 1e-3
@@ -155,6 +167,7 @@ ivec2 lcsn_control_texel(sampler2D map, vec2 p)
 vec4 lcsn_control_params(vec2 p)
 {
     vec4 params = vec4(0.0, 1.0, 1.0, u_rotation_randomness);
+#if LCSN_CONTROLS
     if ((u_control_flags & (LCSN_CONTROL_ROTATION | LCSN_CONTROL_SCALE | LCSN_CONTROL_DENSITY
                             | LCSN_CONTROL_RANDOMNESS)) != 0) {
         vec4 texel = texelFetch(t_control_params, lcsn_control_texel(t_control_params, p), 0);
@@ -163,6 +176,7 @@ vec4 lcsn_control_params(vec2 p)
         if ((u_control_flags & LCSN_CONTROL_DENSITY) != 0) params.z = texel.z;
         if ((u_control_flags & LCSN_CONTROL_RANDOMNESS) != 0) params.w = texel.w;
     }
+#endif
     return params;
 }
 
@@ -170,11 +184,13 @@ vec4 lcsn_control_params(vec2 p)
 vec4 lcsn_control_color(vec2 p)
 {
     vec4 color = vec4(1.0, 1.0, 1.0, u_jitter);
+#if LCSN_CONTROLS
     if ((u_control_flags & (LCSN_CONTROL_COLOR | LCSN_CONTROL_JITTER)) != 0) {
         vec4 texel = texelFetch(t_control_color, lcsn_control_texel(t_control_color, p), 0);
         if ((u_control_flags & LCSN_CONTROL_COLOR) != 0) color.rgb = texel.rgb;
         if ((u_control_flags & LCSN_CONTROL_JITTER) != 0) color.a = texel.a;
     }
+#endif
     return color;
 }
 
@@ -256,6 +272,15 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
             for (int k = 0; k < u_impulses_per_cell; ++k) {
                 vec3 r0 = hash_unit3(hash_pcg3d(uvec3(cell_bits, u_seed_base + uint(2 * k))));
                 vec2 impulse = corner + 0.5 + jitter * (r0.xy - 0.5);
+                vec2 d = p - impulse;
+#if LCSN_CULLING
+                // First with the largest scale any impulse can have: most impulses of the
+                // window end here, before the control lookups, the second hash and sin/cos.
+                float widest_reach = reach + footprint_reach;
+                if (dot(d, d) > widest_reach * widest_reach) {
+                    continue;
+                }
+#endif
                 vec4 control = lcsn_control_params(impulse);
                 // Density first: a rejected impulse costs one hash (paper §3, δ(ξ < d)).
                 if (r0.z >= u_density * control.z) {
@@ -263,7 +288,6 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
                 }
                 vec3 r1 = hash_unit3(hash_pcg3d(uvec3(cell_bits, u_seed_base + uint(2 * k + 1))));
                 float s = u_scale * control.y * exp2(u_scale_randomness * (2.0 * r1.z - 1.0));
-                vec2 d = p - impulse;
 #if LCSN_CULLING
                 float impulse_reach = s * u_kernel_reach + footprint_reach;
                 if (dot(d, d) > impulse_reach * impulse_reach) {
@@ -292,7 +316,12 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #if LCSN_MOMENTS
                 vec3 spot_covariance = vec3(0.0);
 #endif
-                for (int j = 0; j < u_gaussian_count; ++j) {
+                for (int loop_j = 0; loop_j < u_gaussian_count; ++loop_j) {
+                    // Masking the index hides the arrays' length from Mesa's loop analysis,
+                    // which otherwise unrolls this loop LCSN_MAX_GAUSSIANS times and has
+                    // llvmpipe run every unrolled copy under a lane mask whatever the kernel's
+                    // size (3 to 5 times slower; measured in BENCHMARKS.md). Same values.
+                    int j = loop_j & (LCSN_MAX_GAUSSIANS - 1);
                     vec4 mean_amp = u_gauss_mean_amp[j];
                     vec2 e = q - mean_amp.xy;
 #if LCSN_CULLING
@@ -308,7 +337,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #if LCSN_PAVIE
                     vec3 homogeneous = vec3(q, 1.0);
                     vec3 vq = u_pavie_inverse[j] * homogeneous;
-                    float g = mean_amp.z * exp(-0.5 * dot(homogeneous, vq));
+                    float g = mean_amp.z * exp2(-0.5 * LCSN_LOG2E * dot(homogeneous, vq));
 #if LCSN_SLOPES
                     vec2 gradient = -g * vq.xy;
 #endif
@@ -319,7 +348,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
                     float det = gauss_det(widened);
                     vec3 inverse = vec3(widened.z, -widened.y, widened.x) / det;
                     float g = mean_amp.z * u_gauss_inv[j].w * inversesqrt(det)
-                              * exp(-0.5 * gauss_quadratic(inverse, e));
+                              * exp2(-0.5 * LCSN_LOG2E * gauss_quadratic(inverse, e));
 #if LCSN_SLOPES
                     vec2 gradient = -g * gauss_apply(inverse, e);
 #endif
@@ -330,7 +359,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #endif
 #else
                     vec3 inverse = u_gauss_inv[j].xyz;
-                    float g = mean_amp.z * exp(-0.5 * gauss_quadratic(inverse, e));
+                    float g = mean_amp.z * exp2(-0.5 * LCSN_LOG2E * gauss_quadratic(inverse, e));
 #if LCSN_SLOPES
                     vec2 gradient = -g * gauss_apply(inverse, e);
 #endif
