@@ -91,4 +91,7 @@ class ControlMaps:
                 raise StylizeError(f"control map {name}: contains NaN or infinity")
         if self.scale is not None and np.min(self.scale) <= 0:
             raise StylizeError("control map scale: values must be positive")
+        # Impulses must stay inside their cell (the evaluation window relies on it).
+        if self.jitter is not None and not 0.0 <= np.min(self.jitter) <= np.max(self.jitter) <= 1:
+            raise StylizeError("control map jitter: values must be in [0, 1]")
         self.shape()

@@ -243,3 +243,18 @@ def test_rotation_and_color_maps_act_where_they_say(renderer):
                                atol=1e-5)
     np.testing.assert_allclose(r.albedo[:, inner_right], tinted.albedo[:, inner_right],
                                atol=1e-4)
+
+
+def test_control_maps_are_validated(renderer):
+    from stylize.errors import StylizeError
+
+    preset = load_preset("hive")
+    bad = [
+        ControlMaps(jitter=np.full((2, 2), 1.5, np.float32)),  # impulses would leave cells
+        ControlMaps(scale=np.zeros((2, 2), np.float32)),
+        ControlMaps(density=np.full((2, 2), np.nan, np.float32)),
+        ControlMaps(rotation=np.zeros((2, 2), np.float32), scale=np.ones((3, 3), np.float32)),
+    ]
+    for controls in bad:
+        with pytest.raises(StylizeError, match="control map"):
+            renderer.render_texture(preset, size=(8, 8), controls=controls)

@@ -252,6 +252,8 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     ivec2 last = ivec2(floor(p + extent));
     float footprint_max = gauss_max_eigenvalue(clamped);
     float footprint_reach = LCSN_REACH_SIGMAS * sqrt(footprint_max);
+    // The farthest any filtered spot reaches, for the culling tests below.
+    float widest_reach = reach + footprint_reach;
 
     float height = 0.0;
     vec3 albedo = vec3(0.0);
@@ -268,6 +270,13 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
             // Negative cells wrap to large unsigned values, as uint32 does in numpy.
             uvec2 cell_bits = uvec2(cell);
             bool odd = ((cx + cy) & 1) != 0;
+#if LCSN_CULLING
+            // A whole cell out of reach: its impulses stay inside it (jitter <= 1).
+            vec2 outside = max(max(corner - p, p - corner - 1.0), 0.0);
+            if (dot(outside, outside) > widest_reach * widest_reach) {
+                continue;
+            }
+#endif
             float jitter = lcsn_control_color(corner + 0.5).a;
             for (int k = 0; k < u_impulses_per_cell; ++k) {
                 vec3 r0 = hash_unit3(hash_pcg3d(uvec3(cell_bits, u_seed_base + uint(2 * k))));
@@ -276,7 +285,6 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #if LCSN_CULLING
                 // First with the largest scale any impulse can have: most impulses of the
                 // window end here, before the control lookups, the second hash and sin/cos.
-                float widest_reach = reach + footprint_reach;
                 if (dot(d, d) > widest_reach * widest_reach) {
                     continue;
                 }
