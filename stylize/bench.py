@@ -89,9 +89,9 @@ SWEEP_PIXELS_PER_CELL = 120.0
 SWEEP_SIGMAS = (0.15, 0.05)
 """Standard deviations of each sweep Gaussian, cells."""
 WINDOW_MARGIN = 1e-3
-"""The sweep kernel's reach |μ| + 4σmax is 1 - WINDOW_MARGIN cells: floor(p ± reach) spans 3
+"""The sweep kernel's reach |μ| + 4.5σmax is 1 - WINDOW_MARGIN cells: floor(p ± reach) spans 3
 cells per axis except on a 1e-3 fraction of pixels, so the unfiltered window is 3×3 cells (the
-filtered one adds 4σ_P = 1/60 cell, so about 3.03² cells)."""
+filtered one adds 4.5σ_P, about 1/50 cell, so about 3.04² cells)."""
 
 
 @dataclass(frozen=True)
@@ -150,10 +150,10 @@ def sweep_preset(gaussians_per_kernel: int) -> Preset:
     """The Fig. 5 preset with ``gaussians_per_kernel`` Gaussians.
 
     One impulse per cell, always kept (density 1); N Gaussians of standard deviations
-    SWEEP_SIGMAS, the j-th at radius r and angle 2πj/N, turned by πj/N, with r + 4σmax = 1 -
+    SWEEP_SIGMAS, the j-th at radius r and angle 2πj/N, turned by πj/N, with r + 4.5σmax = 1 -
     WINDOW_MARGIN. Without culling every pixel then evaluates 3×3 cells × 1 impulse × N
     Gaussians, Pavie et al.'s evaluation; with culling, the pixels an impulse's kernel cannot
-    reach (about 2/3 of the window) and the Gaussians farther than 4σ are skipped.
+    reach (about 2/3 of the window) and the Gaussians farther than 4.5σ are skipped.
     """
     radius = 1.0 - WINDOW_MARGIN - REACH_SIGMAS * max(SWEEP_SIGMAS)
     n = gaussians_per_kernel

@@ -391,7 +391,7 @@ def load_preset(spec: str, overrides: list[str] | None = None) -> Preset:
 class KernelPack:
     """The float32 arrays and scalars ``lcsn.glsl`` reads for one preset (see its uniforms)."""
 
-    mean_amp: np.ndarray  # (N, 4): μ.xy, λ, |μ| + 4 σmax
+    mean_amp: np.ndarray  # (N, 4): μ.xy, λ, |μ| + 4.5 σmax
     cov: np.ndarray  # (N, 4): Σ xx, xy, yy, σmax²
     inv: np.ndarray  # (N, 4): Σ⁻¹ a, b, c, √|Σ|
     color: np.ndarray  # (N, 4): rgb, 0

@@ -92,7 +92,7 @@ def test_quick_agreement_and_targets_are_reported(quick_run):
     assert pairs == {(s, f) for s in SCENES for f in ("none", "analytic")}
     for a in report["agreement"]:
         for key in ("height", "albedo", "slope"):
-            # Culling drops Gaussians beyond 4σ (exp(-8) = 3.4e-4 of an amplitude each): the
+            # Culling drops Gaussians beyond 4.5σ (exp(-10.1) = 4e-5 of an amplitude each): the
             # difference is small but not zero, and never more than the whole output.
             assert 0.0 <= a[key] < 0.05, a
     names = [t["target"] for t in report["targets"]]
@@ -116,7 +116,7 @@ def test_quick_plot_draws_every_curve(quick_run):
 
 
 def test_sweep_kernel_reaches_one_cell():
-    # |μ| + 4σmax = 1 - WINDOW_MARGIN: the window is 3×3 cells for every kernel size.
+    # |μ| + 4.5σmax = 1 - WINDOW_MARGIN: the window is 3×3 cells for every kernel size.
     for n in (1, 4, 11):
         pack = pack_kernel(sweep_preset(n))
         assert pack.count == n

@@ -13,7 +13,7 @@ from stylize.reference import evaluate_texture
 from .helpers import gaussian_downsample_matrix, rms, supersampled
 
 # float32 GPU vs float64 reference: each Gaussian's exponent carries a few ulps of relative
-# error (|quadratic| ≲ 40 at the 4σ... window edge, ε32 = 6e-8 → 2.4e-6 relative per term) and
+# error (|quadratic| ≤ 4.5² ≈ 20 inside the reach, ε32 = 6e-8 → ~1e-6 relative per term) and
 # sums of ≤ a few hundred terms accumulate it: well under the 1e-4 of the peak asked for.
 REFERENCE_TOLERANCE = 1e-4
 
@@ -75,8 +75,8 @@ def test_pavie_parameterization_is_the_same_function(renderer):
 
 @pytest.mark.parametrize("name", ["hive", "fiber", "sparkles"])
 def test_culling_changes_nothing_visible(renderer, name):
-    # Culling drops only Gaussians beyond 4σ of the (filtered) spot: each is below
-    # exp(-8) = 3.4e-4 of its amplitude, and few such tails overlap a pixel; the issue asks
+    # Culling drops only Gaussians beyond 4.5σ of the (filtered) spot: each is below
+    # exp(-10.125) = 4e-5 of its amplitude, and few such tails overlap a pixel; the issue asks
     # for 1e-3 of the peak.
     preset = load_preset(name)
     on = renderer.render_texture(preset, size=(64, 64), culling=True)
@@ -141,23 +141,26 @@ def test_slopes_match_finite_differences_of_the_height(renderer):
 
 
 def test_no_seams_at_cell_borders(renderer):
-    # Across every pair of neighbouring pixels the height changes as its slope says (the
-    # trapezoid rule's error, Δ³/12·h''', is ~1e-7 of h here); a seam would be a jump with no
-    # slope behind it. The window straddles cell borders at u = 1/12 and v = 1/12.
+    # Across every pair of neighbouring pixels the height changes as its slope says; a seam
+    # would be a jump with no slope behind it. The window straddles cell borders at u = 1/8 and
+    # v = 1/8. What remains: the trapezoid rule's error, Δ³/12 times the third derivative (1e-6
+    # of the peak at 0.001 cells per pixel), and spots cut at 4.5σ where a pixel's window ends,
+    # each at most exp(-4.5²/2)·|λ|·w_max; two such tails may meet, hence the factor 2.
+    from stylize.model import REACH_SIGMAS
+
     preset = load_preset("fiber")
     n = 96
-    step = 0.004 / preset.frequency
+    step = 0.001 / preset.frequency
     u0 = 1.0 / preset.frequency - n / 2 * step
     uv = (u0, u0, u0 + n * step, u0 + n * step)
     r = renderer.render_texture(preset, size=(n, n), uv=uv, filter="none")
     jump_u = r.height[:, 1:] - r.height[:, :-1] - 0.5 * step * (r.dhdu[:, 1:] + r.dhdu[:, :-1])
     jump_v = r.height[1:, :] - r.height[:-1, :] - 0.5 * step * (r.dhdv[1:, :] + r.dhdv[:-1, :])
     peak = np.abs(r.height).max()
-    # 5e-4 of the peak: above float32 rounding of h (1e-7) and curvature terms, below one
-    # truncated Gaussian tail at 4σ (3.4e-4 of an amplitude ≈ 0.6 → 2e-4 of the peak... the
-    # window never cuts one: it covers every spot that reaches the pixel).
-    assert np.abs(jump_u).max() < 5e-4 * peak
-    assert np.abs(jump_v).max() < 5e-4 * peak
+    largest_tail = np.exp(-0.5 * REACH_SIGMAS**2) * max(abs(g.amplitude) for g in preset.kernel)
+    tolerance = 2 * largest_tail * max(np.abs(preset.weights)) + 1e-6 * peak
+    assert np.abs(jump_u).max() < tolerance
+    assert np.abs(jump_v).max() < tolerance
 
 
 @pytest.mark.parametrize("span", [40.0, 200.0, 5000.0])
@@ -203,6 +206,19 @@ def test_same_seed_same_bytes_other_seed_other_image(renderer):
     assert rms(a.height - c.height) > 0.3 * a.height.std()
 
 
+def reach_in_pixels(preset, size, uv=(0.0, 0.0, 1.0, 1.0)) -> int:
+    """How far (pixels along u) a filtered spot of ``preset`` can reach from its impulse:
+    s_max·max_j(|μ_j| + 4.5σ_j) + 4.5σ_P (lcsn.glsl's window bound), plus the impulse's own
+    cell, since a control map is read at the impulse and the impulse may sit anywhere in it."""
+    from stylize.model import REACH_SIGMAS, pack_kernel
+
+    cells_per_pixel = (uv[2] - uv[0]) * preset.frequency / size[0]
+    footprint_sigma = 0.5 * cells_per_pixel
+    s_max = preset.scale * 2.0**preset.scale_randomness
+    reach = s_max * pack_kernel(preset).kernel_reach + REACH_SIGMAS * footprint_sigma
+    return int(np.ceil((reach + 1.0) / cells_per_pixel))
+
+
 def _halves(shape, left, right):
     out = np.full(shape, left, dtype=np.float32)
     out[:, shape[1] // 2 :] = right
@@ -214,9 +230,10 @@ def test_density_map_switches_impulses_off_where_it_says(renderer):
     size = (64, 32)
     controls = ControlMaps(density=_halves((8, 16), 0.0, 1.0))
     r = renderer.render_texture(preset, size=size, controls=controls)
-    # Spots reach s_max (|μ| + 4σ) + 4σ_P ≈ 1.1 cells = 12 pixels here: beyond that from the
-    # border the left half has no spot at all.
-    reach_px = 12
+    # Beyond a spot's reach from the border (plus a cell: the map is read at the impulse and
+    # the border cell's impulses may sit anywhere in it), the left half has no spot at all.
+    reach_px = reach_in_pixels(preset, size)
+    assert reach_px < size[0] // 2
     left = r.height[:, : size[0] // 2 - reach_px]
     assert np.all(left == 0.0)
     assert r.height[:, size[0] // 2 :].mean() > 0.5 * analytic_mean(preset)[0]
@@ -235,7 +252,8 @@ def test_rotation_and_color_maps_act_where_they_say(renderer):
     tinted_preset = load_preset("fiber", ["kernel.1.color=[0.55,0.14,0.18]",
                                           "color=[0.25,0.09,0.14]", f"rotation={0.5 + 1.2}"])
     tinted = renderer.render_texture(tinted_preset, size=size)
-    reach_px = 14  # the fiber kernel reaches ~0.4 cells + 4σ_P; 1.2 cells is 14 pixels at 64 px
+    reach_px = reach_in_pixels(preset, size)
+    assert reach_px < size[0] // 2
     inner_left = slice(0, size[0] // 2 - reach_px)
     inner_right = slice(size[0] // 2 + reach_px, size[0])
     np.testing.assert_allclose(r.height[:, inner_left], plain.height[:, inner_left], atol=1e-5)

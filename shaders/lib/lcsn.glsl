@@ -76,7 +76,7 @@
 
 // The kernel, packed on the CPU by stylize.model.KernelPack.
 uniform int u_gaussian_count;
-uniform vec4 u_gauss_mean_amp[LCSN_MAX_GAUSSIANS]; // μ_j.xy, λ_j, |μ_j| + 4 σmax_j (kernel units)
+uniform vec4 u_gauss_mean_amp[LCSN_MAX_GAUSSIANS]; // μ_j.xy, λ_j, |μ_j| + 4.5σmax_j (kernel units)
 uniform vec4 u_gauss_cov[LCSN_MAX_GAUSSIANS];      // Σ_j (xx, xy, yy), σmax_j²
 uniform vec4 u_gauss_inv[LCSN_MAX_GAUSSIANS];      // Σ_j⁻¹ (a, b, c), √|Σ_j|
 uniform vec4 u_gauss_color[LCSN_MAX_GAUSSIANS];    // linear rgb of the Gaussian, unused
@@ -98,7 +98,7 @@ uniform float u_scale_randomness;    // s = s0 · 2^(randomness · U[-1, 1])
 uniform vec3 u_background;
 
 // Derived on the CPU (stylize.model.KernelPack) for windows and the far field.
-uniform float u_kernel_reach;        // max_j (|μ_j| + 4 σmax_j), kernel units
+uniform float u_kernel_reach;        // max_j (|μ_j| + 4.5σmax_j), kernel units
 uniform float u_scale_max;           // largest s any impulse can have
 uniform float u_footprint_limit;     // σ_c²: footprints are evaluated exactly up to this variance
 uniform float u_kernel_variance;     // effective isotropic kernel variance, kernel units
@@ -244,7 +244,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     }
 
     // The window: every cell whose impulses can reach p. Impulses stay inside their cell
-    // (jitter <= 1), and a filtered Gaussian reaches at most s(|μ| + 4σ) + 4 sqrt(Σ_P,xx)
+    // (jitter <= 1), and a filtered Gaussian reaches at most s(|μ| + 4.5σ) + 4.5 sqrt(Σ_P,xx)
     // along x (sqrt(a² + b²) <= a + b), likewise along y.
     float reach = u_scale_max * u_kernel_reach;
     vec2 extent = vec2(reach) + LCSN_REACH_SIGMAS * sqrt(clamped.xz);
