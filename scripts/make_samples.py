@@ -48,7 +48,7 @@ def filtering_figure(renderer: Renderer, name: str, size: int, span: float) -> n
 
 def main() -> None:
     subprocess.run([sys.executable, "-m", "stylize", "gallery", str(ROOT / "samples/textures"),
-                    "--size", "384"], check=True)
+                    "--size", "384", "--no-photos"], check=True)
     with Renderer() as renderer:
         rows = [filtering_figure(renderer, "fiber", 256, 6.0),
                 filtering_figure(renderer, "weave", 256, 14.0)]
