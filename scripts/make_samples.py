@@ -23,24 +23,12 @@ from stylize.images import write_image
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def downsample_matrix(small: int, factor: int, margin: int) -> np.ndarray:
-    centres = (np.arange((small + 2 * margin) * factor) + 0.5) / factor - margin
-    w = np.exp(-0.5 * ((centres[None, :] - (np.arange(small)[:, None] + 0.5)) / 0.5) ** 2)
-    return w / w.sum(axis=1, keepdims=True)
-
-
 def filtering_figure(renderer: Renderer, name: str, size: int, span: float) -> np.ndarray:
     preset = load_preset(name)
-    factor, margin = 8, 3
-    pixel = span / size
     uv = (0.0, 0.0, span, span)
-    big = (size + 2 * margin) * factor
-    uv_big = (-margin * pixel, -margin * pixel, span + margin * pixel, span + margin * pixel)
     point = renderer.render_texture(preset, size=(size, size), uv=uv, filter="none").albedo
     analytic = renderer.render_texture(preset, size=(size, size), uv=uv).albedo
-    large = renderer.render_texture(preset, size=(big, big), uv=uv_big, filter="none").albedo
-    w = downsample_matrix(size, factor, margin)
-    reference = np.stack([w @ large[..., c] @ w.T for c in range(3)], -1)
+    reference = renderer.render_texture_reference(preset, size=(size, size), uv=uv).albedo
     return np.hstack([labelled(point, f"{name}: point sampled"),
                       labelled(analytic, "analytic filter"),
                       labelled(reference, "reference 64 spp")])

@@ -32,6 +32,15 @@ FLAG_JITTER = 32
 PARAMETERS = ("rotation", "scale", "density", "randomness", "color", "jitter")
 
 
+def control_transform(uv: tuple[float, float, float, float],
+                      frequency: float) -> tuple[float, float, float, float]:
+    """(scale.x, scale.y, offset.x, offset.y) with control uv = p * scale + offset for noise
+    position p = uv * frequency: control maps span exactly the output window ``uv``."""
+    u0, v0, u1, v1 = uv
+    return (1.0 / (frequency * (u1 - u0)), 1.0 / (frequency * (v1 - v0)),
+            -u0 / (u1 - u0), -v0 / (v1 - v0))
+
+
 @dataclass
 class ControlMaps:
     rotation: np.ndarray | None = None

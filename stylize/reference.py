@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .controls import ControlMaps
+from .controls import ControlMaps, control_transform
 from .model import REACH_SIGMAS, Preset, pack_kernel
 
 FAR_FIELD_SKIP = 1e-3
@@ -277,16 +277,37 @@ def evaluate_texture(preset, size, uv=(0.0, 0.0, 1.0, 1.0), filter="analytic", c
     """The reference counterpart of :meth:`Renderer.render_texture` (small sizes only)."""
     width, height = size
     points, footprints = texture_points(size, uv, preset.frequency)
-    u0, v0, u1, v1 = uv
     f = preset.frequency
-    control_from_noise = (1.0 / (f * (u1 - u0)), 1.0 / (f * (v1 - v0)),
-                          -u0 / (u1 - u0), -v0 / (v1 - v0))
     out = evaluate(preset, points.reshape(-1, 2),
                    footprints.reshape(-1, 3) if filter == "analytic" else None,
-                   controls, control_from_noise, culling)
+                   controls, control_transform(uv, f), culling)
     return {
         "albedo": out["albedo"].reshape(height, width, 3),
         "height": out["height"].reshape(height, width),
         "dhdu": out["slope"][:, 0].reshape(height, width) * f,
         "dhdv": out["slope"][:, 1].reshape(height, width) * f,
     }
+
+
+def gaussian_downsample_matrix(small: int, factor: int, margin: int,
+                               sigma_small: float = 0.5) -> np.ndarray:
+    """(small, (small + 2 margin) factor) weights that filter a ``factor``x point-sampled
+    signal into ``small`` pixels with a Gaussian pixel filter, the brute-force counterpart of
+    the analytic footprint (σ = ½ pixel, i.e. 4 samples at 8x).
+
+    The large signal covers the small window plus ``margin`` small pixels on each side, so
+    sample k (centre k + ½) sits at small coordinate (k + ½)/factor - margin; row c is a
+    Gaussian of std ``sigma_small`` centred on pixel centre c + ½, normalised to sum 1 and
+    cut at the margin (3 pixels = 6σ by default: 2e-9 of the mass lost).
+    """
+    centres = (np.arange((small + 2 * margin) * factor) + 0.5) / factor - margin
+    target = np.arange(small) + 0.5
+    weights = np.exp(-0.5 * ((centres[None, :] - target[:, None]) / sigma_small) ** 2)
+    return weights / weights.sum(axis=1, keepdims=True)
+
+
+def downsample(image: np.ndarray, wy: np.ndarray, wx: np.ndarray) -> np.ndarray:
+    """Apply separable downsample matrices to an (H, W) or (H, W, C) image."""
+    if image.ndim == 2:
+        return wy @ image @ wx.T
+    return np.stack([wy @ image[..., c] @ wx.T for c in range(image.shape[2])], axis=-1)

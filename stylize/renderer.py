@@ -18,7 +18,7 @@ import moderngl
 import numpy as np
 
 from . import gl
-from .controls import ControlMaps
+from .controls import ControlMaps, control_transform
 from .errors import StylizeError
 from .glsl import ShaderSource, load_shader
 from .model import FILTERS, MAX_GAUSSIANS, KernelPack, Preset, pack_kernel
@@ -288,10 +288,7 @@ class Renderer:
         u0, v0, u1, v1 = uv
         du, dv = (u1 - u0) / width, (v1 - v0) / height
         f = preset.frequency
-        # control uv = (p/f - U0) / (U1 - U0), so the map spans exactly the output window.
-        control_from_noise = (1.0 / (f * (u1 - u0)), 1.0 / (f * (v1 - v0)),
-                              -u0 / (u1 - u0), -v0 / (v1 - v0))
-        made = self.bind_noise(program, preset, controls, control_from_noise)
+        made = self.bind_noise(program, preset, controls, control_transform(uv, f))
         program["u_uv_origin"].value = (u0, v0)
         program["u_uv_per_pixel"].value = (du, dv)
         program["u_frequency"].value = f
@@ -325,4 +322,38 @@ class Renderer:
             dhdu=np.ascontiguousarray(out1[..., 0]),
             dhdv=np.ascontiguousarray(out1[..., 1]),
             evaluated=np.ascontiguousarray(out1[..., 2]) if count else None,
+        )
+
+    def render_texture_reference(
+        self,
+        preset: Preset,
+        size: tuple[int, int],
+        uv: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0),
+        factor: int = 8,
+        margin: int = 3,
+    ) -> TextureResult:
+        """The brute-force counterpart of the analytic filter: the window rendered
+        ``factor``x larger (plus ``margin`` pixels each side) with point sampling, then
+        filtered by a Gaussian of σ = ½ pixel (4 large pixels at 8x) centred on each pixel.
+
+        Exact only where the large render is itself well sampled; the tests choose such
+        windows. Costs ``factor``² point-sampled renders' worth of pixels.
+        """
+        from .reference import downsample, gaussian_downsample_matrix
+
+        width, height = size
+        u0, v0, u1, v1 = uv
+        du, dv = (u1 - u0) / width, (v1 - v0) / height
+        wide = (u0 - margin * du, v0 - margin * dv, u1 + margin * du, v1 + margin * dv)
+        large = self.render_texture(
+            preset, size=((width + 2 * margin) * factor, (height + 2 * margin) * factor),
+            uv=wide, filter="none",
+        )
+        wx = gaussian_downsample_matrix(width, factor, margin)
+        wy = gaussian_downsample_matrix(height, factor, margin)
+        return TextureResult(
+            albedo=downsample(large.albedo, wy, wx).astype(np.float32),
+            height=downsample(large.height, wy, wx).astype(np.float32),
+            dhdu=downsample(large.dhdu, wy, wx).astype(np.float32),
+            dhdv=downsample(large.dhdv, wy, wx).astype(np.float32),
         )

@@ -10,7 +10,7 @@ from stylize import ControlMaps, load_preset
 from stylize.model import analytic_mean
 from stylize.reference import evaluate_texture
 
-from .helpers import gaussian_downsample_matrix, rms, supersampled
+from .helpers import rms
 
 # float32 GPU vs float64 reference: each Gaussian's exponent carries a few ulps of relative
 # error (|quadratic| ≤ 4.5² ≈ 20 inside the reach, ε32 = 6e-8 → ~1e-6 relative per term) and
@@ -85,12 +85,11 @@ def test_culling_changes_nothing_visible(renderer, name):
     assert np.abs(on.height - off.height).max() < 1e-3 * peak
 
 
-# Supersampled reference (the procedure): render 8x larger with point sampling, then
-# a Gaussian of σ = 4 large pixels (= the 0.5-pixel footprint) centred on each small pixel.
-# The window is chosen so the 8x image is itself well sampled (the thinnest Gaussian,
-# σ = 0.012 cells, spans ~1 large pixel) while the small image is not (0.12 of its pixel),
-# so point sampling aliases badly and the comparison is meaningful.
-FACTOR, MARGIN = 8, 3
+# Supersampled reference (the procedure, Renderer.render_texture_reference): render
+# 8x larger with point sampling, then a Gaussian of σ = 4 large pixels (= the 0.5-pixel
+# footprint) centred on each small pixel. The window is chosen so the 8x image is itself well
+# sampled (the thinnest Gaussian, σ = 0.012 cells, spans ~1 large pixel) while the small image
+# is not (0.12 of its pixel), so point sampling aliases badly and the comparison is meaningful.
 
 
 @pytest.mark.parametrize("name", ["fiber", "sparkles"])
@@ -100,28 +99,23 @@ def test_analytic_filter_matches_supersampled_reference(renderer, name):
     pixel_uv = 0.1 / preset.frequency  # 0.1 cells per small pixel
     u0, v0 = 0.3, 0.2
     uv = (u0, v0, u0 + small * pixel_uv, v0 + small * pixel_uv)
-    big = (small + 2 * MARGIN) * FACTOR
-    uv_big = (u0 - MARGIN * pixel_uv, v0 - MARGIN * pixel_uv,
-              uv[2] + MARGIN * pixel_uv, uv[3] + MARGIN * pixel_uv)
     analytic = renderer.render_texture(preset, size=(small, small), uv=uv)
     point = renderer.render_texture(preset, size=(small, small), uv=uv, filter="none")
-    large = renderer.render_texture(preset, size=(big, big), uv=uv_big, filter="none")
-    w = gaussian_downsample_matrix(small, FACTOR, MARGIN)
+    brute = renderer.render_texture_reference(preset, size=(small, small), uv=uv, factor=8)
     for channel in ("height", "dhdu", "dhdv"):
-        reference = supersampled(getattr(large, channel), w, w)
+        reference = getattr(brute, channel)
         spread = float(np.std(reference))
         error_analytic = rms(getattr(analytic, channel) - reference)
         error_point = rms(getattr(point, channel) - reference)
         # Residual error: the reference's own quadrature of the footprint (8 samples per σ of
         # 4 on a signal whose thinnest Gaussian spans ~1 large pixel: aliasing of its highest
         # frequencies dominates, measured 1e-4 of the spread for heights and 1e-3 for slopes,
-        # which differentiate and so amplify them) and the 3σ truncation of its weights.
+        # which differentiate and so amplify them) and the 6σ cut of its weights (2e-9).
         # 0.5% of the signal's spread leaves room for both.
         assert error_analytic < 0.005 * spread, (channel, error_analytic, spread)
         # Point sampling is a different image altogether at this scale (error ~ the spread).
         assert error_point > 100 * error_analytic, (channel, error_point, error_analytic)
-    reference_albedo = supersampled(large.albedo, w, w)
-    assert rms(analytic.albedo - reference_albedo) < 0.005 * np.std(reference_albedo)
+    assert rms(analytic.albedo - brute.albedo) < 0.005 * np.std(brute.albedo)
 
 
 def test_slopes_match_finite_differences_of_the_height(renderer):
