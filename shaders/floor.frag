@@ -38,7 +38,7 @@ void main()
     for (int i = 0; i < u_floor_count; ++i) {
         vec4 mean_amp = u_gauss_mean_amp[j];
         vec2 e = q - mean_amp.xy;
-        float g = mean_amp.z * exp(-0.5 * gauss_quadratic(u_gauss_inv[j].xyz, e));
+        float g = mean_amp.z * gauss_falloff(gauss_quadratic(u_gauss_inv[j].xyz, e));
         height += g;
         albedo += g * u_gauss_color[j].rgb;
         // Wrap with a compare, not i % count: integer division is scalarised on SIMD CPUs.

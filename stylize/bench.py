@@ -143,7 +143,7 @@ class BenchConfig:
 
 QUICK_CONFIG = BenchConfig(sweep_size=(64, 36), scene_size=(64, 64), sweep_kernels=(1, 4, 11),
                            warmup=1, quick=True)
-"""Every variant and scene, culling on and off, at sizes that run in about 20 s on llvmpipe."""
+"""Every variant and scene, culling on and off, at sizes that run in about 5 s on llvmpipe."""
 
 
 def sweep_preset(gaussians_per_kernel: int) -> Preset:
@@ -383,7 +383,7 @@ def run_bench(
             program = renderer.program(
                 "fullscreen.vert", "texture.frag",
                 noise_defines(variant.filter, variant.parameterization, culling, count=False,
-                              slopes=variant.slopes),
+                              slopes=variant.slopes, controls=False),
             )
             renderer.bind_noise(program, scene.preset)  # no control maps: nothing to release
             _bind_view(program, scene)

@@ -10,7 +10,7 @@ wide at the bottom to a fraction of a pixel at the horizon, through the engine's
 Scene choices. ``filter_reach`` 4 is what ``stylize mesh`` uses by default. The bump is 0.004
 (slopes up to ~0.6) rather than the hive's 0.01 (up to ~1.45, 55°): the slope-variance lobe
 models the slopes inside a pixel as Gaussian (LEAN mapping), which steep sparse spots on a flat
-background are not; docs/readme/mesh.md shows the default bump too. The mipmap bake is 1024²,
+background are not; the README's mesh section shows the default bump too. The mipmap bake is 1024²,
 not the CLI's 2048², to save 4 s: at 64×48 it changes mipmap's RMSE by about 10% (measured),
 inside the margins below.
 

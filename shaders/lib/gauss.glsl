@@ -12,6 +12,14 @@ vec3 gauss_inverse(vec3 m)
     return vec3(m.z, -m.y, m.x) / gauss_det(m);
 }
 
+// exp(-½ x), the falloff of a Gaussian at squared Mahalanobis distance x >= 0. Drivers compile
+// exp(y) to exp2(y log2 e) (GPUs have only exp2 in hardware; Mesa lowers exp likewise), so
+// folding -½ log2 e into one constant saves a multiply per Gaussian.
+float gauss_falloff(float x)
+{
+    return exp2(-0.72134752044448170 * x);
+}
+
 // xᵀ M x for symmetric M.
 float gauss_quadratic(vec3 m, vec2 x)
 {

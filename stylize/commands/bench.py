@@ -31,7 +31,7 @@ def register(subparsers) -> None:
                                                   "the targets as JSON")
     p.add_argument("--plot", metavar="FILE.png", help="write the Fig. 5 plot (PNG)")
     p.add_argument("--quick", action="store_true",
-                   help="every variant and scene at small sizes (about 20 s on 2 CPU cores)")
+                   help="every variant and scene at small sizes (about 5 s on 2 CPU cores)")
     p.add_argument("--kernels", help="sweep Gaussians per kernel, comma separated "
                                      "(default 1,2,3,4,6,8,11; --quick 1,4,11; 'none' skips)")
     p.add_argument("--scenes", help="Table 1 presets, comma separated (default "
