@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from stylize import ControlMaps, load_preset
-from stylize.model import analytic_mean
+from stylize.model import analytic_mean, preset_from_dict
 from stylize.reference import evaluate_texture
 
 from .helpers import rms
@@ -37,6 +37,24 @@ def test_gpu_matches_float64_reference(renderer, name, filter_, uv):
     size = (24, 18)
     gpu = renderer.render_texture(preset, size=size, uv=uv, filter=filter_)
     ref = evaluate_texture(preset, size, uv=uv, filter=filter_)
+    assert relative_error(gpu.height, ref["height"]) < REFERENCE_TOLERANCE
+    assert relative_error(gpu.albedo, ref["albedo"]) < REFERENCE_TOLERANCE
+    assert relative_error(gpu.dhdu, ref["dhdu"]) < REFERENCE_TOLERANCE
+    assert relative_error(gpu.dhdv, ref["dhdv"]) < REFERENCE_TOLERANCE
+
+
+@pytest.mark.parametrize("culling", [False, True])
+def test_windows_of_several_128_impulse_chunks_match_the_reference(renderer, culling):
+    # lcsn_evaluate tests a window's impulses 128 at a time and then evaluates the ones it
+    # marked. 13 impulses per cell with a kernel scaled to reach up to 1.95 cells make windows
+    # of 5x5 to 6x6 cells, 325 to 468 impulses: several chunks, with cells split across chunk
+    # boundaries and whole cells skipped across them when culling. Same tolerance as above.
+    data = load_preset("sparkles").to_dict()
+    data.update(impulses_per_cell=13, density=0.6, scale=2.2, scale_randomness=0.3)
+    preset = preset_from_dict(data)
+    size, uv = (16, 12), (0.05, 0.1, 0.45, 0.4)
+    gpu = renderer.render_texture(preset, size=size, uv=uv, filter="analytic", culling=culling)
+    ref = evaluate_texture(preset, size, uv=uv, filter="analytic", culling=culling)
     assert relative_error(gpu.height, ref["height"]) < REFERENCE_TOLERANCE
     assert relative_error(gpu.albedo, ref["albedo"]) < REFERENCE_TOLERANCE
     assert relative_error(gpu.dhdu, ref["dhdu"]) < REFERENCE_TOLERANCE

@@ -191,6 +191,24 @@ vec4 lcsn_control_color(vec2 p)
     return color;
 }
 
+// The uniform random numbers of impulse k of a cell: stream 0 gives its position (xy) and its
+// density test (z), stream 1 its weight (x), rotation (y) and scale (z). Negative cells wrap to
+// large unsigned values, as uint32 does in numpy (stylize/reference.py).
+vec3 lcsn_impulse_random(ivec2 cell, int k, int stream)
+{
+    return hash_unit3(hash_pcg3d(uvec3(uvec2(cell), u_seed_base + uint(2 * k + stream))));
+}
+
+// Clears the lowest set bit of a 128-bit mask (x holds bits 0-31) and returns its index;
+// the mask must not be 0.
+int lcsn_take_lowest_bit(inout uvec4 mask)
+{
+    int word = mask.x != 0u ? 0 : (mask.y != 0u ? 1 : (mask.z != 0u ? 2 : 3));
+    uint bits = mask[word];
+    mask[word] = bits & (bits - 1u);
+    return 32 * word + findLSB(bits);
+}
+
 // Noise value, albedo and slope at noise position p, for a pixel footprint of covariance
 // `footprint` (noise units², Σ_P = σ² J Jᵀ with σ = 0.5 pixel; ignored when LCSN_FILTER is 0).
 LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
@@ -260,30 +278,32 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     vec3 slope_covariance = vec3(0.0);
 #endif
 
-    // The walk over the window's impulses, in the order of stylize/reference.py: cells row by
-    // row, impulses k = 0..n-1 in each. It is two loops, not one: the inner one only finds the
-    // next impulse that can contribute (one hash, a distance, the density test), the outer one
-    // evaluates it. A SIMD rasterizer (llvmpipe) runs every branch under a lane mask, taken or
-    // not, and leaves only a loop that all its lanes have left; so a rejected impulse costs a
-    // whole evaluation unless the evaluation sits outside the loop that rejects it
-    // (BENCHMARKS.md: 1.3 to 1.5 times faster on Sparkles). GPUs run this "while-while" form
-    // well too (Aila and Laine 2009, "Understanding the Efficiency of Ray Traversal on GPUs").
-    // Same impulses in the same order: the output is bit-identical to two nested cell loops.
+    // The walk over the window's impulses, in the order of stylize/reference.py (cells row by
+    // row, impulses k = 0..n-1 in each), 128 at a time: a first loop tests each impulse (one
+    // hash, a distance, the density test) and marks those that can contribute in a 128-bit
+    // mask; a second loop evaluates the marked ones, lowest bit first. A SIMD rasterizer
+    // (llvmpipe) runs every branch under a lane mask, taken or not, and leaves a loop only when
+    // all its lanes have: an impulse rejected inside the evaluating loop would cost a whole
+    // evaluation, and breaking out of the tests at each find would let neighbouring pixels,
+    // whose finds differ, drift apart. GPUs gain likewise: the evaluating loop runs once per
+    // impulse that matters (BENCHMARKS.md). Same impulses, same order: the output is
+    // bit-identical to nested loops over cells and impulses.
+    int columns = last.x - first.x + 1;
+    int impulse_count = columns * (last.y - first.y + 1) * u_impulses_per_cell;
+    // An index is decoded with float products, not integer division (which SIMD CPUs
+    // scalarise): (i + ½)(1/n) stays ½/n from an integer, exact for i < 2^22.
+    float inverse_n = 1.0 / float(u_impulses_per_cell);
+    float inverse_columns = 1.0 / float(columns);
     float widest_reach2 = widest_reach * widest_reach;
     ivec2 walk_cell = first;
     int walk_k = 0;
-    float jitter = lcsn_control_color(vec2(walk_cell) + 0.5).a;
-    for (;;) {
-        bool found = false;
-        ivec2 cell = ivec2(0);
-        int k = 0;
-        vec2 impulse = vec2(0.0);
-        vec2 d = vec2(0.0);
-        vec4 control = vec4(0.0);
-        while (walk_cell.y <= last.y) {
-            cell = walk_cell;
-            k = walk_k;
-            vec2 corner = vec2(cell);
+    int walk_index = 0;
+    float walk_jitter = lcsn_control_color(vec2(walk_cell) + 0.5).a;
+    for (int chunk = 0; chunk < impulse_count; chunk += 128) {
+        uvec4 marked = uvec4(0u);
+        int chunk_end = min(chunk + 128, impulse_count);
+        while (walk_index < chunk_end) {
+            vec2 corner = vec2(walk_cell);
             bool candidate = true;
 #if LCSN_CULLING
             // A whole cell out of reach: its impulses stay inside it (jitter <= 1).
@@ -294,136 +314,150 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
             const bool cell_in_reach = true;
 #endif
             if (candidate) {
-                // Negative cells wrap to large unsigned values, as uint32 does in numpy.
-                vec3 r0 = hash_unit3(hash_pcg3d(uvec3(uvec2(cell), u_seed_base + uint(2 * k))));
-                impulse = corner + 0.5 + jitter * (r0.xy - 0.5);
-                d = p - impulse;
+                vec3 r0 = lcsn_impulse_random(walk_cell, walk_k, 0);
+                vec2 impulse = corner + 0.5 + walk_jitter * (r0.xy - 0.5);
 #if LCSN_CULLING
                 // With the largest scale any impulse can have: most impulses of the window
                 // end here, before the control lookups, the second hash and sin/cos.
+                vec2 d = p - impulse;
                 candidate = dot(d, d) <= widest_reach2;
 #endif
                 if (candidate) {
-                    control = lcsn_control_params(impulse);
-                    // The density test (paper §3, δ(ξ < d)) before anything else is computed.
-                    candidate = r0.z < u_density * control.z;
+                    // The density test (paper §3, δ(ξ < d)).
+                    candidate = r0.z < u_density * lcsn_control_params(impulse).z;
                 }
+            }
+            if (candidate) {
+                int bit = walk_index - chunk;
+                marked[bit >> 5] |= 1u << uint(bit & 31);
             }
             // Next: the following impulse of this cell, or the next cell (at once when this
             // one is out of reach).
-            if (++walk_k == u_impulses_per_cell || !cell_in_reach) {
+            if (cell_in_reach) {
+                ++walk_index;
+                ++walk_k;
+            } else {
+                walk_index += u_impulses_per_cell - walk_k;
+                walk_k = u_impulses_per_cell;
+            }
+            if (walk_k == u_impulses_per_cell) {
                 walk_k = 0;
                 if (++walk_cell.x > last.x) {
                     walk_cell.x = first.x;
                     ++walk_cell.y;
                 }
-                jitter = lcsn_control_color(vec2(walk_cell) + 0.5).a;
-            }
-            if (candidate) {
-                found = true;
-                break;
+                walk_jitter = lcsn_control_color(vec2(walk_cell) + 0.5).a;
             }
         }
-        if (!found) {
-            break;
-        }
-        uvec2 cell_bits = uvec2(cell);
-        bool odd = ((cell.x + cell.y) & 1) != 0;
-        vec3 r1 = hash_unit3(hash_pcg3d(uvec3(cell_bits, u_seed_base + uint(2 * k + 1))));
-        float s = u_scale * control.y * exp2(u_scale_randomness * (2.0 * r1.z - 1.0));
+
+        while (any(notEqual(marked, uvec4(0u)))) {
+            int index = chunk + lcsn_take_lowest_bit(marked);
+            int cell_index = int((float(index) + 0.5) * inverse_n);
+            int k = index - cell_index * u_impulses_per_cell;
+            int row = int((float(cell_index) + 0.5) * inverse_columns);
+            ivec2 cell = first + ivec2(cell_index - row * columns, row);
+            vec2 corner = vec2(cell);
+            bool odd = ((cell.x + cell.y) & 1) != 0;
+            vec3 r0 = lcsn_impulse_random(cell, k, 0);
+            vec2 impulse = corner + 0.5 + lcsn_control_color(corner + 0.5).a * (r0.xy - 0.5);
+            vec2 d = p - impulse;
+            vec4 control = lcsn_control_params(impulse);
+            vec3 r1 = lcsn_impulse_random(cell, k, 1);
+            float s = u_scale * control.y * exp2(u_scale_randomness * (2.0 * r1.z - 1.0));
 #if LCSN_CULLING
-        float impulse_reach = s * u_kernel_reach + footprint_reach;
-        if (dot(d, d) > impulse_reach * impulse_reach) {
-            continue;
-        }
-#endif
-        float w = mix(u_weight_range.x, u_weight_range.y, r1.x);
-        float phi = u_rotation + control.x;
-        if (u_rotation_mirror != 0 && odd) {
-            phi = -phi;
-        }
-        phi += control.w * LCSN_PI * (2.0 * r1.y - 1.0);
-        vec2 cs = vec2(cos(phi), sin(phi));
-        float inv_s = 1.0 / s;
-        // Kernel frame: q = R(-φ) d / s, footprint R(-φ) Σ_P R(-φ)ᵀ / s².
-        vec2 q = vec2(cs.x * d.x + cs.y * d.y, -cs.y * d.x + cs.x * d.y) * inv_s;
-#if LCSN_FILTER
-        vec3 footprint_q = gauss_rotate(clamped, vec2(cs.x, -cs.y)) * (inv_s * inv_s);
-        float footprint_q_max = footprint_max * inv_s * inv_s;
-#else
-        float footprint_q_max = 0.0;
-#endif
-        float spot_height = 0.0;
-        vec3 spot_albedo = vec3(0.0);
-        vec2 spot_gradient = vec2(0.0);
-#if LCSN_MOMENTS
-        vec3 spot_covariance = vec3(0.0);
-#endif
-        for (int loop_j = 0; loop_j < u_gaussian_count; ++loop_j) {
-            // Masking the index hides the arrays' length from Mesa's loop analysis, which
-            // otherwise unrolls this loop LCSN_MAX_GAUSSIANS times and has llvmpipe run every
-            // unrolled copy under a lane mask whatever the kernel's size (3 to 5 times
-            // slower; measured in BENCHMARKS.md). Same values.
-            int j = loop_j & (LCSN_MAX_GAUSSIANS - 1);
-            vec4 mean_amp = u_gauss_mean_amp[j];
-            vec2 e = q - mean_amp.xy;
-#if LCSN_CULLING
-            float gauss_reach2 = LCSN_REACH_SIGMAS * LCSN_REACH_SIGMAS
-                                 * (u_gauss_cov[j].w + footprint_q_max);
-            if (dot(e, e) > gauss_reach2) {
+            float impulse_reach = s * u_kernel_reach + footprint_reach;
+            if (dot(d, d) > impulse_reach * impulse_reach) {
                 continue;
             }
 #endif
+            float w = mix(u_weight_range.x, u_weight_range.y, r1.x);
+            float phi = u_rotation + control.x;
+            if (u_rotation_mirror != 0 && odd) {
+                phi = -phi;
+            }
+            phi += control.w * LCSN_PI * (2.0 * r1.y - 1.0);
+            vec2 cs = vec2(cos(phi), sin(phi));
+            float inv_s = 1.0 / s;
+            // Kernel frame: q = R(-φ) d / s, footprint R(-φ) Σ_P R(-φ)ᵀ / s².
+            vec2 q = vec2(cs.x * d.x + cs.y * d.y, -cs.y * d.x + cs.x * d.y) * inv_s;
+#if LCSN_FILTER
+            vec3 footprint_q = gauss_rotate(clamped, vec2(cs.x, -cs.y)) * (inv_s * inv_s);
+            float footprint_q_max = footprint_max * inv_s * inv_s;
+#else
+            float footprint_q_max = 0.0;
+#endif
+            float spot_height = 0.0;
+            vec3 spot_albedo = vec3(0.0);
+            vec2 spot_gradient = vec2(0.0);
+#if LCSN_MOMENTS
+            vec3 spot_covariance = vec3(0.0);
+#endif
+            for (int loop_j = 0; loop_j < u_gaussian_count; ++loop_j) {
+                // Masking the index hides the arrays' length from Mesa's loop analysis, which
+                // otherwise unrolls this loop LCSN_MAX_GAUSSIANS times and has llvmpipe run every
+                // unrolled copy under a lane mask whatever the kernel's size (3 to 5 times
+                // slower; measured in BENCHMARKS.md). Same values.
+                int j = loop_j & (LCSN_MAX_GAUSSIANS - 1);
+                vec4 mean_amp = u_gauss_mean_amp[j];
+                vec2 e = q - mean_amp.xy;
+#if LCSN_CULLING
+                float gauss_reach2 = LCSN_REACH_SIGMAS * LCSN_REACH_SIGMAS
+                                     * (u_gauss_cov[j].w + footprint_q_max);
+                if (dot(e, e) > gauss_reach2) {
+                    continue;
+                }
+#endif
 #if LCSN_COUNT
-            evaluated += 1.0;
+                evaluated += 1.0;
 #endif
 #if LCSN_PAVIE
-            vec3 homogeneous = vec3(q, 1.0);
-            vec3 vq = u_pavie_inverse[j] * homogeneous;
-            float g = mean_amp.z * gauss_falloff(dot(homogeneous, vq));
+                vec3 homogeneous = vec3(q, 1.0);
+                vec3 vq = u_pavie_inverse[j] * homogeneous;
+                float g = mean_amp.z * gauss_falloff(dot(homogeneous, vq));
 #if LCSN_SLOPES
-            vec2 gradient = -g * vq.xy;
+                vec2 gradient = -g * vq.xy;
 #endif
 #elif LCSN_FILTER
-            // Eq. 6 in the form of MATH.md: λ sqrt(|Σ|/|Σ+Σ_P|) exp(-½ eᵀ(Σ+Σ_P)⁻¹e),
-            // and its exact derivative (not the paper's printed §6 formula).
-            vec3 widened = u_gauss_cov[j].xyz + footprint_q;
-            float det = gauss_det(widened);
-            vec3 inverse = vec3(widened.z, -widened.y, widened.x) / det;
-            float g = mean_amp.z * u_gauss_inv[j].w * inversesqrt(det)
-                      * gauss_falloff(gauss_quadratic(inverse, e));
+                // Eq. 6 in the form of MATH.md: λ sqrt(|Σ|/|Σ+Σ_P|) exp(-½ eᵀ(Σ+Σ_P)⁻¹e),
+                // and its exact derivative (not the paper's printed §6 formula).
+                vec3 widened = u_gauss_cov[j].xyz + footprint_q;
+                float det = gauss_det(widened);
+                vec3 inverse = vec3(widened.z, -widened.y, widened.x) / det;
+                float g = mean_amp.z * u_gauss_inv[j].w * inversesqrt(det)
+                          * gauss_falloff(gauss_quadratic(inverse, e));
 #if LCSN_SLOPES
-            vec2 gradient = -g * gauss_apply(inverse, e);
+                vec2 gradient = -g * gauss_apply(inverse, e);
 #endif
 #if LCSN_MOMENTS
-            spot_covariance += lcsn_slope_covariance(
-                e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
-                footprint_q, gradient);
+                spot_covariance += lcsn_slope_covariance(
+                    e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
+                    footprint_q, gradient);
 #endif
 #else
-            vec3 inverse = u_gauss_inv[j].xyz;
-            float g = mean_amp.z * gauss_falloff(gauss_quadratic(inverse, e));
+                vec3 inverse = u_gauss_inv[j].xyz;
+                float g = mean_amp.z * gauss_falloff(gauss_quadratic(inverse, e));
 #if LCSN_SLOPES
-            vec2 gradient = -g * gauss_apply(inverse, e);
+                vec2 gradient = -g * gauss_apply(inverse, e);
 #endif
 #endif
-            spot_height += g;
-            spot_albedo += g * u_gauss_color[j].rgb;
+                spot_height += g;
+                spot_albedo += g * u_gauss_color[j].rgb;
 #if LCSN_SLOPES
-            spot_gradient += gradient;
+                spot_gradient += gradient;
 #endif
-        }
-        height += w * spot_height;
-        albedo += w * spot_albedo * lcsn_control_color(impulse).rgb;
+            }
+            height += w * spot_height;
+            albedo += w * spot_albedo * lcsn_control_color(impulse).rgb;
 #if LCSN_SLOPES
-        // ∇_p = R(φ) ∇_q / s (chain rule through q = R(-φ)(p - x_i)/s).
-        slope += w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
-                                  cs.y * spot_gradient.x + cs.x * spot_gradient.y);
+            // ∇_p = R(φ) ∇_q / s (chain rule through q = R(-φ)(p - x_i)/s).
+            slope += w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
+                                      cs.y * spot_gradient.x + cs.x * spot_gradient.y);
 #endif
 #if LCSN_MOMENTS
-        // Spots assumed not to overlap: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i².
-        slope_covariance += (w * w * inv_s * inv_s) * gauss_rotate(spot_covariance, cs);
+            // Spots assumed not to overlap: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i².
+            slope_covariance += (w * w * inv_s * inv_s) * gauss_rotate(spot_covariance, cs);
 #endif
+        }
     }
 
     result.height = mean_height + height_contrast * (height - mean_height);
