@@ -191,12 +191,47 @@ vec4 lcsn_control_color(vec2 p)
     return color;
 }
 
-// The uniform random numbers of impulse k of a cell: stream 0 gives its position (xy) and its
-// density test (z), stream 1 its weight (x), rotation (y) and scale (z). Negative cells wrap to
-// large unsigned values, as uint32 does in numpy (stylize/reference.py).
-vec3 lcsn_impulse_random(ivec2 cell, int k, int stream)
+// Impulse k of a cell draws its uniform random numbers from two keys, (cell, seed + 2k) for its
+// position (xy) and density test (z), and (cell, seed + 2k + 1) for its weight (x), rotation
+// (y) and scale (z), each hashed with pcg3d. This is pcg3d's first step (its LCG) for the first
+// key; the second key's is this plus LCSN_LCG_STEP, the next impulse's plus 2 LCSN_LCG_STEP:
+// the same bits for three multiplies fewer per key. Negative cells wrap to large unsigned
+// values, as uint32 does in numpy (stylize/reference.py).
+#define LCSN_LCG_STEP 1664525u
+uvec3 lcsn_impulse_lcg(ivec2 cell, int k)
 {
-    return hash_unit3(hash_pcg3d(uvec3(uvec2(cell), u_seed_base + uint(2 * k + stream))));
+    return uvec3(uvec2(cell), u_seed_base + uint(2 * k)) * LCSN_LCG_STEP + 1013904223u;
+}
+
+// One impulse of a window, with what its evaluation needs.
+struct LcsnImpulse {
+    ivec2 cell;
+    vec2 position; // noise space
+    vec4 control;  // lcsn_control_params at the position
+    vec3 random;   // the second key's numbers: weight, rotation, scale
+    float scale;   // s
+};
+
+// Impulse `index` of the window whose first cell is `first` and which is `columns` cells wide,
+// index = (row · columns + column) · n + k. Decoded with float products, not integer division
+// (which SIMD CPUs scalarise): (index + ½)(1/n) stays ½/n from an integer, exact for
+// index < 2^22.
+LcsnImpulse lcsn_window_impulse(int index, ivec2 first, int columns)
+{
+    LcsnImpulse impulse;
+    int cell_index = int((float(index) + 0.5) / float(u_impulses_per_cell));
+    int k = index - cell_index * u_impulses_per_cell;
+    int row = int((float(cell_index) + 0.5) / float(columns));
+    impulse.cell = first + ivec2(cell_index - row * columns, row);
+    vec2 corner = vec2(impulse.cell);
+    uvec3 lcg = lcsn_impulse_lcg(impulse.cell, k);
+    vec3 r0 = hash_unit3(hash_pcg3d_from_lcg(lcg));
+    impulse.position = corner + 0.5 + lcsn_control_color(corner + 0.5).a * (r0.xy - 0.5);
+    impulse.control = lcsn_control_params(impulse.position);
+    impulse.random = hash_unit3(hash_pcg3d_from_lcg(lcg + uvec3(0u, 0u, LCSN_LCG_STEP)));
+    impulse.scale = u_scale * impulse.control.y
+                    * exp2(u_scale_randomness * (2.0 * impulse.random.z - 1.0));
+    return impulse;
 }
 
 // Clears the lowest set bit of a 128-bit mask (x holds bits 0-31) and returns its index;
@@ -279,21 +314,23 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #endif
 
     // The walk over the window's impulses, in the order of stylize/reference.py (cells row by
-    // row, impulses k = 0..n-1 in each), 128 at a time: a first loop tests each impulse (one
-    // hash, a distance, the density test) and marks those that can contribute in a 128-bit
-    // mask; a second loop evaluates the marked ones, lowest bit first. A SIMD rasterizer
-    // (llvmpipe) runs every branch under a lane mask, taken or not, and leaves a loop only when
-    // all its lanes have: an impulse rejected inside the evaluating loop would cost a whole
-    // evaluation, and breaking out of the tests at each find would let neighbouring pixels,
-    // whose finds differ, drift apart. GPUs gain likewise: the evaluating loop runs once per
-    // impulse that matters (BENCHMARKS.md). Same impulses, same order: the output is
-    // bit-identical to nested loops over cells and impulses.
+    // row, impulses k = 0..n-1 in each), 128 at a time. A first loop tests each impulse (one
+    // hash, a distance, the density test) and marks those that may contribute in a 128-bit
+    // mask; where scales vary, a second one drops the marked impulses that their own scale
+    // keeps out of reach; a last one evaluates the rest, lowest bit first. Why three loops: a
+    // SIMD rasterizer (llvmpipe) runs every branch under a lane mask, taken or not, and leaves
+    // a loop only when all its lanes have, so an impulse rejected inside the evaluating loop
+    // would cost a whole evaluation, and breaking out of the tests at each find would let
+    // neighbouring pixels, whose finds differ, drift apart. On GPUs too the costly loop runs
+    // only for the impulses that matter (BENCHMARKS.md). Same impulses, same order, same
+    // expressions: the output is bit-identical to nested loops over cells and impulses.
     int columns = last.x - first.x + 1;
     int impulse_count = columns * (last.y - first.y + 1) * u_impulses_per_cell;
-    // An index is decoded with float products, not integer division (which SIMD CPUs
-    // scalarise): (i + ½)(1/n) stays ½/n from an integer, exact for i < 2^22.
-    float inverse_n = 1.0 / float(u_impulses_per_cell);
-    float inverse_columns = 1.0 / float(columns);
+#if LCSN_CONTROLS
+    bool scales_vary = u_scale_randomness > 0.0 || (u_control_flags & LCSN_CONTROL_SCALE) != 0;
+#else
+    bool scales_vary = u_scale_randomness > 0.0;
+#endif
     float widest_reach2 = widest_reach * widest_reach;
     ivec2 walk_cell = first;
     int walk_k = 0;
@@ -303,43 +340,39 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
         uvec4 marked = uvec4(0u);
         int chunk_end = min(chunk + 128, impulse_count);
         while (walk_index < chunk_end) {
+            // The rest of walk_cell's impulses, or as many as this chunk still holds.
             vec2 corner = vec2(walk_cell);
-            bool candidate = true;
+            int k_end = min(u_impulses_per_cell, walk_k + chunk_end - walk_index);
+            bool cell_in_reach = true;
 #if LCSN_CULLING
             // A whole cell out of reach: its impulses stay inside it (jitter <= 1).
             vec2 outside = max(max(corner - p, p - corner - 1.0), 0.0);
-            bool cell_in_reach = dot(outside, outside) <= widest_reach2;
-            candidate = cell_in_reach;
-#else
-            const bool cell_in_reach = true;
+            cell_in_reach = dot(outside, outside) <= widest_reach2;
 #endif
-            if (candidate) {
-                vec3 r0 = lcsn_impulse_random(walk_cell, walk_k, 0);
-                vec2 impulse = corner + 0.5 + walk_jitter * (r0.xy - 0.5);
+            if (!cell_in_reach) {
+                k_end = u_impulses_per_cell;
+            } else {
+                uvec3 lcg = lcsn_impulse_lcg(walk_cell, walk_k);
+                for (int k = walk_k; k < k_end; ++k) {
+                    vec3 r0 = hash_unit3(hash_pcg3d_from_lcg(lcg));
+                    lcg.z += 2u * LCSN_LCG_STEP;
+                    vec2 impulse = corner + 0.5 + walk_jitter * (r0.xy - 0.5);
+                    bool candidate = true;
 #if LCSN_CULLING
-                // With the largest scale any impulse can have: most impulses of the window
-                // end here, before the control lookups, the second hash and sin/cos.
-                vec2 d = p - impulse;
-                candidate = dot(d, d) <= widest_reach2;
+                    // With the largest scale any impulse can have: most impulses of the
+                    // window end here, before the control lookups, the second hash and sin/cos.
+                    vec2 d = p - impulse;
+                    candidate = dot(d, d) <= widest_reach2;
 #endif
-                if (candidate) {
                     // The density test (paper §3, δ(ξ < d)).
-                    candidate = r0.z < u_density * lcsn_control_params(impulse).z;
+                    if (candidate && r0.z < u_density * lcsn_control_params(impulse).z) {
+                        int bit = walk_index - chunk + k - walk_k;
+                        marked[bit >> 5] |= 1u << uint(bit & 31);
+                    }
                 }
             }
-            if (candidate) {
-                int bit = walk_index - chunk;
-                marked[bit >> 5] |= 1u << uint(bit & 31);
-            }
-            // Next: the following impulse of this cell, or the next cell (at once when this
-            // one is out of reach).
-            if (cell_in_reach) {
-                ++walk_index;
-                ++walk_k;
-            } else {
-                walk_index += u_impulses_per_cell - walk_k;
-                walk_k = u_impulses_per_cell;
-            }
+            walk_index += k_end - walk_k;
+            walk_k = k_end;
             if (walk_k == u_impulses_per_cell) {
                 walk_k = 0;
                 if (++walk_cell.x > last.x) {
@@ -350,21 +383,35 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
             }
         }
 
-        while (any(notEqual(marked, uvec4(0u)))) {
-            int index = chunk + lcsn_take_lowest_bit(marked);
-            int cell_index = int((float(index) + 0.5) * inverse_n);
-            int k = index - cell_index * u_impulses_per_cell;
-            int row = int((float(cell_index) + 0.5) * inverse_columns);
-            ivec2 cell = first + ivec2(cell_index - row * columns, row);
-            vec2 corner = vec2(cell);
-            bool odd = ((cell.x + cell.y) & 1) != 0;
-            vec3 r0 = lcsn_impulse_random(cell, k, 0);
-            vec2 impulse = corner + 0.5 + lcsn_control_color(corner + 0.5).a * (r0.xy - 0.5);
-            vec2 d = p - impulse;
-            vec4 control = lcsn_control_params(impulse);
-            vec3 r1 = lcsn_impulse_random(cell, k, 1);
-            float s = u_scale * control.y * exp2(u_scale_randomness * (2.0 * r1.z - 1.0));
 #if LCSN_CULLING
+        // The walk tested every impulse with the largest scale any can have. Where scales
+        // vary, each marked impulse is tested again with its own before the costly loop below:
+        // one hash more each, and about half of Sparkles' marked impulses dropped.
+        if (scales_vary) {
+            uvec4 unchecked = marked;
+            while (any(notEqual(unchecked, uvec4(0u)))) {
+                int bit = lcsn_take_lowest_bit(unchecked);
+                LcsnImpulse impulse = lcsn_window_impulse(chunk + bit, first, columns);
+                vec2 d = p - impulse.position;
+                float impulse_reach = impulse.scale * u_kernel_reach + footprint_reach;
+                if (dot(d, d) > impulse_reach * impulse_reach) {
+                    marked[bit >> 5] &= ~(1u << uint(bit & 31));
+                }
+            }
+        }
+#endif
+        while (any(notEqual(marked, uvec4(0u)))) {
+            LcsnImpulse impulse = lcsn_window_impulse(chunk + lcsn_take_lowest_bit(marked),
+                                                      first, columns);
+            vec2 d = p - impulse.position;
+            vec4 control = impulse.control;
+            vec3 r1 = impulse.random;
+            float s = impulse.scale;
+            bool odd = ((impulse.cell.x + impulse.cell.y) & 1) != 0;
+#if LCSN_CULLING
+            // Where scales do not vary the pass above did not run, and the walk's test was
+            // this one up to rounding: it is repeated here, as the same expression as above,
+            // so that the output never depends on which pass ran.
             float impulse_reach = s * u_kernel_reach + footprint_reach;
             if (dot(d, d) > impulse_reach * impulse_reach) {
                 continue;
@@ -447,7 +494,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 #endif
             }
             height += w * spot_height;
-            albedo += w * spot_albedo * lcsn_control_color(impulse).rgb;
+            albedo += w * spot_albedo * lcsn_control_color(impulse.position).rgb;
 #if LCSN_SLOPES
             // ∇_p = R(φ) ∇_q / s (chain rule through q = R(-φ)(p - x_i)/s).
             slope += w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
