@@ -6,7 +6,9 @@
 * **Table 1**: the bundled presets ``hive``, ``fiber`` and ``sparkles`` at 2048² (paper: 3.3,
   10.7 and 19.4 ms on a GTX 2080).
 * **floor**: ``shaders/floor.frag`` evaluates as many Gaussians per pixel with no hash and no
-  cell logic; every row's ``ratio_to_floor`` is its time over the floor's.
+  cell logic; every row's ``ratio_to_floor`` is its time over ``floor_ms``, the floor's time
+  for the row's ``gaussians_per_pixel`` (filtered windows are a little wider, so the filtered
+  variants' floor evaluates a few more).
 
 Definitions (also in BENCHMARKS.md):
 
@@ -21,7 +23,8 @@ Timing: a full-image draw into a framebuffer of the benchmark size, never a read
 queries (``GL_TIME_ELAPSED``) on hardware; on software rasterizers the query does not cover
 the deferred rasterization (llvmpipe: 12 ms reported for a 236 ms draw), so ``finish()`` and a
 wall clock. Warm-up draws first (llvmpipe compiles a shader on its first draw), then the
-median, minimum and maximum of at least five draws.
+median, minimum and maximum of at least five samples; a sample is the time per draw of as many
+consecutive draws as last ``sample_ms`` together (one draw when it is 0).
 
 Only the renderer (and the :class:`FrameTimer` it lends its context to) touches the GPU; the
 scene descriptions, targets, tables and the plot are plain Python and numpy.
@@ -46,6 +49,8 @@ from .model import MAX_GAUSSIANS, REACH_SIGMAS, Preset, load_preset, preset_from
 from .renderer import Renderer, TextureResult, noise_defines
 
 MIN_REPEATS = 5
+DEFAULT_SAMPLE_MS = 25.0
+"""A timed sample repeats a draw until it lasts this long (FrameTimer.measure)."""
 TIMERS = ("auto", "query", "clock")
 
 
@@ -119,6 +124,7 @@ class BenchConfig:
     repeats: int = MIN_REPEATS
     warmup: int = 2
     timer: str = "auto"
+    sample_ms: float = DEFAULT_SAMPLE_MS
     quick: bool = False
 
     def validate(self) -> None:
@@ -127,6 +133,8 @@ class BenchConfig:
                                f"(got {self.repeats})")
         if self.warmup < 1:
             raise StylizeError("--warmup: at least one warm-up draw (the first draw compiles)")
+        if not 0 <= self.sample_ms <= 10_000:
+            raise StylizeError(f"--sample-ms: {self.sample_ms:g} is out of range (0 to 10000)")
         if self.timer not in TIMERS:
             raise StylizeError(f"--timer: {self.timer!r} is not one of {', '.join(TIMERS)}")
         for n in self.sweep_kernels:
@@ -142,7 +150,7 @@ class BenchConfig:
 
 
 QUICK_CONFIG = BenchConfig(sweep_size=(64, 36), scene_size=(64, 64), sweep_kernels=(1, 4, 11),
-                           warmup=1, quick=True)
+                           warmup=1, sample_ms=0.0, quick=True)
 """Every variant and scene, culling on and off, at sizes that run in about 5 s on llvmpipe."""
 
 
@@ -213,6 +221,10 @@ def choose_timer(ctx: moderngl.Context, requested: str) -> tuple[str, str]:
     return "query", "GL_TIME_ELAPSED"
 
 
+Draw = Callable[[], None]
+"""One full-image draw, as FrameTimer times it."""
+
+
 class FrameTimer:
     """A framebuffer of one benchmark size (the two rgba32f targets of texture.frag) and a
     timer query; times full-image draws into it. Release explicitly or use ``with``."""
@@ -242,37 +254,61 @@ class FrameTimer:
             texture.release()
         self.targets = []
 
-    def _draw_ms(self, vao: moderngl.VertexArray) -> float:
+    def _draw_ms(self, draw: Draw, count: int = 1) -> float:
+        """Milliseconds per draw of ``count`` consecutive draws, timed together."""
         if self.query is not None:
             with self.query:
-                vao.render(moderngl.TRIANGLES, vertices=3)
-            return self.query.elapsed / 1e6
+                for _ in range(count):
+                    draw()
+            return self.query.elapsed / 1e6 / count
         self.ctx.finish()
         start = time.perf_counter()
-        vao.render(moderngl.TRIANGLES, vertices=3)
+        for _ in range(count):
+            draw()
         self.ctx.finish()
-        return (time.perf_counter() - start) * 1e3
+        return (time.perf_counter() - start) * 1e3 / count
 
-    def measure(self, vaos: list[moderngl.VertexArray], warmup: int, repeats: int,
-                on_round: Callable[[], None] | None = None) -> list[list[float]]:
-        """Milliseconds of ``repeats`` draws of each of ``vaos`` after ``warmup`` untimed ones.
+    def measure(self, draws: list[Draw], warmup: int, repeats: int, sample_ms: float = 0.0,
+                on_round: Callable[[], None] | None = None,
+                ) -> tuple[list[list[float]], list[int]]:
+        """``repeats`` samples of each of ``draws``, milliseconds per draw, after ``warmup``
+        untimed draws; and the draws per sample of each.
 
-        Round-robin: each round draws every program once, so a burst of other work on the
-        machine slows one sample of each row rather than every sample of one row, and the
-        ratios between rows stay fair.
+        A sample times as many consecutive draws as last at least ``sample_ms`` together (from
+        one more timed draw after the warm-up): a draw of a few milliseconds is otherwise lost
+        in the wall clock's and the driver's per-call noise. Round-robin: each round samples
+        every program once, so a burst of other work on the machine slows one sample of each
+        row rather than every sample of one row, and the ratios between rows stay fair.
         """
         self.framebuffer.use()
-        for vao in vaos:
+        for draw in draws:
             for _ in range(warmup):
-                vao.render(moderngl.TRIANGLES, vertices=3)
+                draw()
         self.ctx.finish()
-        samples: list[list[float]] = [[] for _ in vaos]
+        counts = [1] * len(draws)
+        if sample_ms > 0:
+            counts = [max(1, math.ceil(sample_ms / max(self._draw_ms(draw), 1e-3)))
+                      for draw in draws]
+        samples: list[list[float]] = [[] for _ in draws]
         for _ in range(repeats):
-            for vao, out in zip(vaos, samples, strict=True):
-                out.append(self._draw_ms(vao))
+            for draw, count, out in zip(draws, counts, samples, strict=True):
+                out.append(self._draw_ms(draw, count))
             if on_round:
                 on_round()
-        return samples
+        return samples, counts
+
+
+def fullscreen_draw(renderer: Renderer, program: moderngl.Program, **uniforms) -> Draw:
+    """A full-image draw of ``program`` that sets ``uniforms`` first: programs are cached and
+    shared, so two rows may draw one program with different values (the two floors)."""
+    vao = renderer.fullscreen(program)
+
+    def draw() -> None:
+        for name, value in uniforms.items():
+            program[name].value = value
+        vao.render(moderngl.TRIANGLES, vertices=3)
+
+    return draw
 
 
 def _bind_view(program: moderngl.Program, scene: BenchScene) -> None:
@@ -323,9 +359,10 @@ def _load_average() -> float | None:
         return None
 
 
-def _summary(samples: list[float]) -> dict:
+def _summary(samples: list[float], draws: int) -> dict:
     return {"ms_median": statistics.median(samples), "ms_min": min(samples),
-            "ms_max": max(samples), "ms_samples": [round(s, 4) for s in samples]}
+            "ms_max": max(samples), "ms_samples": [round(s, 4) for s in samples],
+            "draws_per_sample": draws}
 
 
 def run_bench(
@@ -374,10 +411,13 @@ def run_bench(
             "impulses_per_cell": scene.preset.impulses_per_cell,
             "renderer": info["renderer"], "timer": method,
         }
-        nominal = counts["none", False]
-        floor_count = max(1, round(nominal))
-        floor = floor_program(renderer, scene, floor_count)
-        programs = [floor]
+        # The floor evaluates as many Gaussians per pixel as a variant does with culling off:
+        # the filtered window is a little wider (the footprint's reach), so the filtered
+        # variants get a floor of their own count, timed with the rest (not a JSON row).
+        floor_counts = {f: max(1, round(counts[f, False])) for f in ("none", "analytic")}
+        floor_filters = ("none", "analytic")
+        draws = [fullscreen_draw(renderer, floor_program(renderer, scene, floor_counts[f]),
+                                 u_floor_count=floor_counts[f]) for f in floor_filters]
         combos = [(variant, culling) for variant in variants for culling in (False, True)]
         for variant, culling in combos:
             program = renderer.program(
@@ -387,21 +427,26 @@ def run_bench(
             )
             renderer.bind_noise(program, scene.preset)  # no control maps: nothing to release
             _bind_view(program, scene)
-            programs.append(program)
+            draws.append(fullscreen_draw(renderer, program))
         with FrameTimer(renderer.ctx, scene.size, method) as timer:
-            samples = timer.measure([renderer.fullscreen(p) for p in programs], config.warmup,
-                                    config.repeats, on_round=step)
-        floor_ms = statistics.median(samples[0])
+            samples, per_sample = timer.measure(draws, config.warmup, config.repeats,
+                                                config.sample_ms, on_round=step)
+        floor_ms = {f: statistics.median(samples[i]) for i, f in enumerate(floor_filters)}
         rows.append({**base, "variant": FLOOR, "culling": False,
-                     "gaussians_per_pixel": nominal, "evaluated_per_pixel": floor_count,
-                     **_summary(samples[0]), "ratio_to_floor": 1.0})
-        for (variant, culling), times in zip(combos, samples[1:], strict=True):
-            summary = _summary(times)
+                     "gaussians_per_pixel": counts["none", False],
+                     "evaluated_per_pixel": floor_counts["none"],
+                     **_summary(samples[0], per_sample[0]), "floor_ms": floor_ms["none"],
+                     "ratio_to_floor": 1.0})
+        timed = zip(combos, samples[len(floor_filters):], per_sample[len(floor_filters):],
+                    strict=True)
+        for (variant, culling), times, count in timed:
+            summary = _summary(times, count)
             rows.append({
                 **base, "variant": variant.name, "culling": culling,
                 "gaussians_per_pixel": counts[variant.filter, False],
                 "evaluated_per_pixel": counts[variant.filter, culling],
-                **summary, "ratio_to_floor": summary["ms_median"] / floor_ms,
+                **summary, "floor_ms": floor_ms[variant.filter],
+                "ratio_to_floor": summary["ms_median"] / floor_ms[variant.filter],
             })
         renderer.check_error(f"bench {scene.name}")
     report = {
@@ -419,6 +464,7 @@ def run_bench(
         "quick": config.quick,
         "repeats": config.repeats,
         "warmup": config.warmup,
+        "sample_ms": config.sample_ms,
         "sweep_size": list(config.sweep_size),
         "scene_size": list(config.scene_size),
         "rows": rows,
@@ -520,7 +566,9 @@ def format_report(report: dict) -> str:
     lines = [
         f"- renderer: {report['renderer']} ({report['device'].get('version', '?')})",
         f"- timer: {report['timer']} ({report['timer_reason']}); median of {report['repeats']} "
-        f"draws after {report['warmup']} warm-up",
+        f"samples after {report['warmup']} warm-up draws, "
+        + (f"each sample the time per draw of draws lasting at least {report['sample_ms']:g} ms"
+           if report["sample_ms"] > 0 else "each sample one draw"),
         f"- date: {report['date']}",
     ]
     load = report.get("load_average") or [None, None]
@@ -530,7 +578,7 @@ def format_report(report: dict) -> str:
     if report.get("command"):
         lines.append(f"- command: `{report['command']}`")
     lines.append("")
-    header = ("| scene | size | G/cell | G/px | evaluated/px (culled) | floor ms | "
+    header = ("| scene | size | G/cell | G/px | evaluated/px (culled) | floor ms (filtered) | "
               + " | ".join(f"{v} off / on" for v in variants) + " |")
     for group, title in (("table1", "Table 1 scenes"), ("fig5", "Fig. 5 sweep")):
         scenes = list(dict.fromkeys(r["scene"] for r in rows if r["group"] == group))
@@ -541,12 +589,16 @@ def format_report(report: dict) -> str:
         for scene in scenes:
             floor = index[scene, FLOOR, False]
             culled = index.get((scene, variants[0], True)) if variants else None
+            filtered_floor = next((index[scene, v.name, False]["floor_ms"] for v in VARIANTS
+                                   if v.filter == "analytic" and (scene, v.name, False) in index),
+                                  None)
             cells = [
                 scene, f"{floor['width']}x{floor['height']}",
                 str(floor["gaussians_per_kernel"] * floor["impulses_per_cell"]),
                 f"{floor['gaussians_per_pixel']:.1f}",
                 f"{culled['evaluated_per_pixel']:.1f}" if culled else "-",
-                _ms(floor["ms_median"]),
+                _ms(floor["ms_median"])
+                + (f" ({_ms(filtered_floor)})" if filtered_floor is not None else ""),
             ]
             for v in variants:
                 off, on = index.get((scene, v, False)), index.get((scene, v, True))

@@ -27,6 +27,7 @@ from stylize.bench import (
     BenchScene,
     FrameTimer,
     floor_program,
+    fullscreen_draw,
     sweep_preset,
 )
 from stylize.images import read_image, srgb_encode
@@ -64,6 +65,9 @@ def test_quick_json_has_every_row(quick_run):
         assert row["renderer"] == report["renderer"] and row["renderer"]
         assert 0 < row["ms_min"] <= row["ms_median"] <= row["ms_max"]
         assert len(row["ms_samples"]) >= 5  # issue 6: median of at least five
+        assert row["draws_per_sample"] == 1  # --quick times single draws
+        # Each row's ratio is to the floor timed at the row's own Gaussians per pixel.
+        assert row["ratio_to_floor"] == pytest.approx(row["ms_median"] / row["floor_ms"])
         assert row["evaluated_per_pixel"] <= row["gaussians_per_pixel"] * (1 + 1e-6) + 0.5
     assert report["renderer"] in stdout  # the tables name the renderer too
 
@@ -135,8 +139,12 @@ def test_floor_computes_its_gaussians(renderer):
     pack = pack_kernel(preset, dtype=np.float64)
     with FrameTimer(renderer.ctx, size, "clock") as timer:
         program = floor_program(renderer, scene, count)
-        timer.measure([renderer.fullscreen(program)], warmup=1, repeats=5)
+        # A sample of at least 20 ms: an 8×6 draw takes well under that, so it is repeated.
+        samples, draws = timer.measure([fullscreen_draw(renderer, program)], warmup=1,
+                                       repeats=5, sample_ms=20.0)
         data = timer.framebuffer.read(components=4, attachment=0, dtype="f4")
+    assert draws[0] > 1 and len(samples[0]) == 5
+    assert all(0 < ms < 20.0 for ms in samples[0])  # time per draw, not per sample
     gpu = np.frombuffer(data, np.float32).reshape(size[1], size[0], 4)
     cols, rows = np.meshgrid(np.arange(size[0]) + 0.5, np.arange(size[1]) + 0.5)
     p = np.stack([(uv[0] + cols * (uv[2] - uv[0]) / size[0]) * preset.frequency,

@@ -39,6 +39,9 @@ def register(subparsers) -> None:
     p.add_argument("--variants", help=f"comma separated subset of {','.join(VARIANT_NAMES)}")
     p.add_argument("--repeats", type=int, help="timed draws per row, at least 5 (default 5)")
     p.add_argument("--warmup", type=int, help="untimed draws first (default 2; --quick 1)")
+    p.add_argument("--sample-ms", type=float,
+                   help="each timed sample repeats a draw until it lasts this long, and "
+                        "reports the time per draw (default 25; --quick 0: one draw)")
     p.add_argument("--timer", choices=TIMERS, default="auto",
                    help="GL timer queries, or finish() and a wall clock; auto picks the clock "
                         "on software rasterizers, whose queries miss the rasterization")
@@ -77,7 +80,7 @@ def bench_config(args: argparse.Namespace) -> BenchConfig:
         changes["scenes"] = _names(args.scenes, "--scenes")
     if args.variants is not None:
         changes["variants"] = _names(args.variants, "--variants")
-    for key in ("repeats", "warmup"):
+    for key in ("repeats", "warmup", "sample_ms"):
         if getattr(args, key) is not None:
             changes[key] = getattr(args, key)
     changes["timer"] = args.timer
@@ -93,7 +96,8 @@ def command_line(config: BenchConfig) -> str:
     return (f"stylize bench --size {config.sweep_size[0]}x{config.sweep_size[1]} "
             f"--scene-size {config.scene_size[0]}x{config.scene_size[1]} "
             f"--kernels {kernels} --scenes {scenes} --variants {','.join(config.variants)} "
-            f"--repeats {config.repeats} --warmup {config.warmup} --timer {config.timer}")
+            f"--repeats {config.repeats} --warmup {config.warmup} "
+            f"--sample-ms {config.sample_ms:g} --timer {config.timer}")
 
 
 def _check_json_output(path: str) -> Path:
