@@ -40,6 +40,6 @@ nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv 2>&1 \
     | tee "$OUT/gpu.txt" || true
 
 # Paper sizes: Fig. 5 at 1920x1080, Table 1 at 2048x2048; GL timer queries (GL_TIME_ELAPSED);
-# nine timed draws per row for steadier medians.
+# nine timed samples per row (each of draws lasting 25 ms) for steadier medians.
 timeout 480 python3 -m stylize bench --repeats 9 \
     --json "$OUT/bench-gpu.json" --plot "$OUT/fig5-gpu.png" | tee "$OUT/bench-gpu.md"
