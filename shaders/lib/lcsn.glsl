@@ -213,9 +213,9 @@ struct LcsnImpulse {
 };
 
 // Impulse `index` of the window whose first cell is `first` and which is `columns` cells wide,
-// index = (row · columns + column) · n + k. Decoded with float products, not integer division
-// (which SIMD CPUs scalarise): (index + ½)(1/n) stays ½/n from an integer, exact for
-// index < 2^22.
+// index = (row · columns + column) · n + k. Decoded in floats, not with integer division
+// (which SIMD CPUs scalarise): (index + ½)/n lies ½/n from the nearest integer, far beyond
+// float32's error (compilers may multiply by 1/n), so the floor is exact for index < 2^22.
 LcsnImpulse lcsn_window_impulse(int index, ivec2 first, int columns)
 {
     LcsnImpulse impulse;
