@@ -227,14 +227,16 @@ Draw = Callable[[], None]
 
 class FrameTimer:
     """A framebuffer of one benchmark size (the two rgba32f targets of texture.frag) and a
-    timer query; times full-image draws into it. Release explicitly or use ``with``."""
+    timer query, made on ``renderer``'s context; times full-image draws into it. Release
+    explicitly or use ``with``."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], method: str):
-        self.ctx = ctx
+    def __init__(self, renderer: Renderer, size: tuple[int, int], method: str):
+        self.renderer = renderer
+        self.ctx = renderer.ctx
         self.method = method
-        self.targets = [ctx.texture(size, 4, dtype="f4") for _ in range(2)]
-        self.framebuffer = ctx.framebuffer(color_attachments=self.targets)
-        self.query = ctx.query(time=True) if method == "query" else None
+        self.targets = [self.ctx.texture(size, 4, dtype="f4") for _ in range(2)]
+        self.framebuffer = self.ctx.framebuffer(color_attachments=self.targets)
+        self.query = self.ctx.query(time=True) if method == "query" else None
 
     def __enter__(self) -> FrameTimer:
         return self
@@ -245,13 +247,7 @@ class FrameTimer:
     def release(self) -> None:
         if not self.targets:
             return
-        # moderngl 5.13 rebinds its last-bound framebuffer after creating any new one: leaving a
-        # deleted one bound makes the next ctx.framebuffer() raise GL_INVALID_OPERATION. Bind the
-        # default framebuffer (always a valid name) while ours still exists, then delete ours.
-        self.ctx.detect_framebuffer(0).use()
-        self.framebuffer.release()
-        for texture in self.targets:
-            texture.release()
+        self.renderer.release_framebuffer(self.framebuffer, *self.targets)
         self.targets = []
 
     def _draw_ms(self, draw: Draw, count: int = 1) -> float:
@@ -428,7 +424,7 @@ def run_bench(
             renderer.bind_noise(program, scene.preset)  # no control maps: nothing to release
             _bind_view(program, scene)
             draws.append(fullscreen_draw(renderer, program))
-        with FrameTimer(renderer.ctx, scene.size, method) as timer:
+        with FrameTimer(renderer, scene.size, method) as timer:
             samples, per_sample = timer.measure(draws, config.warmup, config.repeats,
                                                 config.sample_ms, on_round=step)
         floor_ms = {f: statistics.median(samples[i]) for i, f in enumerate(floor_filters)}

@@ -137,7 +137,7 @@ def test_floor_computes_its_gaussians(renderer):
     size, uv, count = (8, 6), (0.1, 0.2, 0.15, 0.24), 13
     scene = BenchScene("t", "fig5", preset, size, uv)
     pack = pack_kernel(preset, dtype=np.float64)
-    with FrameTimer(renderer.ctx, size, "clock") as timer:
+    with FrameTimer(renderer, size, "clock") as timer:
         program = floor_program(renderer, scene, count)
         # A sample of at least 20 ms: an 8×6 draw takes well under that, so it is repeated.
         samples, draws = timer.measure([fullscreen_draw(renderer, program)], warmup=1,
