@@ -409,9 +409,10 @@ def run_bench(
         }
         # The floor evaluates as many Gaussians per pixel as a variant does with culling off:
         # the filtered window is a little wider (the footprint's reach), so the filtered
-        # variants get a floor of their own count, timed with the rest (not a JSON row).
-        floor_counts = {f: max(1, round(counts[f, False])) for f in ("none", "analytic")}
-        floor_filters = ("none", "analytic")
+        # variants get a floor of their own count, timed with the rest (not a JSON row), when
+        # any is timed; the "none" floor is the floor row.
+        floor_filters = tuple(dict.fromkeys(["none", *(v.filter for v in variants)]))
+        floor_counts = {f: max(1, round(counts[f, False])) for f in floor_filters}
         draws = [fullscreen_draw(renderer, floor_program(renderer, scene, floor_counts[f]),
                                  u_floor_count=floor_counts[f]) for f in floor_filters]
         combos = [(variant, culling) for variant in variants for culling in (False, True)]
