@@ -1,7 +1,7 @@
 #version 430
 // Live frames, per layer: the control maps the noise reads at its impulses (t_control_params,
 // t_control_color of lib/lcsn.glsl), from the analysed frame: the GPU counterpart of
-// stylize.photo.controls.layer_controls. Sources: 0 = none, and per map
+// stylize.photo.maps.layer_controls. Sources: 0 = none, and per map
 //   rotation   1 structure (normals where the surface is seen at a slant)
 //   scale      1 detail, 2 depth (near = scale_range.y, far = scale_range.x)
 //   density    1 darkness, 2 lightness, 3 detail

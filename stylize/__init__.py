@@ -2,7 +2,7 @@
 
 __version__ = "0.1.0"
 
-from .controls import ControlMaps  # noqa: E402
+from .control_maps import ControlMaps  # noqa: E402
 from .errors import StylizeError  # noqa: E402
 from .model import Gaussian, Preset, load_preset, preset_from_dict  # noqa: E402
 from .renderer import Renderer, TextureResult  # noqa: E402

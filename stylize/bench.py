@@ -5,7 +5,7 @@
   the partial derivatives (slopes). The sweep's presets are built here (:func:`sweep_preset`).
 * **Table 1**: the bundled presets ``hive``, ``fiber`` and ``sparkles`` at 2048² (paper: 3.3,
   10.7 and 19.4 ms on a GTX 2080).
-* **floor**: ``shaders/floor.frag`` evaluates as many Gaussians per pixel with no hash and no
+* **floor**: ``shaders/bench_floor.frag`` evaluates as many Gaussians per pixel with no hash and no
   cell logic; every row's ``ratio_to_floor`` is its time over ``floor_ms``, the floor's time
   for the row's ``gaussians_per_pixel`` (filtered windows are a little wider, so the filtered
   variants' floor evaluates a few more).
@@ -308,7 +308,7 @@ def fullscreen_draw(renderer: Renderer, program: moderngl.Program, **uniforms) -
 
 
 def _bind_view(program: moderngl.Program, scene: BenchScene) -> None:
-    """texture.frag's (and floor.frag's) pixel layout for the whole image in one draw."""
+    """texture.frag's (and bench_floor.frag's) pixel layout for the whole image in one draw."""
     width, height = scene.size
     u0, v0, u1, v1 = scene.uv
     program["u_uv_origin"].value = (u0, v0)
@@ -318,12 +318,12 @@ def _bind_view(program: moderngl.Program, scene: BenchScene) -> None:
 
 
 FLOOR_STEP = (0.37, 0.21)
-"""floor.frag's u_floor_step: cells the point moves after each pass over the kernel."""
+"""bench_floor.frag's u_floor_step: cells the point moves after each pass over the kernel."""
 
 
 def floor_program(renderer: Renderer, scene: BenchScene, count: int) -> moderngl.Program:
-    """floor.frag bound to ``scene``'s kernel and view, evaluating ``count`` Gaussians."""
-    program = renderer.program("fullscreen.vert", "floor.frag",
+    """bench_floor.frag bound to ``scene``'s kernel and view, evaluating ``count`` Gaussians."""
+    program = renderer.program("fullscreen.vert", "bench_floor.frag",
                                {"LCSN_MAX_GAUSSIANS": MAX_GAUSSIANS})
     renderer.bind_noise(program, scene.preset)
     _bind_view(program, scene)

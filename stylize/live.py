@@ -15,8 +15,8 @@ after frame, with no round trip to the CPU::
 Per frame, at a reduced *control* resolution: the frame's structure tensor, colour and
 lightness (``live_analysis.frag``), Gaussian blurs of the tensor and of the shape cues
 (``live_blur.frag``), then per layer of the preset the control maps (``live_controls.frag``,
-the GPU counterpart of :func:`stylize.photo.controls.layer_controls`) and the filtered noise
-laid on the canvas (``post.frag``, compositing as :mod:`stylize.photo.compose`). Every texture
+the GPU counterpart of :func:`stylize.photo.maps.layer_controls`) and the filtered noise
+laid on the canvas (``live_post.frag``, compositing as :mod:`stylize.photo.compose`). Every texture
 and framebuffer is made once, in the constructor, and released by :meth:`release`.
 
 Differences from photographs: luminance drives density, image structure or (where the surface
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import moderngl
 
-from .controls import (
+from .control_maps import (
     FLAG_COLOR,
     FLAG_DENSITY,
     FLAG_RANDOMNESS,
@@ -190,7 +190,8 @@ class FramePostProcessor:
         self._controls = renderer.program("fullscreen.vert", "live_controls.frag")
         self._post = {
             layer.noise.filter or "analytic": renderer.program(
-                "fullscreen.vert", "post.frag", noise_defines(layer.noise.filter or "analytic"))
+                "fullscreen.vert", "live_post.frag",
+                noise_defines(layer.noise.filter or "analytic"))
             for layer in self._layers
         }
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .controls import ControlMaps, control_transform
+from .control_maps import ControlMaps, control_transform
 from .model import REACH_SIGMAS, Preset, pack_kernel
 
 FAR_FIELD_SKIP = 1e-3

@@ -1,6 +1,6 @@
 """The one object that owns GPU resources: contexts, programs, textures, framebuffers.
 
-Scene and parameter descriptions (:mod:`stylize.model`, :mod:`stylize.controls`) are plain
+Scene and parameter descriptions (:mod:`stylize.model`, :mod:`stylize.control_maps`) are plain
 Python; a :class:`Renderer` turns them into pixels and releases everything it made, explicitly
 or as a context manager::
 
@@ -18,7 +18,7 @@ import moderngl
 import numpy as np
 
 from . import gl
-from .controls import ControlMaps, control_transform
+from .control_maps import ControlMaps, control_transform
 from .errors import StylizeError
 from .glsl import ShaderSource, load_shader
 from .model import FILTERS, MAX_GAUSSIANS, KernelPack, Preset, pack_kernel

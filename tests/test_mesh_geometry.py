@@ -8,8 +8,8 @@ import trimesh
 
 from stylize.cli import main
 from stylize.mesh.geometry import BUILTIN_SHAPES, MeshArrays, builtin, triangle_uv_derivatives
-from stylize.mesh.render import PIXEL_SIGMA, pixel_filter_offsets
 from stylize.mesh.scene import MeshError, load_scene, parse_camera
+from stylize.mesh.shading import PIXEL_SIGMA, pixel_filter_offsets
 
 
 def frame_consistency(mesh: MeshArrays) -> dict[str, float]:

@@ -1,7 +1,7 @@
 """The mesh shading pass on the GPU: filtering at grazing angles, the horizon, normals, frames.
 
 The grazing plane (the paper's hardest case, Figs. 2, 3 and 8) is rendered once per module by
-:func:`stylize.mesh.compare.compare`, the code behind ``stylize compare``: the reference with
+:func:`stylize.mesh.comparison.compare`, the code behind ``stylize compare``: the reference with
 256 stratified samples per pixel (two independent halves, which also estimate its own noise),
 then ``none``, ``mipmap``, ``analytic`` with mean slopes and ``analytic`` with the slope
 variance. 64×48 pixels keep it fast on llvmpipe; the plane's 48 cells still run from ~20 pixels
@@ -32,10 +32,10 @@ import trimesh
 
 from stylize import load_preset, preset_from_dict
 from stylize.images import write_image
-from stylize.mesh.compare import compare, figure
+from stylize.mesh.comparison import compare, figure
 from stylize.mesh.geometry import builtin
-from stylize.mesh.render import MeshRenderer, Shading
 from stylize.mesh.scene import LightSpec, load_scene
+from stylize.mesh.shading import MeshRenderer, Shading
 from stylize.model import analytic_mean
 from stylize.reference import evaluate
 

@@ -62,7 +62,7 @@ def photo_available() -> bool:
 def mesh_available() -> bool:
     try:
         import stylize.live  # noqa: F401
-        import stylize.mesh.render  # noqa: F401
+        import stylize.mesh.shading  # noqa: F401
     except ImportError:
         return False
     return True

@@ -36,8 +36,8 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..images import write_image
-    from ..mesh.compare import MODES, compare, figure
-    from ..mesh.render import MeshRenderer
+    from ..mesh.comparison import MODES, compare, figure
+    from ..mesh.shading import MeshRenderer
     from ..renderer import Renderer
     from .mesh import BACKGROUND
 

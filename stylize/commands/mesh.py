@@ -52,7 +52,7 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    from ..mesh.render import MESH_FILTERS, SHADES
+    from ..mesh.shading import MESH_FILTERS, SHADES
 
     p = subparsers.add_parser(
         "mesh", help="shade a mesh with filtered spot-noise albedo and normals",
@@ -120,7 +120,7 @@ def output_params(preset, settings) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from ..images import srgb_decode, write_image
-    from ..mesh.render import MeshRenderer
+    from ..mesh.shading import MeshRenderer
     from ..renderer import Renderer
 
     out = check_output(args.output)

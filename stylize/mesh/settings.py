@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 from ..errors import PresetError, StylizeError
 from ..model import Preset, choice, parse_size, ranged_number
-from .render import MAX_SPP, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
 from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
+from .shading import MAX_SPP, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
 
 DEFAULT_SIZE = (640, 480)
 SHADING_DEFAULTS = Shading(bump=0.0)

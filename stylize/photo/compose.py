@@ -20,7 +20,7 @@ import numpy as np
 
 from ..images import srgb_encode
 from ..renderer import TextureResult
-from .controls import blur
+from .maps import blur
 from .style import LayerStyle, PhotoStyle
 
 LIGHT = np.array([-1.0, -1.0, 2.0]) / np.sqrt(6.0)

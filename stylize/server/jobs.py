@@ -77,7 +77,7 @@ def photo_mapping(value) -> dict[str, str] | None:
     if value is None or value == "" or value == {}:
         return None
     try:
-        from ..photo.controls import check_mapping, parse_mapping
+        from ..photo.maps import check_mapping, parse_mapping
     except ImportError as exc:
         raise PhotoUnavailable(f"control images need the photo feature ({exc})") from None
 

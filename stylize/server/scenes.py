@@ -44,10 +44,10 @@ def mesh_modules():
     """(scene, render, settings, live) modules, or :class:`SceneUnavailable`."""
     try:
         from .. import live
-        from ..mesh import render, scene, settings
+        from ..mesh import scene, settings, shading
     except ImportError as exc:
         raise SceneUnavailable(f"meshes are not available in this installation ({exc})") from None
-    return scene, render, settings, live
+    return scene, shading, settings, live
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Regenerate the engine's sample pictures in samples/ (run from the repo root):
 
-    .venv/bin/python scripts/make_samples.py
+    .venv/bin/python scripts/make_texture_samples.py
 
 - samples/textures/NAME.png: every bundled texture preset (`stylize gallery`);
 - samples/filtering.png: one zoomed-out view three ways, as in the paper's Fig. 2: point

@@ -1,6 +1,6 @@
 """Regenerate the before/after pictures in samples/photo/ from the photos in samples/photos/.
 
-    .venv/bin/python samples/photo/make_samples.py
+    .venv/bin/python samples/photo/make_photo_samples.py
 
 For every photo preset, ``PRESET.jpg``: each of its two photos at its own size, the photo on
 the left and the stylized result on the right. ``overview.jpg``: the astronaut's face

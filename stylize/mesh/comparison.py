@@ -19,8 +19,8 @@ import numpy as np
 
 from ..images import srgb_decode, srgb_encode
 from ..model import Preset
-from .render import ANISOTROPY, MeshRenderer, MeshResult, Shading, pixel_filter_offsets
 from .scene import MeshScene
+from .shading import ANISOTROPY, MeshRenderer, MeshResult, Shading, pixel_filter_offsets
 
 MODES = ("none", "mipmap", "analytic_mean_slopes", "analytic")
 """Columns after the reference; ``analytic_mean_slopes`` is the paper's shading (no variance)."""

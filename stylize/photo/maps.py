@@ -3,7 +3,7 @@
 The photo is reduced once to a *working image* (longer side at most ``WORKING_SIDE``, area
 averaged) and every map is made at that size: the analysis of :mod:`.analysis` runs there
 (its spatial parameters are working pixels), and the maps cover the output's uv window like
-any :class:`~stylize.controls.ControlMaps`, so the output may be larger than the maps. A map
+any :class:`~stylize.control_maps.ControlMaps`, so the output may be larger than the maps. A map
 only has to resolve the spots (a few working pixels per grid cell), not the output pixels.
 
 A user's own control image (paper Fig. 7) overrides any map through a *mapping*
@@ -27,7 +27,7 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from ..controls import ControlMaps
+from ..control_maps import ControlMaps
 from ..errors import StylizeError
 from ..model import Preset
 from . import analysis

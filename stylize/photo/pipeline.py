@@ -19,7 +19,7 @@ from ..model import Preset, bundled_preset_names, load_preset
 from ..renderer import Renderer
 from . import analysis
 from .compose import base_canvas, composite_layer, residual
-from .controls import PhotoAnalysis, check_mapping, checked_photo, layer_controls
+from .maps import PhotoAnalysis, check_mapping, checked_photo, layer_controls
 from .style import photo_style
 
 
@@ -53,7 +53,7 @@ def stylize_photo(
         control: an optional (H', W', C) control image (values as stored, 0..1), stretched
             over the output; ``mapping`` says which channel drives what, e.g.
             ``{"rotation": "B", "density": "G", "randomness": "A"}`` (see
-            :mod:`stylize.photo.controls`).
+            :mod:`stylize.photo.maps`).
         size: output (W, H); default the photo's size.
         progress: called with (done, total) as tiles of every layer finish.
     """
