@@ -53,7 +53,13 @@ stamp=.venv/.stylize-installed
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]] || ! .venv/bin/python -c 'import stylize' 2>/dev/null; then
     echo "setup: installing stylize and its dependencies into .venv" >&2
-    .venv/bin/python -m pip install -q --upgrade pip
-    .venv/bin/python -m pip install -q -e ".[mesh,app,dev]"
+    # pip's and the build backend's chatter goes to a log, shown only when the install fails.
+    log=.venv/install.log
+    if ! { .venv/bin/python -m pip install -q --upgrade pip "setuptools>=77" &&
+        .venv/bin/python -m pip install -q -e ".[mesh,app,bench,dev]"; } >"$log" 2>&1; then
+        cat "$log" >&2
+        echo "setup: the install failed (log: $log)" >&2
+        exit 1
+    fi
     echo "$want" >"$stamp"
 fi

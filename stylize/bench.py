@@ -46,7 +46,7 @@ from . import gl
 from .errors import StylizeError
 from .images import srgb_decode
 from .model import MAX_GAUSSIANS, REACH_SIGMAS, Preset, load_preset, preset_from_dict
-from .renderer import Renderer, TextureResult, noise_defines
+from .renderer import Renderer, TextureResult, bind_view, noise_defines
 
 MIN_REPEATS = 5
 DEFAULT_SAMPLE_MS = 25.0
@@ -232,11 +232,10 @@ class FrameTimer:
 
     def __init__(self, renderer: Renderer, size: tuple[int, int], method: str):
         self.renderer = renderer
-        self.ctx = renderer.ctx
         self.method = method
-        self.targets = [self.ctx.texture(size, 4, dtype="f4") for _ in range(2)]
-        self.framebuffer = self.ctx.framebuffer(color_attachments=self.targets)
-        self.query = self.ctx.query(time=True) if method == "query" else None
+        self._gpu = renderer.resources()
+        self.framebuffer = self._gpu.framebuffer([self._gpu.texture(size) for _ in range(2)])
+        self.query = renderer.timer_query() if method == "query" else None
 
     def __enter__(self) -> FrameTimer:
         return self
@@ -245,10 +244,7 @@ class FrameTimer:
         self.release()
 
     def release(self) -> None:
-        if not self.targets:
-            return
-        self.renderer.release_framebuffer(self.framebuffer, *self.targets)
-        self.targets = []
+        self._gpu.release()
 
     def _draw_ms(self, draw: Draw, count: int = 1) -> float:
         """Milliseconds per draw of ``count`` consecutive draws, timed together."""
@@ -257,11 +253,11 @@ class FrameTimer:
                 for _ in range(count):
                     draw()
             return self.query.elapsed / 1e6 / count
-        self.ctx.finish()
+        self.renderer.finish()
         start = time.perf_counter()
         for _ in range(count):
             draw()
-        self.ctx.finish()
+        self.renderer.finish()
         return (time.perf_counter() - start) * 1e3 / count
 
     def measure(self, draws: list[Draw], warmup: int, repeats: int, sample_ms: float = 0.0,
@@ -280,7 +276,7 @@ class FrameTimer:
         for draw in draws:
             for _ in range(warmup):
                 draw()
-        self.ctx.finish()
+        self.renderer.finish()
         counts = [1] * len(draws)
         if sample_ms > 0:
             counts = [max(1, math.ceil(sample_ms / max(self._draw_ms(draw), 1e-3)))
@@ -309,11 +305,7 @@ def fullscreen_draw(renderer: Renderer, program: moderngl.Program, **uniforms) -
 
 def _bind_view(program: moderngl.Program, scene: BenchScene) -> None:
     """texture.frag's (and bench_floor.frag's) pixel layout for the whole image in one draw."""
-    width, height = scene.size
-    u0, v0, u1, v1 = scene.uv
-    program["u_uv_origin"].value = (u0, v0)
-    program["u_uv_per_pixel"].value = ((u1 - u0) / width, (v1 - v0) / height)
-    program["u_frequency"].value = scene.preset.frequency
+    bind_view(program, scene.preset, scene.size, scene.uv)
     program["u_tile_origin"].value = (0.0, 0.0)
 
 

@@ -45,6 +45,7 @@ from .limits import MAX_SIDE
 from .model import KernelPack, Preset, pack_kernel
 from .photo.style import LayerStyle, photo_style
 from .renderer import Renderer, noise_defines
+from .resources import set_uniforms
 
 DETAIL_REFERENCE = 0.1
 """RMS gradient of L*/100 per control texel that counts as full detail (``detail`` 1). A photo
@@ -141,8 +142,7 @@ class FramePostProcessor:
         self.control_size = (max(1, round(width * control_scale)),
                              max(1, round(height * control_scale)))
         self._control_scale = control_scale
-        self._released = False
-        self._objects: list = []
+        self._gpu = renderer.resources()
         try:
             self._build()
         except BaseException:
@@ -151,19 +151,13 @@ class FramePostProcessor:
 
     # -- GPU objects, all made here -------------------------------------------------------
     def _texture(self, size, filter_=moderngl.NEAREST) -> moderngl.Texture:
-        texture = self.renderer.ctx.texture(size, 4, dtype="f4")
-        texture.filter = (filter_, filter_)
-        texture.repeat_x = texture.repeat_y = False
-        self._objects.append(texture)
-        return texture
+        return self._gpu.texture(size, filter=filter_, clamp=True)
 
     def _framebuffer(self, *textures) -> moderngl.Framebuffer:
-        fbo = self.renderer.ctx.framebuffer(color_attachments=list(textures))
-        self._objects.append(fbo)
-        return fbo
+        return self._gpu.framebuffer(textures)
 
     def _build(self) -> None:
-        ctx, renderer = self.renderer.ctx, self.renderer
+        renderer = self.renderer
         control = self.control_size
         self._tensor = [self._texture(control) for _ in range(2)]
         self._color = self._texture(control)
@@ -178,13 +172,12 @@ class FramePostProcessor:
         self._controls_fbo = self._framebuffer(self._params, self._spot)
         # Samplers for the caller's textures: bilinear, clamped, no depth comparison, so
         # their own texture parameters are never changed.
-        self._sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False,
-                                    repeat_y=False, compare_func="")
-        self._objects.append(self._sampler)
+        self._sampler = self._gpu.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR),
+                                          repeat_x=False, repeat_y=False, compare_func="")
         # Turns the caller's depth test, blending and culling off for our passes and back on
         # after every frame.
-        self._scope = ctx.scope(framebuffer=self._analysis_fbo, enable_only=moderngl.NOTHING)
-        self._objects.append(self._scope)
+        self._scope = self._gpu.state_scope(framebuffer=self._analysis_fbo,
+                                            enable_only=moderngl.NOTHING)
         self._analysis = renderer.program("fullscreen.vert", "live_analysis.frag")
         self._blur = renderer.program("fullscreen.vert", "live_blur.frag")
         self._controls = renderer.program("fullscreen.vert", "live_controls.frag")
@@ -205,16 +198,7 @@ class FramePostProcessor:
     def release(self) -> None:
         """Free every texture, framebuffer and sampler this processor made (programs belong
         to the renderer)."""
-        if self._released:
-            return
-        self._released = True
-        fbos = [o for o in self._objects if isinstance(o, moderngl.Framebuffer)]
-        others = [o for o in self._objects if not isinstance(o, moderngl.Framebuffer)]
-        for fbo in fbos:
-            self.renderer.release_framebuffer(fbo)
-        for obj in reversed(others):
-            obj.release()
-        self._objects.clear()
+        self._gpu.release()
 
     @property
     def output_texture(self) -> moderngl.Texture:
@@ -234,14 +218,8 @@ class FramePostProcessor:
         """Separable Gaussian of ``source`` into ``target`` through ``scratch``."""
         for direction, src, dst in (((1.0, 0.0), source, scratch), ((0.0, 1.0), scratch, target)):
             src.use(0)
-            self._set(self._blur, {"t_source": 0, "u_direction": direction, "u_sigma": sigma})
+            set_uniforms(self._blur, {"t_source": 0, "u_direction": direction, "u_sigma": sigma})
             self._draw(self._blur, self._fbo[id(dst)])
-
-    @staticmethod
-    def _set(program, values: dict) -> None:
-        for name, value in values.items():
-            if name in program:
-                program[name].value = value
 
     def process(
         self,
@@ -256,15 +234,14 @@ class FramePostProcessor:
         Leaves the caller's enable flags and framebuffer binding as they were; texture units
         0 to 3 hold this processor's textures afterwards.
         """
-        if self._released:
+        if self._gpu.released:
             raise StylizeError("this FramePostProcessor was released")
         if tuple(color_texture.size) != self.size:
             raise StylizeError(f"colour texture is {color_texture.size[0]}x"
                                f"{color_texture.size[1]}, the processor was made for "
                                f"{self.size[0]}x{self.size[1]}")
         style = self.style
-        ctx = self.renderer.ctx
-        bound = ctx.fbo  # moderngl's record of the caller's bound framebuffer
+        bound = self.renderer.bound_framebuffer
         with self._scope:
             self._analyse(color_texture, depth_texture, normal_texture)
             smoothing = max(1.0, (style.structure_sigma + 0.25 * style.structure_smoothing)
@@ -302,7 +279,7 @@ class FramePostProcessor:
         for unit, texture in units:
             texture.use(unit)
             self._sampler.use(unit)
-        self._set(self._analysis, {
+        set_uniforms(self._analysis, {
             "t_frame": 0, "t_normal": 1, "t_depth": 2, **self._options,
             "u_has_normal": int(normal is not None), "u_has_depth": int(depth is not None),
             "u_control_size": tuple(float(v) for v in self.control_size),
@@ -324,7 +301,7 @@ class FramePostProcessor:
         self._tensor[0].use(0)
         self._color.use(1)
         self._shape[0].use(2)
-        self._set(self._controls, {
+        set_uniforms(self._controls, {
             "t_tensor": 0, "t_color": 1, "t_shape": 2,
             "u_rotation_source": _ROTATION[style.rotation], "u_scale_source": scale_source,
             "u_density_source": _DENSITY[style.density],
@@ -354,7 +331,7 @@ class FramePostProcessor:
         self._canvas[(index - 1) % 2].use(2)
         base.use(3)
         style = self.style
-        self._set(program, {
+        set_uniforms(program, {
             "t_canvas": 2, "t_base": 3, "u_frame_size": (float(width), float(height)),
             "u_frequency": f, "u_first_layer": int(index == 0), "u_paper": style.paper,
             "u_base_photo": style.base_photo, "u_opacity": layer.style.opacity,

@@ -12,6 +12,7 @@ or as a context manager::
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import moderngl
@@ -22,6 +23,7 @@ from .control_maps import ControlMaps, control_transform
 from .errors import StylizeError
 from .glsl import ShaderSource, load_shader
 from .model import FILTERS, MAX_GAUSSIANS, KernelPack, Preset, pack_kernel
+from .resources import GpuResources, set_uniforms
 
 PARAMETERIZATIONS = ("covariance", "pavie")
 TILE = 1024
@@ -83,6 +85,20 @@ def noise_defines(
     }
 
 
+def bind_view(program: moderngl.Program, preset: Preset, size: tuple[int, int],
+              uv: tuple[float, float, float, float]) -> None:
+    """The pixel-to-noise mapping of ``texture.frag`` (and of every full-image draw that
+    shares its layout): pixel (c, r) at uv = origin + (c+½, r+½) · per-pixel step, p = f uv.
+    """
+    u0, v0, u1, v1 = uv
+    width, height = size
+    set_uniforms(program, {
+        "u_uv_origin": (u0, v0),
+        "u_uv_per_pixel": ((u1 - u0) / width, (v1 - v0) / height),
+        "u_frequency": preset.frequency,
+    })
+
+
 def _padded(rows: np.ndarray, width: int) -> bytes:
     out = np.zeros((MAX_GAUSSIANS, width), dtype=np.float32)
     out[: rows.shape[0]] = rows.reshape(rows.shape[0], -1)
@@ -90,17 +106,24 @@ def _padded(rows: np.ndarray, width: int) -> bytes:
 
 
 class Renderer:
-    """Owns a GL context (its own EGL one, or ``ctx`` borrowed from the caller) and every
-    program, texture and framebuffer it creates. Use from the thread that made it."""
+    """Owns a GL context (its own EGL one, or ``ctx`` borrowed from the caller), every
+    program, and through :class:`~stylize.resources.GpuResources` every texture,
+    framebuffer, buffer and vertex array made on it. Use from the thread that made it.
+
+    Passes that keep GPU objects between draws (meshes, live frames, the benchmark, the
+    server's caches) ask :meth:`resources` for a set of their own and never call the
+    context's factories themselves.
+    """
 
     def __init__(self, ctx: moderngl.Context | None = None):
         self._owns_context = ctx is None
         self.ctx = ctx if ctx is not None else gl.create_context()
         self._programs: dict[tuple, moderngl.Program] = {}
-        self._vaos: dict[tuple, moderngl.VertexArray] = {}
+        self._sets: list[GpuResources] = []
+        self._own = self.resources()
+        self._vaos: dict[int, moderngl.VertexArray] = {}
         self._neutral: tuple[moderngl.Texture, moderngl.Texture] | None = None
-        self._idle_target = self.ctx.renderbuffer((1, 1))
-        self._idle = self.ctx.framebuffer(color_attachments=[self._idle_target])
+        self._idle = self._own.framebuffer([self._own.renderbuffer((1, 1))])
         self._released = False
 
     # -- lifetime -------------------------------------------------------------------------
@@ -115,17 +138,13 @@ class Renderer:
         if self._released:
             return
         self._released = True
-        for vao in self._vaos.values():
-            vao.release()
+        for resources in reversed([s for s in self._sets if s is not self._own]):
+            resources.release()
+        self._own.release()
         for program in self._programs.values():
             program.release()
-        if self._neutral:
-            for texture in self._neutral:
-                texture.release()
         self._vaos.clear()
         self._programs.clear()
-        self._idle.release()
-        self._idle_target.release()
         if self._owns_context:
             gl.collect(self.ctx)
             self.ctx.release()
@@ -133,6 +152,56 @@ class Renderer:
     @property
     def info(self) -> dict[str, str]:
         return gl.context_info(self.ctx)
+
+    # -- GPU objects ----------------------------------------------------------------------
+    def resources(self) -> GpuResources:
+        """A new, empty set of GPU objects on this context: keep it for objects that live
+        between draws, or use it as a context manager for a draw's temporary ones."""
+        if getattr(self, "_released", False):
+            raise StylizeError("this Renderer was released")
+        resources = GpuResources(self)
+        self._sets.append(resources)
+        return resources
+
+    def _forget(self, resources: GpuResources) -> None:
+        if resources in self._sets:
+            self._sets.remove(resources)
+
+    def unbind(self) -> None:
+        """Bind a 1x1 framebuffer of the renderer's own.
+
+        A standalone context has no default framebuffer, and moderngl re-binds the last bound
+        one when it creates the next: if that one was deleted, GL reports INVALID_OPERATION.
+        Every release of a framebuffer binds this one first, so the binding stays valid.
+        """
+        self._idle.use()
+
+    @property
+    def bound_framebuffer(self) -> moderngl.Framebuffer | None:
+        """The framebuffer bound now, as moderngl records it (None before any binding)."""
+        return self.ctx.fbo
+
+    @contextmanager
+    def depth_test(self):
+        """Depth testing on inside the ``with`` block, off again after it."""
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        try:
+            yield
+        finally:
+            self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def timer_query(self) -> moderngl.Query:
+        """A GL_TIME_ELAPSED query. moderngl 5.13's queries have no ``release``: each lives
+        until the context goes, so make one per timer, not per draw."""
+        return self.ctx.query(time=True)
+
+    def finish(self) -> None:
+        """Wait until the GPU has done everything submitted so far."""
+        self.ctx.finish()
+
+    @property
+    def max_anisotropy(self) -> float:
+        return float(self.ctx.max_anisotropy)
 
     # -- programs -------------------------------------------------------------------------
     def program(self, vertex: str, fragment: str, defines: dict | None = None):
@@ -153,22 +222,12 @@ class Renderer:
             raise ShaderCompileError(source.translate_log(message)) from None
 
     def fullscreen(self, program: moderngl.Program) -> moderngl.VertexArray:
+        """The attribute-less vertex array that draws ``program`` over the whole viewport
+        (``fullscreen.vert``: one triangle, three vertices)."""
         key = id(program)
         if key not in self._vaos:
-            self._vaos[key] = self.ctx.vertex_array(program, [])
+            self._vaos[key] = self._own.vertex_array(program)
         return self._vaos[key]
-
-    def release_framebuffer(self, fbo: moderngl.Framebuffer, *attachments) -> None:
-        """Release a framebuffer (and its attachments) without leaving it bound.
-
-        A standalone context has no default framebuffer, and moderngl re-binds the last bound
-        one when it creates the next: if that one was deleted, GL reports INVALID_OPERATION.
-        Binding a 1x1 framebuffer first keeps the binding valid.
-        """
-        self._idle.use()
-        fbo.release()
-        for attachment in attachments:
-            attachment.release()
 
     def check_error(self, where: str) -> None:
         error = self.ctx.error
@@ -184,27 +243,26 @@ class Renderer:
         control_from_noise: tuple[float, float, float, float] = (1.0, 1.0, 0.0, 0.0),
         pack: KernelPack | None = None,
         texture_units: tuple[int, int] = (0, 1),
-    ) -> list[moderngl.Texture]:
+        scope: GpuResources | None = None,
+    ) -> None:
         """Set every ``lcsn.glsl`` uniform of ``program`` and bind the control textures.
 
-        Returns the textures made for ``controls``; the caller releases them after drawing.
+        The textures of ``controls`` are made in ``scope`` (the caller's draw scope, which
+        releases them after drawing); without control maps, neutral 1x1 maps are bound.
         """
         pack = pack or pack_kernel(preset)
         scale_max = preset.scale * 2.0**preset.scale_randomness
-        made: list[moderngl.Texture] = []
         flags = 0
         if controls is not None and controls.present():
+            if scope is None:
+                raise ValueError("bind_noise: control maps need a scope for their textures")
             controls.validate()
             flags = controls.flags()
             scale_max *= controls.max_scale()
             params, color = controls.packed()
             height, width = params.shape[:2]
-            for array in (params, color):
-                texture = self.ctx.texture((width, height), 4, np.ascontiguousarray(array),
-                                           dtype="f4")
-                texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                made.append(texture)
-            textures = tuple(made)
+            textures = tuple(scope.texture((width, height), 4, array, filter=moderngl.NEAREST)
+                             for array in (params, color))
         else:
             textures = self._neutral_textures()
         values = {
@@ -233,30 +291,22 @@ class Renderer:
             "t_control_params": texture_units[0],
             "t_control_color": texture_units[1],
         }
-        for name, value in values.items():
-            if name in program:
-                program[name].value = value
-        arrays = {
-            "u_gauss_mean_amp": (pack.mean_amp, 4),
-            "u_gauss_cov": (pack.cov, 4),
-            "u_gauss_inv": (pack.inv, 4),
-            "u_gauss_color": (pack.color, 4),
-            "u_pavie_inverse": (pack.pavie_inverse, 9),
-        }
-        for name, (rows, width) in arrays.items():
-            if name in program:
-                program[name].write(_padded(rows, width))
+        values.update({
+            "u_gauss_mean_amp": _padded(pack.mean_amp, 4),
+            "u_gauss_cov": _padded(pack.cov, 4),
+            "u_gauss_inv": _padded(pack.inv, 4),
+            "u_gauss_color": _padded(pack.color, 4),
+            "u_pavie_inverse": _padded(pack.pavie_inverse, 9),
+        })
+        set_uniforms(program, values)
         for unit, texture in zip(texture_units, textures, strict=True):
             texture.use(unit)
-        return made
 
     def _neutral_textures(self) -> tuple[moderngl.Texture, moderngl.Texture]:
         if self._neutral is None:
             params, color = ControlMaps().packed()
-            self._neutral = tuple(self.ctx.texture((1, 1), 4, array.tobytes(), dtype="f4")
+            self._neutral = tuple(self._own.texture((1, 1), 4, array, filter=moderngl.NEAREST)
                                   for array in (params, color))
-            for texture in self._neutral:
-                texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return self._neutral
 
     # -- flat textures --------------------------------------------------------------------
@@ -285,22 +335,16 @@ class Renderer:
             noise_defines(filter, parameterization, culling, count, slopes,
                           controls=controls is not None and bool(controls.present())),
         )
-        u0, v0, u1, v1 = uv
-        du, dv = (u1 - u0) / width, (v1 - v0) / height
-        f = preset.frequency
-        made = self.bind_noise(program, preset, controls, control_transform(uv, f))
-        program["u_uv_origin"].value = (u0, v0)
-        program["u_uv_per_pixel"].value = (du, dv)
-        program["u_frequency"].value = f
         vao = self.fullscreen(program)
-
         out0 = np.empty((height, width, 4), dtype=np.float32)
         out1 = np.empty((height, width, 4), dtype=np.float32)
         tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
         tile_w, tile_h = min(TILE, width), min(TILE, height)
-        targets = [self.ctx.texture((tile_w, tile_h), 4, dtype="f4") for _ in range(2)]
-        fbo = self.ctx.framebuffer(color_attachments=targets)
-        try:
+        with self.resources() as scope:
+            self.bind_noise(program, preset, controls, control_transform(uv, preset.frequency),
+                            scope=scope)
+            bind_view(program, preset, size, uv)
+            fbo = scope.framebuffer([scope.texture((tile_w, tile_h)) for _ in range(2)])
             fbo.use()
             for done, (x, y) in enumerate(tiles, start=1):
                 w, h = min(TILE, width - x), min(TILE, height - y)
@@ -314,8 +358,6 @@ class Renderer:
                 if progress:
                     progress(done, len(tiles))
             self.check_error("render_texture")
-        finally:
-            self.release_framebuffer(fbo, *targets, *made)
         return TextureResult(
             albedo=np.ascontiguousarray(out0[..., :3]),
             height=np.ascontiguousarray(out0[..., 3]),

@@ -9,7 +9,8 @@ import trimesh
 from stylize.cli import main
 from stylize.mesh.geometry import BUILTIN_SHAPES, MeshArrays, builtin, triangle_uv_derivatives
 from stylize.mesh.scene import MeshError, load_scene, parse_camera
-from stylize.mesh.shading import PIXEL_SIGMA, pixel_filter_offsets
+from stylize.mesh.settings import PIXEL_SIGMA
+from stylize.mesh.shading import pixel_filter_offsets
 
 
 def frame_consistency(mesh: MeshArrays) -> dict[str, float]:

@@ -35,7 +35,8 @@ from stylize.images import write_image
 from stylize.mesh.comparison import compare, figure
 from stylize.mesh.geometry import builtin
 from stylize.mesh.scene import LightSpec, load_scene
-from stylize.mesh.shading import MeshRenderer, Shading
+from stylize.mesh.settings import Shading
+from stylize.mesh.shading import MeshRenderer
 from stylize.model import analytic_mean
 from stylize.reference import evaluate
 

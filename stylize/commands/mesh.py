@@ -52,7 +52,7 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    from ..mesh.shading import MESH_FILTERS, SHADES
+    from ..mesh.settings import MESH_FILTERS, SHADES
 
     p = subparsers.add_parser(
         "mesh", help="shade a mesh with filtered spot-noise albedo and normals",

@@ -20,7 +20,8 @@ import numpy as np
 from ..images import srgb_decode, srgb_encode
 from ..model import Preset
 from .scene import MeshScene
-from .shading import ANISOTROPY, MeshRenderer, MeshResult, Shading, pixel_filter_offsets
+from .settings import ANISOTROPY, Shading
+from .shading import MeshRenderer, MeshResult, pixel_filter_offsets
 
 MODES = ("none", "mipmap", "analytic_mean_slopes", "analytic")
 """Columns after the reference; ``analytic_mean_slopes`` is the paper's shading (no variance)."""
@@ -95,7 +96,7 @@ def compare(
         "metric": "RMSE of linear RGB over pixels fully covered in the reference",
         "reference_seconds": round(sum(h.seconds for h in halves), 3),
         "mipmap": {"bake_size": meshes.bake_size,
-                   "anisotropy": float(min(ANISOTROPY, meshes.ctx.max_anisotropy))},
+                   "anisotropy": float(min(ANISOTROPY, meshes.renderer.max_anisotropy))},
         "modes": {},
     }
     if len(halves) == 2:

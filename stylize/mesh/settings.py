@@ -9,12 +9,48 @@ render, as ``stylize texture`` does with ``size``, ``uv`` and ``filter``.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 
 from ..errors import PresetError, StylizeError
 from ..model import Preset, choice, parse_size, ranged_number
 from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
-from .shading import MAX_SPP, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
+
+MESH_FILTERS = ("analytic", "none", "mipmap")
+SHADES = ("lit", "albedo", "normals")
+PIXEL_SIGMA = 0.5
+"""Standard deviation of the Gaussian pixel filter, pixels (paper Eq. 5's σ)."""
+BAKE_SIZE = 2048
+ANISOTROPY = 16.0
+MAX_SPP = 4096
+SHADING_RANGES = {
+    "uv_scale": (1e-6, 1e6),
+    "roughness": (0.01, 2.0),  # Beckmann α; below 0.01 the lobe is narrower than float32 slopes
+    "specular": (0.0, 1.0),
+    "ambient": (0.0, 100.0),
+    "bump": (0.0, 100.0),  # the preset's own range (stylize.model)
+}
+"""Allowed (low, high) of each numeric :class:`Shading` field."""
+
+
+@dataclass(frozen=True)
+class Shading:
+    """Material and mapping parameters of the mesh pass (plain values, no GPU)."""
+
+    bump: float
+    uv_scale: float = 1.0
+    roughness: float = 0.3  # Beckmann α of the base material
+    specular: float = 0.04  # Fresnel reflectance at normal incidence (dielectric)
+    ambient: float = 0.1  # radiance per unit albedo from the surroundings
+    slope_variance: bool = True  # analytic only: hidden slope variance widens the lobe
+
+    def validate(self) -> None:
+        for name, (low, high) in SHADING_RANGES.items():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and low <= value <= high):
+                raise StylizeError(f"{name}: {value:g} is out of range ({low:g} to {high:g})")
+
+
 
 DEFAULT_SIZE = (640, 480)
 SHADING_DEFAULTS = Shading(bump=0.0)

@@ -17,12 +17,13 @@ Four ways to get the noise onto the surface (``filter``):
   As N grows this converges to the image the analytic filter approximates in closed form.
 
 GPU objects are made by a :class:`MeshRenderer`, which borrows a :class:`stylize.Renderer`
-(its context, program cache and :meth:`~stylize.Renderer.bind_noise`) and releases what it made.
+(its program cache, :meth:`~stylize.Renderer.bind_noise` and a set of GPU resources of its
+own) and releases what it made. The plain settings (filters, shades, :class:`Shading`) live in
+:mod:`.settings`, which imports no GPU code.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,45 +35,13 @@ import numpy as np
 from ..errors import StylizeError
 from ..model import Preset
 from ..renderer import TILE, Renderer, noise_defines
+from ..resources import set_uniforms
 from .geometry import MeshArrays
 from .moments import stationary_slope_variance_unit
 from .scene import MeshScene
+from .settings import ANISOTROPY, BAKE_SIZE, MAX_SPP, MESH_FILTERS, PIXEL_SIGMA, Shading
 
-MESH_FILTERS = ("analytic", "none", "mipmap")
-SHADES = ("lit", "albedo", "normals")
-PIXEL_SIGMA = 0.5
-"""Standard deviation of the Gaussian pixel filter, pixels (paper Eq. 5's σ)."""
-BAKE_SIZE = 2048
-ANISOTROPY = 16.0
-MAX_SPP = 4096
 _TARGETS = ("lit", "albedo", "normal", "surface", "slope_covariance")
-SHADING_RANGES = {
-    "uv_scale": (1e-6, 1e6),
-    "roughness": (0.01, 2.0),  # Beckmann α; below 0.01 the lobe is narrower than float32 slopes
-    "specular": (0.0, 1.0),
-    "ambient": (0.0, 100.0),
-    "bump": (0.0, 100.0),  # the preset's own range (stylize.model)
-}
-"""Allowed (low, high) of each numeric :class:`Shading` field."""
-
-
-@dataclass(frozen=True)
-class Shading:
-    """Material and mapping parameters of the mesh pass (plain values, no GPU)."""
-
-    bump: float
-    uv_scale: float = 1.0
-    roughness: float = 0.3  # Beckmann α of the base material
-    specular: float = 0.04  # Fresnel reflectance at normal incidence (dielectric)
-    ambient: float = 0.1  # radiance per unit albedo from the surroundings
-    slope_variance: bool = True  # analytic only: hidden slope variance widens the lobe
-
-    def validate(self) -> None:
-        for name, (low, high) in SHADING_RANGES.items():
-            value = getattr(self, name)
-            if not (math.isfinite(value) and low <= value <= high):
-                raise StylizeError(f"{name}: {value:g} is out of range ({low:g} to {high:g})")
-
 
 @dataclass
 class MeshResult:
@@ -133,18 +102,6 @@ def pixel_filter_offsets(
     return offsets
 
 
-def _write_matrix(program: moderngl.Program, name: str, matrix: np.ndarray) -> None:
-    # GLSL matrices are column-major.
-    program[name].write(np.ascontiguousarray(matrix.T, dtype=np.float32).tobytes())
-
-
-def _set_uniforms(program: moderngl.Program, values: dict) -> None:
-    """Set the uniforms the program kept (the compiler drops unused ones per mode)."""
-    for name, value in values.items():
-        if name in program:
-            program[name].value = value
-
-
 class MeshRenderer:
     """Draws :class:`MeshScene`s with a borrowed :class:`Renderer`; releases what it makes.
 
@@ -155,12 +112,11 @@ class MeshRenderer:
 
     def __init__(self, renderer: Renderer, bake_size: int = BAKE_SIZE):
         self.renderer = renderer
-        self.ctx = renderer.ctx
         self.bake_size = bake_size
+        self._gpu = renderer.resources()
         self._geometry: dict[int, tuple[MeshArrays, moderngl.Buffer, moderngl.Buffer]] = {}
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
         self._bakes: dict[tuple, tuple[Preset, moderngl.Texture, moderngl.Texture]] = {}
-        self._released = False
 
     def __enter__(self) -> MeshRenderer:
         return self
@@ -169,19 +125,18 @@ class MeshRenderer:
         self.release()
 
     def release(self) -> None:
-        if self._released:
-            return
-        self._released = True
-        for vao in self._vaos.values():
-            vao.release()
-        for _, vbo, ibo in self._geometry.values():
-            vbo.release()
-            ibo.release()
-        for _, albedo, normal in self._bakes.values():
-            albedo.release()
-            normal.release()
+        """Release the geometry, vertex arrays and bakes; idempotent."""
+        self._gpu.release()
         self._vaos.clear()
         self._geometry.clear()
+        self._bakes.clear()
+
+    def release_bakes(self) -> None:
+        """Release the mipmap bakes (each a pair of ``bake_size``² half-float textures with
+        their mip chains), keeping the geometry."""
+        for _, albedo, normal in self._bakes.values():
+            self._gpu.release_object(albedo)
+            self._gpu.release_object(normal)
         self._bakes.clear()
 
     # -- resources ------------------------------------------------------------------------
@@ -194,14 +149,14 @@ class MeshRenderer:
     def _vao(self, program: moderngl.Program, mesh: MeshArrays) -> moderngl.VertexArray:
         key = id(mesh)
         if key not in self._geometry:
-            vbo = self.ctx.buffer(mesh.interleaved().tobytes())
-            ibo = self.ctx.buffer(np.ascontiguousarray(mesh.indices, np.uint32).tobytes())
+            vbo = self._gpu.buffer(mesh.interleaved())
+            ibo = self._gpu.buffer(np.ascontiguousarray(mesh.indices, np.uint32))
             # Keep `mesh` referenced so its id cannot be reused by another array set.
             self._geometry[key] = (mesh, vbo, ibo)
         _, vbo, ibo = self._geometry[key]
         vao_key = (id(program), key)
         if vao_key not in self._vaos:
-            self._vaos[vao_key] = self.ctx.vertex_array(
+            self._vaos[vao_key] = self._gpu.vertex_array(
                 program, [(vbo, "3f 3f 4f 2f", "in_position", "in_normal", "in_tangent",
                            "in_uv")], index_buffer=ibo, index_element_size=4)
         return self._vaos[vao_key]
@@ -223,12 +178,10 @@ class MeshRenderer:
             textures = []
             for rgb in (flat.albedo, normals):
                 rgba = np.dstack([rgb, np.ones(rgb.shape[:2], np.float32)]).astype(np.float16)
-                texture = self.ctx.texture(size, 4, np.ascontiguousarray(rgba).tobytes(),
-                                           dtype="f2")
+                texture = self._gpu.texture(size, 4, rgba, dtype="f2", clamp=True)
                 texture.build_mipmaps()
                 texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-                texture.anisotropy = min(ANISOTROPY, self.ctx.max_anisotropy)
-                texture.repeat_x = texture.repeat_y = False
+                texture.anisotropy = min(ANISOTROPY, self.renderer.max_anisotropy)
                 textures.append(texture)
             # The preset stays referenced so its id cannot be reused by another one.
             self._bakes[key] = (preset, *textures)
@@ -269,18 +222,16 @@ class MeshRenderer:
         sums = _Accumulator(width, height)
         tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
         total = len(tiles) * len(offsets)
-        targets = [self.ctx.texture(size, 4, dtype="f4") for _ in _TARGETS]
-        depth = self.ctx.depth_renderbuffer(size)
-        fbo = self.ctx.framebuffer(color_attachments=targets, depth_attachment=depth)
-        self.ctx.enable(moderngl.DEPTH_TEST)
-        try:
+        with self.renderer.resources() as scope, self.renderer.depth_test():
+            fbo = scope.framebuffer([scope.texture(size) for _ in _TARGETS],
+                                    scope.depth_renderbuffer(size))
             fbo.use()
             fbo.viewport = (0, 0, width, height)
             for index, (ox, oy) in enumerate(offsets):
                 # Shift NDC by (2 ox / W, 2 oy / H): x_clip += (2 ox / W) w_clip.
                 jitter = np.eye(4)
                 jitter[0, 3], jitter[1, 3] = 2.0 * ox / width, 2.0 * oy / height
-                _write_matrix(program, "u_clip_from_world", jitter @ clip_from_world)
+                set_uniforms(program, {"u_clip_from_world": jitter @ clip_from_world})
                 fbo.scissor = None
                 fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
                 for done, (x, y) in enumerate(tiles, start=1):
@@ -291,11 +242,8 @@ class MeshRenderer:
                     if progress:
                         progress(index * len(tiles) + done, total)
                 sums.add([_read(fbo, i, size) for i in range(len(_TARGETS))])
-            self.renderer.check_error("mesh render")
-        finally:
-            self.ctx.disable(moderngl.DEPTH_TEST)
             fbo.scissor = None
-            self.renderer.release_framebuffer(fbo, depth, *targets)
+            self.renderer.check_error("mesh render")
         return sums.result(mode, len(offsets), time.perf_counter() - start)
 
     def _bind(self, program, scene: MeshScene, preset: Preset, size, mode: str,
@@ -327,7 +275,7 @@ class MeshRenderer:
             normal.use(3)
             values.update(t_albedo=2, t_normal=3, u_texture_from_uv=(
                 1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
-        _set_uniforms(program, values)
+        set_uniforms(program, values)
 
 
 def _read(fbo: moderngl.Framebuffer, attachment: int, size) -> np.ndarray:
@@ -390,7 +338,4 @@ class _Accumulator:
         )
 
 
-__all__ = [
-    "ANISOTROPY", "BAKE_SIZE", "MESH_FILTERS", "MeshRenderer", "MeshResult", "PIXEL_SIGMA",
-    "SHADES", "Shading", "pixel_filter_offsets",
-]
+__all__ = ["MeshRenderer", "MeshResult", "pixel_filter_offsets"]

@@ -242,15 +242,17 @@ class LiveFrames:
         self.key = None
         self.post = None
         self.frame: moderngl.Texture | None = None
+        self._gpu = None
         self.material = _material()
 
     def release(self) -> None:
         if self.post is not None:
             self.post.release()
             self.post = None
-        if self.frame is not None:
-            self.frame.release()
-            self.frame = None
+        if self._gpu is not None:
+            self._gpu.release()
+            self._gpu = None
+        self.frame = None
         self.key = None
 
     def prepare(self, renderer, preset: Preset, size: tuple[int, int]):
@@ -259,7 +261,8 @@ class LiveFrames:
         if key != self.key:
             self.release()
             self.post = live.FramePostProcessor(renderer, preset, size)
-            self.frame = renderer.ctx.texture(size, 4, dtype="f4")
+            self._gpu = renderer.resources()
+            self.frame = self._gpu.texture(size)
             self.key = key
         return self.post, self.frame
 
