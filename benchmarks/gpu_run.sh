@@ -31,9 +31,10 @@ if compgen -G ".whl/*.whl" > /dev/null; then
     python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
         --target "$site" .whl/*.whl
 fi
+# The carried setuptools (77 or later reads the SPDX licence) builds stylize.
+export PYTHONPATH="$site${PYTHONPATH:+:$PYTHONPATH}"
 python3 -m pip install -q --no-index --no-deps --no-build-isolation --no-compile \
     --no-cache-dir --upgrade --target "$site" .
-export PYTHONPATH="$site${PYTHONPATH:+:$PYTHONPATH}"
 
 python3 -m stylize doctor 2>&1 | tee "$OUT/doctor.txt" || true
 nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv 2>&1 \
@@ -41,5 +42,7 @@ nvidia-smi --query-gpu=name,driver_version,clocks.max.sm --format=csv 2>&1 \
 
 # Paper sizes: Fig. 5 at 1920x1080, Table 1 at 2048x2048; GL timer queries (GL_TIME_ELAPSED);
 # nine timed samples per row (each of draws lasting 25 ms) for steadier medians.
+# No --plot: the GPU machine may lack matplotlib; draw fig5-gpu.png back here with
+# stylize.benchmark.plot_from_report("bench-gpu.json", "fig5-gpu.png").
 timeout 480 python3 -m stylize bench --repeats 9 \
-    --json "$OUT/bench-gpu.json" --plot "$OUT/fig5-gpu.png" | tee "$OUT/bench-gpu.md"
+    --json "$OUT/bench-gpu.json" | tee "$OUT/bench-gpu.md"

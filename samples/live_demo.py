@@ -26,7 +26,8 @@ import trimesh
 from stylize import gl
 from stylize.images import write_image
 from stylize.live import FramePostProcessor
-from stylize.model import load_preset, parse_size
+from stylize.model import parse_size
+from stylize.presets import load_preset
 from stylize.renderer import Renderer
 
 NEAR, FAR = 0.5, 20.0

@@ -10,6 +10,7 @@ import pkgutil
 import sys
 
 from . import __version__, commands
+from .commands._common import cli_message
 from .errors import StylizeError
 
 
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.run(args) or 0)
     except StylizeError as exc:
-        print(f"stylize: error: {exc}", file=sys.stderr)
+        print(f"stylize: error: {cli_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("stylize: interrupted", file=sys.stderr)

@@ -1,8 +1,8 @@
 """Control maps: images, aligned with the output, that drive the noise per impulse.
 
 Each map is sampled at the impulse position x_i (nearest texel), not at the shaded pixel, so
-every spot stays a sum of whole Gaussians and the analytic filter stays exact (MATH.md,
-"Control maps"). The jitter map is the exception: it decides where x_i is, so it is read at
+every spot stays a sum of whole Gaussians and the analytic filter stays exact (docs/MATH.md,
+"The model"). The jitter map is the exception: it decides where x_i is, so it is read at
 the cell centre.
 
 Semantics, per map (all float32 arrays of shape (H, W), colour (H, W, 3)):

@@ -1,4 +1,10 @@
-"""Exceptions that the CLI turns into one line on stderr and exit status 2."""
+"""Exceptions that the CLI turns into one line on stderr and exit status 2, and the server
+into a 4xx JSON error.
+
+Messages name the field in the job or the preset (``size: ...``, ``kernel.0.scale.1: ...``),
+never the interface: each adapter words the field its own way (``--size`` on the command
+line, the JSON key over HTTP), from :attr:`FieldError.field` and :attr:`FieldError.origin`.
+"""
 
 
 class StylizeError(Exception):
@@ -7,6 +13,46 @@ class StylizeError(Exception):
 
 class PresetError(StylizeError):
     """A preset value is missing, malformed or out of range; the message names the field."""
+
+
+class FieldError(PresetError):
+    """One field's value is wrong: ``str()`` is ``"FIELD: REASON"``.
+
+    ``origin`` says where the value came from: ``"preset"`` (a key of the preset, named by
+    its dotted path) or ``"request"`` (a value the caller passed for the job itself, such as
+    the output size, named by the job's field name: the CLI shows it as its flag).
+    """
+
+    def __init__(self, field: str, reason: str, origin: str = "preset",
+                 other: str | None = None):
+        self.field = field
+        self.reason = reason
+        self.origin = origin
+        self.other = other
+        super().__init__(f"{field}: {self.worded(lambda name: name)}")
+
+    def worded(self, name) -> str:
+        """The reason, with the ``{other}`` field it names (a second field of the same
+        request) worded by ``name``, as an adapter names its fields."""
+        return self.reason.format(other=name(self.other)) if self.other else self.reason
+
+    def requested(self) -> "FieldError":
+        """The same error for a value the caller passed (origin ``"request"``)."""
+        return FieldError(self.field, self.reason, "request", self.other)
+
+
+class OverrideError(PresetError):
+    """An override (a dotted preset key and a value) cannot be applied: ``key`` is the dotted
+    key as given, ``reason`` what is wrong with it."""
+
+    def __init__(self, key: str, reason: str):
+        super().__init__(f"{key}: {reason}")
+        self.key = key
+        self.reason = reason
+
+
+class NotFound(StylizeError):
+    """A named thing (a bundled preset, a sample) does not exist (HTTP 404)."""
 
 
 class ImageError(StylizeError):

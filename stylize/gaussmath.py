@@ -3,7 +3,7 @@
 These are the CPU reference formulas behind the shaders: evaluation, slopes, analytic
 filtering by a Gaussian pixel footprint, and the far-field mean and variance of the noise.
 Every one is checked against brute force (quadrature, finite differences, simulation) in
-``tests/test_gaussmath.py``; the derivations are in ``../shared/MATH.md`` (beside the repository).
+``tests/test_gaussmath.py``; the derivations are in ``docs/MATH.md``.
 
 Conventions, shared by all functions:
 
@@ -89,7 +89,7 @@ def _inv(m: NDArray[np.float64]) -> NDArray[np.float64]:
 def _quad_form(d: NDArray[np.float64], inv: NDArray[np.float64]) -> NDArray[np.float64]:
     """``dᵀ A d`` for every row of ``d`` (shape (..., 2)) with symmetric ``A`` = (a b; b c).
 
-    Written with the three coefficients, as the shader does (MATH.md, "The model"), rather
+    Written with the three coefficients, as the shader does (docs/MATH.md, "The model"), rather
     than an einsum: it is cheaper and makes the symmetric cross term explicit.
     """
     dx = d[..., 0]
@@ -113,7 +113,7 @@ def covariance(angle: float, sx: float, sy: float) -> NDArray[np.float64]:
 
     ``angle`` θ is in radians (any real value), counter-clockwise from the x axis to the
     Gaussian's first axis; ``sx`` and ``sy`` (> 0) are the standard deviations along the
-    rotated first and second axes (MATH.md, "The model"; Cavalier et al. 2019, Section 4,
+    rotated first and second axes (docs/MATH.md, "The model"; Cavalier et al. 2019, Section 4,
     Σ = R S S Rᵀ).
     Returns a symmetric positive definite (2, 2) float64 array with eigenvalues sx², sy².
     """
@@ -133,7 +133,7 @@ def inverse_coefficients(angle: float, sx: float, sy: float) -> tuple[float, flo
     """Coefficients ``(a, b, c)`` of ``Σ⁻¹ = (a b; b c)`` for ``covariance(angle, sx, sy)``.
 
     ``a = cos²θ/sx² + sin²θ/sy²``, ``b = cosθ sinθ (1/sx² - 1/sy²)``,
-    ``c = sin²θ/sx² + cos²θ/sy²`` (MATH.md, "The model"; the paper's three-number
+    ``c = sin²θ/sx² + cos²θ/sy²`` (docs/MATH.md, "The model"; the paper's three-number
     parameterisation that replaces Pavie et al.'s homogeneous coordinates). Inputs as in
     :func:`covariance`. Computing them from θ, sx, sy directly avoids inverting Σ, which
     loses precision when sx/sy is large.
@@ -184,7 +184,7 @@ def filtered_gaussian(
     """Gaussian convolved with the normalised pixel footprint ``N(0, Σ_P)``.
 
     Returns ``(g ⊛ k_P)(x) = λ √(|Σ|/|Σ+Σ_P|) exp(-½ (x-μ)ᵀ (Σ+Σ_P)⁻¹ (x-μ))``, shape (...)
-    for ``x`` of shape (..., 2) (MATH.md, "Filtering"). This is Cavalier et al. 2019 Eq. 6
+    for ``x`` of shape (..., 2) (docs/MATH.md, "Filtering"). This is Cavalier et al. 2019 Eq. 6
     with its λ3 and a unit-integral footprint: |(Σ⁻¹+Σ_P⁻¹)⁻¹| = |Σ||Σ_P|/|Σ+Σ_P|. This
     form is used because it stays defined for a degenerate or zero footprint (Σ_P = 0 gives
     back :func:`gaussian`), where Eq. 6's Σ_P⁻¹ does not exist. ``footprint_cov`` must be
@@ -207,7 +207,7 @@ def filtered_gaussian_gradient(
     """Gradient of :func:`filtered_gaussian`: ``-(g ⊛ k_P)(x) (Σ+Σ_P)⁻¹ (x-μ)``.
 
     Differentiation commutes with convolution, so this is also ``(∇g) ⊛ k_P``, the slope
-    averaged over the pixel footprint (MATH.md, "Slopes and normals"). It replaces the
+    averaged over the pixel footprint (docs/MATH.md, "Slopes and normals"). It replaces the
     paper's printed Section 6 formula (:func:`paper_filtered_gradient_printed`), which fails
     the brute-force check. ``x`` has shape (..., 2); returns shape (..., 2).
     """
@@ -240,7 +240,7 @@ def paper_filtered_gradient_printed(
 
     Here g1 = g(·; λ, μ, Σ) is the kernel Gaussian and g2 is the normalised footprint:
     ``λ2 = 1/(2π√|Σ2|)``, ``μ2 = 0``, ``Σ2 = footprint_cov`` (positive definite, since Σ2⁻¹
-    appears). This interpretation reproduces MATH.md's worked case, (0.076, -2.157); with
+    appears). This interpretation reproduces docs/MATH.md's worked case, (0.076, -2.157); with
     λ2 = 1 the same case gives (0.0079, -0.2247) instead. What goes wrong: the factor
     ``λ3 2π |Σ3|^½`` equals the filtered Gaussian evaluated at the footprint's centre,
     ``(g1 ⊛ k_P)(0)``, so it does not vary with x, and the linear factor uses Σ1⁻¹ and the
@@ -282,7 +282,7 @@ def pair_integral(
     Returns ``λ1λ2 2π √(|Σ1||Σ2|/|Σ1+Σ2|) exp(-½ Δμᵀ (Σ1+Σ2)⁻¹ Δμ)`` with Δμ = μ1-μ2
     (Cavalier et al. 2019, Appendix Eqs. 11-12: the product is a Gaussian with covariance
     (Σ1⁻¹+Σ2⁻¹)⁻¹, whose determinant is |Σ1||Σ2|/|Σ1+Σ2|). It is the building block of
-    the noise variance (:func:`noise_variance`; MATH.md, "Far field").
+    the noise variance (:func:`noise_variance`; docs/MATH.md, "Far field").
     """
     s1 = _as_cov(cov1, "cov1")
     s2 = _as_cov(cov2, "cov2")
@@ -320,7 +320,7 @@ def noise_mean(
     ``intensity`` ρ ≥ 0 is the impulse intensity per unit area of noise space (K·d per
     cell); ``mean_weight`` is E[w]; the kernel is the sum of the Gaussians ``amplitudes[j]``,
     ``covs[j]`` (their means do not affect the mean). Campbell's theorem applied to
-    Cavalier et al. 2019 Eq. 4, with Appendix Eq. 11 for ∫ k (MATH.md, "Far field"). It is
+    Cavalier et al. 2019 Eq. 4, with Appendix Eq. 11 for ∫ k (docs/MATH.md, "Far field"). It is
     the value a filtered noise tends to as the footprint grows.
     """
     amps, cov_list = _kernel_lists(amplitudes, covs)
@@ -340,7 +340,7 @@ def noise_variance(
     Campbell's theorem for a Poisson impulse process of intensity ρ ≥ 0 with independent
     weights of second moment ``mean_sq_weight`` = E[w²] (not the weight variance): the
     variance is ρ E[w²] ∫ k², and ∫ k² expands into the pair integrals of the kernel's
-    Gaussians (:func:`pair_integral`; MATH.md, "Far field"). The kernel is
+    Gaussians (:func:`pair_integral`; docs/MATH.md, "Far field"). The kernel is
     ``amplitudes[j]``, ``means[j]``, ``covs[j]``. For a jittered-grid process this is the
     Poisson approximation, close when the kernel is small against a cell. Passing filtered
     Gaussians (amplitude λ√(|Σ|/|Σ+Σ_P|), covariance Σ+Σ_P) gives the filtered variance.

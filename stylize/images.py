@@ -44,6 +44,15 @@ def srgb_decode(encoded: np.ndarray) -> np.ndarray:
     )
 
 
+def normals_as_data(normals: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
+    """(H, W, 3) values that a writer's sRGB curve turns into 0.5 + 0.5 n (times ``weight``,
+    (H, W), where given): a normal map is data, not colour, and must be stored unchanged."""
+    stored = 0.5 + 0.5 * np.asarray(normals)
+    if weight is not None:
+        stored = np.asarray(weight)[..., None] * stored
+    return srgb_decode(stored)
+
+
 @dataclass
 class Image:
     pixels: np.ndarray  # (H, W, C) float32, linear

@@ -41,8 +41,9 @@ from .control_maps import (
     FLAG_SCALE,
 )
 from .errors import StylizeError
+from .kernel_pack import KernelPack, pack_kernel
 from .limits import MAX_SIDE
-from .model import KernelPack, Preset, pack_kernel
+from .model import Preset
 from .photo.style import LayerStyle, photo_style
 from .renderer import Renderer, noise_defines
 from .resources import set_uniforms

@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from .control_maps import ControlMaps, control_transform
-from .model import REACH_SIGMAS, Preset, pack_kernel
+from .kernel_pack import pack_kernel
+from .model import REACH_SIGMAS, Preset
 
 FAR_FIELD_SKIP = 1e-3
 """lcsn.glsl's LCSN_FAR_FIELD_SKIP."""

@@ -22,10 +22,10 @@ from . import gl
 from .control_maps import ControlMaps, control_transform
 from .errors import StylizeError
 from .glsl import ShaderSource, load_shader
-from .model import FILTERS, MAX_GAUSSIANS, KernelPack, Preset, pack_kernel
+from .kernel_pack import KernelPack, pack_kernel
+from .model import FILTERS, MAX_GAUSSIANS, PARAMETERIZATIONS, Preset
 from .resources import GpuResources, set_uniforms
 
-PARAMETERIZATIONS = ("covariance", "pavie")
 TILE = 1024
 """Tile side in pixels: bounds one draw call's duration (GPU watchdogs) and reports progress."""
 

@@ -17,21 +17,27 @@ import numpy as np
 import pytest
 
 from stylize import cli
-from stylize.bench import (
+from stylize.benchmark import (
     FLOOR,
     FLOOR_STEP,
+    PAPER_COLORS,
     PLOT_COLORS,
+    PLOT_SIZE,
     QUICK_CONFIG,
     VARIANT_NAMES,
     WINDOW_MARGIN,
     BenchScene,
     FrameTimer,
+    choose_timer,
     floor_program,
     fullscreen_draw,
+    plot_from_report,
     sweep_preset,
 )
+from stylize.errors import StylizeError
 from stylize.images import read_image, srgb_encode
-from stylize.model import load_preset, pack_kernel
+from stylize.kernel_pack import pack_kernel
+from stylize.presets import load_preset
 
 REQUIRED_KEYS = {"scene", "variant", "culling", "width", "height", "gaussians_per_pixel",
                  "evaluated_per_pixel", "ms_median", "ms_min", "ms_max", "renderer"}
@@ -107,16 +113,60 @@ def test_quick_agreement_and_targets_are_reported(quick_run):
             assert math.isfinite(target["worst"]) and target["cases"] > 0
 
 
+def _plot_pixels(path) -> np.ndarray:
+    image = read_image(path)
+    assert image.size == PLOT_SIZE
+    return np.round(srgb_encode(image.rgb()) * 255).astype(int)
+
+
+def _color_hits(pixels: np.ndarray, color) -> int:
+    return int(np.all(np.abs(pixels - np.array(color)) <= 2, axis=2).sum())
+
+
 def test_quick_plot_draws_every_curve(quick_run):
     _, plot_path, _ = quick_run
-    image = read_image(plot_path)
-    assert image.size == (1280, 566)
-    pixels = np.round(srgb_encode(image.rgb()) * 255).astype(int)
+    pixels = _plot_pixels(plot_path)
     for name, color in PLOT_COLORS.items():
         # Each curve's colour is drawn (markers are solid discs, so exact pixels exist).
-        hits = np.all(np.abs(pixels - np.array(color)) <= 2, axis=2).sum()
-        assert hits > 50, f"{name} is not in the plot"
+        assert _color_hits(pixels, color) > 50, f"{name} is not in the plot"
+    for gpu, color in PAPER_COLORS.items():
+        # The paper's Table 1 is drawn beside this run's scenes, one series per GPU.
+        assert _color_hits(pixels, color) > 50, f"paper's {gpu} is not in the plot"
     assert (pixels > 250).all(axis=2).mean() > 0.6  # mostly white paper, not a blank fill
+
+
+def _saved(report: dict, folder) -> str:
+    path = folder / "bench.json"
+    path.write_text(json.dumps(report))
+    return str(path)
+
+
+def test_plot_from_a_saved_report(quick_run, tmp_path):
+    report, plot_path, _ = quick_run
+    out = plot_from_report(_saved(report, tmp_path), tmp_path / "again.png")
+    # The same report draws the same plot (matplotlib's Agg output is deterministic).
+    assert np.abs(_plot_pixels(out) - _plot_pixels(plot_path)).max() <= 1
+
+
+def test_plot_without_matplotlib_names_the_extra(quick_run, tmp_path, monkeypatch):
+    report, _, _ = quick_run
+    for name in ("matplotlib", "matplotlib.figure", "matplotlib.ticker",
+                 "matplotlib.backends.backend_agg"):
+        monkeypatch.setitem(sys.modules, name, None)  # import fails as if not installed
+    with pytest.raises(StylizeError, match=r"pip install stylize\[bench\]"):
+        plot_from_report(_saved(report, tmp_path), tmp_path / "fig5.png")
+    # The command fails before it times anything, so nothing is written.
+    argv = ["bench", "--quick", "--plot", str(tmp_path / "fig5.png")]
+    assert cli.main(argv) == 2
+    assert not (tmp_path / "fig5.png").exists()
+
+
+def test_timer_follows_the_device(renderer):
+    method, why = choose_timer(renderer, "auto")
+    assert method in ("query", "clock") and why
+    assert choose_timer(renderer, "clock") == ("clock", "asked for")
+    # Asked for queries, the renderer's timer query is the probe (llvmpipe has them too).
+    assert choose_timer(renderer, "query") == ("query", "GL_TIME_ELAPSED")
 
 
 def test_sweep_kernel_reaches_one_cell():

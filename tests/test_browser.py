@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 
 from stylize.images import srgb_encode, write_image
-from stylize.model import analytic_mean, load_preset_data, preset_from_dict
+from stylize.kernel_pack import analytic_mean
+from stylize.model import preset_from_dict
+from stylize.presets import load_preset_data
 from stylize.server import BackgroundServer, create_app
 
 from .test_server import channel_std, mesh_available, photo_available
@@ -209,7 +211,7 @@ def test_zoom_pan_and_filter_switch(browser, server, artifacts):
     # the analytic filter gives each pixel the average, the same colour everywhere.
     assert channel_std(aliased) > 10
     assert channel_std(filtered) < 3
-    # ... and that colour is the noise's expected albedo (MATH.md's closed form), to within
+    # ... and that colour is the noise's expected albedo (docs/MATH.md, "Far field"), to within
     # two 8-bit codes (JPEG of a flat colour, canvas scaling). The aliased frame's own mean is
     # not compared: JPEG's chroma subsampling of pixel noise biases it by several per cent.
     expected = srgb_encode(analytic_mean(preset_from_dict(load_preset_data("hive")))[1]) * 255

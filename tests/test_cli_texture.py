@@ -1,4 +1,4 @@
-"""`stylize texture` / `presets` / `info` / `doctor`: the CLI contract of the engine issue."""
+"""`stylize texture` / `presets` / `info` / `doctor`: the engine's CLI contract (README)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 
 from stylize.cli import main
 from stylize.images import read_image
-from stylize.model import bundled_preset_names
+from stylize.presets import bundled_preset_names
 
 FIG6 = {"hive", "fiber", "sparkles"}
 

@@ -7,14 +7,15 @@ import numpy as np
 import pytest
 
 from stylize import ControlMaps, load_preset
-from stylize.model import analytic_mean, preset_from_dict
+from stylize.kernel_pack import analytic_mean
+from stylize.model import preset_from_dict
 from stylize.reference import evaluate_texture
 
 from .helpers import rms
 
 # float32 GPU vs float64 reference: each Gaussian's exponent carries a few ulps of relative
 # error (|quadratic| ≤ 4.5² ≈ 20 inside the reach, ε32 = 6e-8 → ~1e-6 relative per term) and
-# sums of ≤ a few hundred terms accumulate it: well under the 1e-4 of the peak asked for.
+# sums of ≤ a few hundred terms accumulate it: well under the 1e-4 of the peak allowed here.
 REFERENCE_TOLERANCE = 1e-4
 
 CASES = [
@@ -94,7 +95,7 @@ def test_pavie_parameterization_is_the_same_function(renderer):
 @pytest.mark.parametrize("name", ["hive", "fiber", "sparkles"])
 def test_culling_changes_nothing_visible(renderer, name):
     # Culling drops only Gaussians beyond 4.5σ of the (filtered) spot: each is below
-    # exp(-10.125) = 4e-5 of its amplitude, and few such tails overlap a pixel; the issue asks
+    # exp(-10.125) = 4e-5 of its amplitude, and few such tails overlap a pixel; the test asks
     # for 1e-3 of the peak.
     preset = load_preset(name)
     on = renderer.render_texture(preset, size=(64, 64), culling=True)
@@ -103,7 +104,7 @@ def test_culling_changes_nothing_visible(renderer, name):
     assert np.abs(on.height - off.height).max() < 1e-3 * peak
 
 
-# Supersampled reference (the issue's procedure, Renderer.render_texture_reference): render
+# Supersampled reference (Renderer.render_texture_reference, docs/MATH.md): render
 # 8x larger with point sampling, then a Gaussian of σ = 4 large pixels (= the 0.5-pixel
 # footprint) centred on each small pixel. The window is chosen so the 8x image is itself well
 # sampled (the thinnest Gaussian, σ = 0.012 cells, spans ~1 large pixel) while the small image
@@ -222,7 +223,8 @@ def reach_in_pixels(preset, size, uv=(0.0, 0.0, 1.0, 1.0)) -> int:
     """How far (pixels along u) a filtered spot of ``preset`` can reach from its impulse:
     s_max·max_j(|μ_j| + 4.5σ_j) + 4.5σ_P (lcsn.glsl's window bound), plus the impulse's own
     cell, since a control map is read at the impulse and the impulse may sit anywhere in it."""
-    from stylize.model import REACH_SIGMAS, pack_kernel
+    from stylize.kernel_pack import pack_kernel
+    from stylize.model import REACH_SIGMAS
 
     cells_per_pixel = (uv[2] - uv[0]) * preset.frequency / size[0]
     footprint_sigma = 0.5 * cells_per_pixel

@@ -1,4 +1,4 @@
-"""The far field's contrast factors (lcsn.glsl) against Campbell's theorem (MATH.md).
+"""The far field's contrast factors (lcsn.glsl) against Campbell's theorem (docs/MATH.md).
 
 For a kernel of one isotropic Gaussian (variance σk²) and an isotropic footprint (σP²), the
 filtered noise's variance is ρE[w²]∫g̃², with g̃ the filtered Gaussian; the shader scales the

@@ -1,6 +1,6 @@
 """Brute-force checks of every closed form in :mod:`stylize.gaussmath`.
 
-MATH.md asks for each formula to be checked against brute force, because a printed formula
+docs/MATH.md asks for each formula to be checked against brute force, because a printed formula
 can be wrong (the paper's Section 6 filtered slope is). The references here are written
 independently of the module (``numpy.linalg`` inverses and determinants, explicit sums).
 
@@ -68,7 +68,7 @@ BOX_TAIL = 2.0 * math.erfc(BOX / math.sqrt(2.0))
 ROUNDING = 1000.0 * EPS
 HE3_MAX = 1.3801
 
-# MATH.md's worked case for the filtered slope.
+# docs/MATH.md's worked case for the filtered slope ("Slopes and normals").
 CASE_COV = np.array([[0.02, 0.01], [0.01, 0.05]])
 CASE_MEAN = np.array([0.1, -0.05])
 CASE_AMP = 1.3
@@ -337,14 +337,14 @@ def test_filtered_gaussian_equals_paper_eq6_and_reduces_to_gaussian():
 
 
 def test_math_md_case_numbers():
-    # MATH.md's worked case, printed to 3 decimals: rounding allows 0.0005.
+    # docs/MATH.md's worked case, printed to 3 decimals: rounding allows 0.0005.
     exact = filtered_gaussian_gradient(CASE_X, CASE_AMP, CASE_MEAN, CASE_COV, CASE_FOOTPRINT)
     np.testing.assert_allclose(exact, [-0.968, -1.291], rtol=0, atol=0.0005)
     value, abs_mass, steps = convolve(
         lambda y: ref_gradient(y, CASE_AMP, CASE_MEAN, CASE_COV), CASE_X, CASE_FOOTPRINT
     )
     np.testing.assert_allclose(value, exact, rtol=0, atol=1e-12)
-    # MATH.md's Monte Carlo value used 2,000,000 footprint samples. Its standard error per
+    # docs/MATH.md's Monte Carlo value used 2,000,000 footprint samples. Its standard error per
     # component is std(∂g1(x - t)) / √(2e6), t ~ N(0, Σ_P), the std taken by quadrature;
     # allow 4 standard errors plus the 0.0005 of rounding.
     second, _, _ = convolve(
@@ -352,7 +352,7 @@ def test_math_md_case_numbers():
     )
     standard_error = np.sqrt(second - value**2) / math.sqrt(2e6)
     assert np.all(np.abs(np.array([-0.973, -1.290]) - exact) <= 4 * standard_error + 0.0005)
-    # The printed formula's numbers, to MATH.md's 3 decimals (0.005 as the brief allows).
+    # The printed formula's numbers, to docs/MATH.md's 3 decimals (to within 0.005).
     printed = paper_filtered_gradient_printed(CASE_X, CASE_AMP, CASE_MEAN, CASE_COV, CASE_FOOTPRINT)
     np.testing.assert_allclose(printed, [0.076, -2.157], rtol=0, atol=0.005)
 
@@ -538,7 +538,7 @@ def test_mean_square_scale_matches_numerical_integration(scale, randomness):
         assert mean_square_scale(scale, randomness) == scale**2
     else:
         closed = scale**2 * (4.0**randomness - 4.0**-randomness) / (2 * randomness * math.log(4.0))
-        # The brief's form 4^ρ - 4^-ρ cancels for small ρ: its relative error is ~ε/t.
+        # The textbook form 4^ρ - 4^-ρ cancels for small ρ: its relative error is ~ε/t.
         assert mean_square_scale(scale, randomness) == pytest.approx(closed, rel=8 * EPS / t)
 
 

@@ -1,4 +1,4 @@
-"""`stylize mesh` and `stylize compare`: the CLI contract of the mesh issue.
+"""`stylize mesh` and `stylize compare`: their CLI contract (README, "Meshes").
 
 Renders run in child processes, as tests/test_cli_texture.py does: the CLI makes its own GL
 context, and this process keeps the session's one. Errors that stop before any rendering

@@ -14,7 +14,7 @@ loses under ``2.4e-15`` of the mass. What remains is float64 rounding of ~10⁶ 
 
 Simulation tolerance (stationary variance). Samples are taken 2 cells apart, farther than any
 kernel reaches (4σ = 0.32 cell), so they are independent; the bound is 4 standard errors of the
-sample mean plus 3% for the Poisson approximation of a jittered grid (MATH.md, "Far field").
+sample mean plus 3% for the Poisson approximation of a jittered grid (docs/MATH.md, "Far field").
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from stylize.mesh.moments import (
 from stylize.reference import evaluate
 
 CASES = [
-    # MATH.md's worked case: Σ1, μ1, λ1, footprint Σ2, point x.
+    # docs/MATH.md's worked case ("Slopes and normals"): Σ1, μ1, λ1, footprint Σ2, point x.
     (np.array([[0.02, 0.01], [0.01, 0.05]]), np.array([0.1, -0.05]), 1.3,
      np.array([[0.03, -0.005], [-0.005, 0.01]]), np.array([0.2, 0.1])),
     # Isotropic Gaussian, footprint a tenth of its size, off centre.

@@ -32,12 +32,12 @@ import trimesh
 
 from stylize import load_preset, preset_from_dict
 from stylize.images import write_image
+from stylize.kernel_pack import analytic_mean
 from stylize.mesh.comparison import compare, figure
 from stylize.mesh.geometry import builtin
 from stylize.mesh.scene import LightSpec, load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer
-from stylize.model import analytic_mean
 from stylize.reference import evaluate
 
 SIZE = (64, 48)

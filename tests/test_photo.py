@@ -12,7 +12,7 @@ import pytest
 
 from stylize.errors import PresetError, StylizeError
 from stylize.images import read_image, srgb_encode, write_image
-from stylize.model import load_preset, preset_from_dict
+from stylize.model import preset_from_dict
 from stylize.photo import (
     analysis,
     parse_mapping,
@@ -22,6 +22,7 @@ from stylize.photo import (
     stylize_photo,
 )
 from stylize.photo.compose import composite_layer, stroke_shading
+from stylize.presets import load_preset
 from stylize.renderer import TextureResult
 
 PHOTOS = Path(__file__).resolve().parent.parent / "samples" / "photos"

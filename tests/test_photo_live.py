@@ -17,8 +17,8 @@ from stylize.errors import StylizeError
 from stylize.glsl import load_shader
 from stylize.images import read_image
 from stylize.live import FramePostProcessor
-from stylize.model import load_preset
 from stylize.photo import stylize_photo
+from stylize.presets import load_preset
 
 from .test_photo import (
     MEAN_DIRECTION_TOLERANCE_DEG,
@@ -129,7 +129,9 @@ def test_many_frames_without_leaks_or_gl_errors(renderer, gl_context, creations)
         assert first.std() > 0.05
     finally:
         post.release()
-        renderer.release_framebuffer(target, target_texture)
+        renderer.unbind()  # the caller's framebuffer is bound: never release a bound one
+        target.release()
+        target_texture.release()
         for texture in (color, normal, depth):
             texture.release()
 
@@ -182,7 +184,9 @@ def test_caller_state_is_kept(renderer, gl_context):
         post.release()
         magenta_vao.release()
         magenta.release()
-        renderer.release_framebuffer(target, target_texture, target_depth)
+        renderer.unbind()
+        for obj in (target, target_texture, target_depth):
+            obj.release()
         color.release()
 
 

@@ -30,7 +30,8 @@ from websockets.sync.client import connect
 
 from stylize.errors import GLUnavailableError
 from stylize.images import read_image, read_params, srgb_encode, write_image
-from stylize.model import bundled_preset_names, load_preset, load_preset_data, preset_from_dict
+from stylize.model import preset_from_dict
+from stylize.presets import bundled_preset_names, load_preset, load_preset_data
 from stylize.server import BackgroundServer, RenderWorker, ServerConfig, create_app
 from stylize.server.imaging import decode_upload
 from stylize.server.stream import unpack_frame
@@ -686,7 +687,7 @@ def test_two_streams_each_get_their_own_frames(server):
 
 @pytest.mark.skipif(not mesh_available(), reason="stylize.mesh / stylize.live not installed")
 def test_stream_mesh_frames_show_the_filter_modes_side_by_side(server):
-    from stylize.commands.mesh import BACKGROUND
+    from stylize.core.mesh import BACKGROUND
 
     with connect(ws_url(server)) as ws:
         ws.send(json.dumps({"type": "mesh", "id": 1, "mesh": "sphere", "preset": "hive",

@@ -17,8 +17,8 @@ import numpy as np
 
 from stylize.commands.gallery import labelled
 from stylize.images import read_image, write_image
-from stylize.model import load_preset
 from stylize.photo import stylize_photo
+from stylize.presets import load_preset
 from stylize.renderer import Renderer
 
 HERE = Path(__file__).resolve().parent

@@ -1,13 +1,16 @@
-"""Argument helpers shared by the sub-commands."""
+"""What the sub-commands share: the ``--set`` option, the one preset resolution of the
+command line, output-path checks, and the wording of errors for a terminal."""
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
-from ..errors import StylizeError
+from ..errors import FieldError, OverrideError, StylizeError
 from ..images import WRITE_FORMATS
-from ..model import apply_overrides, load_preset_data
+from ..model import Preset
+from ..presets import parse_assignment, resolve_preset
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
@@ -17,14 +20,33 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
                              "JSON values; repeatable")
 
 
-def preset_data(spec: str, overrides: list[str], seed: int | None = None) -> dict:
-    """Preset JSON with ``--set`` assignments and ``--seed`` applied (not yet validated)."""
-    data = load_preset_data(spec)
-    if overrides:
-        data = apply_overrides(data, overrides)
-    if seed is not None:
-        data["seed"] = seed
-    return data
+def cli_preset(args: argparse.Namespace, spec: str | None = None, **options) -> Preset:
+    """The preset named by ``spec`` (default ``args.preset``: a bundled name or a JSON file)
+    with the ``--set`` assignments and ``--seed`` of ``args``; ``options`` as
+    :func:`stylize.presets.resolve_preset_data` (``sections``, ``defaults``)."""
+    overrides = [parse_assignment(text) for text in getattr(args, "overrides", [])]
+    return resolve_preset(spec or args.preset, overrides, seed=getattr(args, "seed", None),
+                          **options)
+
+
+_FLAGS = {"mapping": "map"}
+"""Job fields whose command-line flag has another name."""
+
+
+def cli_message(exc: StylizeError) -> str:
+    """The one line printed for a user error: fields the command line set are named by
+    their flag (``--size``, ``--set KEY``), preset keys by their dotted path."""
+    if isinstance(exc, OverrideError):
+        return f"--set {exc.key}: {exc.reason}"
+    if isinstance(exc, FieldError) and exc.origin == "request":
+        return f"{_flag(exc.field)}: {exc.worded(_flag)}"
+    return str(exc)
+
+
+def _flag(field: str) -> str:
+    """``size`` -> ``--size``, ``uv_scale.0`` -> ``--uv-scale.0``."""
+    name, dot, rest = field.partition(".")
+    return f"--{_FLAGS.get(name, name).replace('_', '-')}{dot}{rest}"
 
 
 def check_output(path: str) -> Path:
@@ -38,8 +60,6 @@ def check_output(path: str) -> Path:
         raise StylizeError(f"{path}: the folder {folder} does not exist")
     if out.is_dir():
         raise StylizeError(f"{path}: is a folder")
-    import os
-
     if not os.access(folder, os.W_OK):
         raise StylizeError(f"{path}: the folder {folder} is not writable")
     return out

@@ -8,14 +8,12 @@ import os
 import sys
 from pathlib import Path
 
+from ..core.mesh import BACKGROUND, COMPARE_DEFAULTS, COMPARE_SPP
 from ..errors import StylizeError
 from ..files import write_text_atomic
 from ..progress import Progress
 from ._common import check_output
-from .mesh import add_mesh_arguments, load_inputs
-
-DEFAULT_SPP = 64
-DEFAULT_SIZE = "320x240"
+from .mesh import add_mesh_arguments, cli_mesh_job, load_scene_for
 
 
 def register(subparsers) -> None:
@@ -24,11 +22,12 @@ def register(subparsers) -> None:
         description="Render MESH with every filter mode and the supersampled reference; write "
                     "a PNG figure (renders and error heat maps, albedo and lit) and a JSON of "
                     "each mode's RMSE against the reference. Defaults: grazing camera, "
-                    f"{DEFAULT_SIZE}, {DEFAULT_SPP} samples per pixel.",
+                    f"{COMPARE_DEFAULTS['size'][0]}x{COMPARE_DEFAULTS['size'][1]}, "
+                    f"{COMPARE_SPP} samples per pixel.",
     )
     add_mesh_arguments(p)
-    p.add_argument("--spp", type=int, default=DEFAULT_SPP, metavar="N",
-                   help=f"reference samples per pixel (default {DEFAULT_SPP})")
+    p.add_argument("--spp", type=int, default=COMPARE_SPP, metavar="N",
+                   help=f"reference samples per pixel (default {COMPARE_SPP})")
     p.add_argument("--json", metavar="FILE",
                    help="where the metrics go (default: OUT with a .json suffix)")
     p.set_defaults(run=run)
@@ -39,7 +38,6 @@ def run(args: argparse.Namespace) -> int:
     from ..mesh.comparison import MODES, compare, figure
     from ..mesh.shading import MeshRenderer
     from ..renderer import Renderer
-    from .mesh import BACKGROUND
 
     out = check_output(args.output)
     if out.suffix.lower() != ".png":
@@ -51,11 +49,12 @@ def run(args: argparse.Namespace) -> int:
         raise StylizeError(f"{json_path}: the folder {json_path.parent} does not exist")
     spp = args.spp
     args.spp = None  # the modes are chosen here; the reference takes `spp` below
-    preset, settings, scene = load_inputs(args, {"camera": "grazing", "size": DEFAULT_SIZE})
-    with Renderer() as renderer, MeshRenderer(renderer, args.bake_size) as meshes, \
+    job = cli_mesh_job(args, COMPARE_DEFAULTS)
+    scene = load_scene_for(job, args.quiet)
+    with Renderer() as renderer, MeshRenderer(renderer, job.bake_size) as meshes, \
             Progress("compare", 2 + len(MODES)) as bar:
-        comparison = compare(meshes, scene, preset, settings.size, spp, settings.shading,
-                             progress=None if args.quiet else bar)
+        comparison = compare(meshes, scene, job.preset, job.settings.size, spp,
+                             job.settings.shading, progress=None if args.quiet else bar)
     picture = figure(comparison, background=BACKGROUND)
     metrics = comparison.metrics
     write_image(out, picture, ["R", "G", "B"], {"stylize:compare": metrics["modes"]})

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import StylizeError
 from ..images import srgb_decode, srgb_encode, write_image
-from ..model import bundled_preset_names, load_preset
+from ..presets import bundled_preset_names, load_preset
 from ..progress import Progress
 from ..renderer import Renderer
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from ..model import bundled_preset_names, load_preset
+from ..presets import bundled_preset_names, load_preset
 
 
 def register(subparsers) -> None:

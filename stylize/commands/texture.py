@@ -5,16 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from pathlib import Path
 
-from ..images import write_image
-from ..model import FILTERS, parse_filter, parse_size, parse_uv, preset_from_dict
+from ..core.texture import texture_job
+from ..images import normals_as_data, write_image
+from ..model import FILTERS, PARAMETERIZATIONS
 from ..progress import Progress
-from ..renderer import PARAMETERIZATIONS, Renderer
-from ._common import add_set_argument, check_output, preset_data
-
-DEFAULT_SIZE = 1024
-DEFAULT_UV = (0.0, 0.0, 1.0, 1.0)
+from ..renderer import Renderer
+from ._common import add_set_argument, check_output, cli_preset
 
 
 def register(subparsers) -> None:
@@ -42,46 +39,27 @@ def register(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def render_settings(preset, args) -> tuple[tuple[int, int], tuple, str]:
-    size = parse_size(args.size, "--size") if args.size else (preset.size or (DEFAULT_SIZE,) * 2)
-    uv = parse_uv(args.uv, "--uv") if args.uv else (preset.uv or DEFAULT_UV)
-    filter_ = parse_filter(args.filter, "--filter") if args.filter else (preset.filter or
-                                                                         "analytic")
-    return size, uv, filter_
-
-
 def run(args: argparse.Namespace) -> int:
-    preset = preset_from_dict(preset_data(args.preset, args.overrides, args.seed),
-                              name=Path(args.preset).stem)
-    size, uv, filter_ = render_settings(preset, args)
+    job = texture_job(cli_preset(args), size=args.size, uv=args.uv, filter=args.filter,
+                      parameterization=args.parameterization)
     out = check_output(args.output)
     normal_out = check_output(args.normal) if args.normal else None
-    params = preset.to_dict()
-    params.update(size=list(size), uv=list(uv), filter=filter_)
+    params = job.params()
     with Renderer() as renderer, Progress("texture", 1, force=False) as bar:
-        result = renderer.render_texture(preset, size=size, uv=uv, filter=filter_,
-                                         parameterization=args.parameterization,
-                                         progress=None if args.quiet else bar)
+        result = job.render(renderer, progress=None if args.quiet else bar)
     if out.suffix.lower() == ".exr":
         pixels, names = result.channels()
         write_image(out, pixels, names, params)
     else:
         write_image(out, result.albedo, ["R", "G", "B"], params, bits=args.bits)
     if normal_out is not None:
-        normals = result.normals(preset.bump)
+        normals = result.normals(job.preset.bump)
         if normal_out.suffix.lower() == ".exr":
             write_image(normal_out, normals, ["X", "Y", "Z"], params)
         else:
-            # Encoded as 0.5 + 0.5 n, stored without the sRGB curve (data, not colour).
-            write_image(normal_out, _linear_for_srgb(0.5 + 0.5 * normals), ["R", "G", "B"],
-                        params, bits=args.bits)
+            write_image(normal_out, normals_as_data(normals), ["R", "G", "B"], params,
+                        bits=args.bits)
     if not args.quiet:
-        print(f"wrote {os.fspath(out)} ({size[0]}x{size[1]}, {filter_})", file=sys.stderr)
+        print(f"wrote {os.fspath(out)} ({job.size[0]}x{job.size[1]}, {job.filter})",
+              file=sys.stderr)
     return 0
-
-
-def _linear_for_srgb(values):
-    """Values that, once sRGB-encoded by the writer, store ``values`` unchanged."""
-    from ..images import srgb_decode
-
-    return srgb_decode(values)

@@ -19,7 +19,7 @@ C + m mᵀ`` and using ``Σ⁻¹ = ½ S⁻¹``, ``S⁻¹ C S⁻¹ = S⁻¹ - W�
     E_P[∇g ∇gᵀ](x) = ¼ λ² √(|S|/|W|) exp(-½ dᵀ W⁻¹ d) (S⁻¹ - W⁻¹ + W⁻¹ d dᵀ W⁻¹)
 
 With Σ_P = 0 it is ``∇g ∇gᵀ`` again. The covariance lost by filtering is that minus
-``∇(g ⊛ k_P) ∇(g ⊛ k_P)ᵀ`` (MATH.md, "Slopes and normals"). ``S⁻¹ - W⁻¹ = S⁻¹ Σ_P W⁻¹``
+``∇(g ⊛ k_P) ∇(g ⊛ k_P)ᵀ`` (docs/MATH.md, "Slope moments"). ``S⁻¹ - W⁻¹ = S⁻¹ Σ_P W⁻¹``
 is computed in that product form, which does not cancel when Σ_P is small.
 
 For a whole noise the per-impulse covariances add when the spots do not overlap (impulse

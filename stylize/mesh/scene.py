@@ -1,6 +1,6 @@
 """Scenes for the mesh pass, described with pyrender's classes; no GL context is ever made here.
 
-Why pyrender only describes, and ModernGL draws (the choice the issue leaves open):
+Why pyrender only describes, and ModernGL draws (pyrender could have drawn too):
 
 * the spot-noise shading is GLSL compiled by :class:`stylize.renderer.Renderer`; pyrender's
   own shaders can only be replaced through its private program cache, and they gamma-correct
@@ -8,7 +8,7 @@ Why pyrender only describes, and ModernGL draws (the choice the issue leaves ope
 * ``pyrender.OffscreenRenderer`` makes its own EGL context current, which would fight the
   one-context rule of the tests (``tests/conftest.py``) and of :class:`Renderer`;
 * its textures are trilinear without anisotropy (``pyrender/texture.py``), so the
-  ``mipmap`` mode the issue asks for (16× anisotropic) cannot be had from it anyway.
+  ``mipmap`` mode's 16× anisotropic filtering cannot be had from it anyway.
 
 So trimesh loads (glTF/GLB, OBJ, PLY), ``pyrender.Mesh.from_trimesh`` and
 ``pyrender.Scene.from_trimesh_scene`` turn files into primitives and node poses, the camera is a
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import StylizeError
+from ..errors import FieldError, StylizeError
 from .geometry import BUILTIN_SHAPES, MeshArrays, builtin, make_arrays
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
@@ -70,7 +70,7 @@ class CameraSpec:
         return self.kind
 
 
-def parse_camera(text: str, where: str = "--camera") -> CameraSpec:
+def parse_camera(text: str, where: str = "camera") -> CameraSpec:
     text = str(text).strip().lower()
     if text in CAMERAS:
         return CameraSpec(text)
@@ -80,13 +80,13 @@ def parse_camera(text: str, where: str = "--camera") -> CameraSpec:
     except ValueError:
         values = []
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise StylizeError(f"{where}: expected front, grazing or AZ,EL,DIST (degrees, "
+        raise FieldError(where, f"expected front, grazing or AZ,EL,DIST (degrees, "
                            f"degrees, bounding radii), got {text!r}")
     azimuth, elevation, distance = values
     if not -90.0 < elevation < 90.0:
-        raise StylizeError(f"{where}: elevation {elevation:g} must be between -90 and 90")
+        raise FieldError(where, f"elevation {elevation:g} must be between -90 and 90")
     if not 1.05 <= distance <= 1000.0:
-        raise StylizeError(f"{where}: distance {distance:g} must be 1.05 to 1000 bounding "
+        raise FieldError(where, f"distance {distance:g} must be 1.05 to 1000 bounding "
                            f"radii (the eye must stay outside the mesh's bounding sphere)")
     return CameraSpec("orbit", azimuth, elevation, distance)
 
@@ -113,18 +113,18 @@ DEFAULT_LIGHTS = {
 }
 
 
-def parse_light(text: str, where: str = "--light") -> LightSpec:
+def parse_light(text: str, where: str = "light") -> LightSpec:
     parts = str(text).split(",")
     try:
         values = [float(p) for p in parts]
     except ValueError:
         values = []
     if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
-        raise StylizeError(f"{where}: expected AZ,EL or AZ,EL,INTENSITY, got {text!r}")
+        raise FieldError(where, f"expected AZ,EL or AZ,EL,INTENSITY, got {text!r}")
     if not -90.0 <= values[1] <= 90.0:
-        raise StylizeError(f"{where}: elevation {values[1]:g} must be between -90 and 90")
+        raise FieldError(where, f"elevation {values[1]:g} must be between -90 and 90")
     if len(values) == 3 and not 0.0 <= values[2] <= 1000.0:
-        raise StylizeError(f"{where}: intensity {values[2]:g} must be 0 to 1000")
+        raise FieldError(where, f"intensity {values[2]:g} must be 0 to 1000")
     return LightSpec(*values)
 
 

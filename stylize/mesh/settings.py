@@ -1,4 +1,4 @@
-"""Settings of a mesh render: a preset's ``mesh`` section, then command-line values on top.
+"""Settings of a mesh render: a preset's ``mesh`` section, then the caller's values on top.
 
 The ``mesh`` object of a preset (``stylize.model`` keeps it as ``Preset.extra["mesh"]``) may set
 any of :data:`KEYS`; outputs store the settings they were made with there, so
@@ -12,7 +12,7 @@ import json
 import math
 from dataclasses import dataclass
 
-from ..errors import PresetError, StylizeError
+from ..errors import FieldError
 from ..model import Preset, choice, parse_size, ranged_number
 from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
 
@@ -48,7 +48,7 @@ class Shading:
         for name, (low, high) in SHADING_RANGES.items():
             value = getattr(self, name)
             if not (math.isfinite(value) and low <= value <= high):
-                raise StylizeError(f"{name}: {value:g} is out of range ({low:g} to {high:g})")
+                raise FieldError(name, f"{value:g} is out of range ({low:g} to {high:g})")
 
 
 
@@ -88,51 +88,66 @@ class MeshSettings:
         return data
 
 
-def resolve(preset: Preset, cli: dict, defaults: dict | None = None) -> MeshSettings:
-    """Settings from ``preset.extra["mesh"]`` overridden by the non-None values in ``cli``.
+def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> MeshSettings:
+    """Settings from ``preset.extra["mesh"]`` overridden by the non-None values in ``request``.
 
-    ``cli`` holds the command-line values under the names of :data:`KEYS` (strings as typed,
-    numbers as parsed); errors name the key, as ``mesh.KEY`` when it came from the preset.
-    ``defaults`` replaces built-in defaults (``compare`` starts from the grazing camera).
+    ``request`` holds the caller's values under the names of :data:`KEYS` (strings as typed,
+    numbers as parsed); errors name the key, as ``mesh.KEY`` when it came from the preset and
+    as ``KEY`` (origin "request") when the caller gave it. ``defaults`` replaces built-in
+    defaults (``compare`` starts from the grazing camera).
     """
     section = preset.extra.get("mesh", {})
     unknown = set(section) - set(KEYS)
     if unknown:
-        raise PresetError(f"mesh.{sorted(unknown)[0]}: unknown key (allowed: {', '.join(KEYS)})")
-    merged = {key: (cli[key], f"--{key.replace('_', '-')}") for key in KEYS
-              if cli.get(key) is not None}
-    for key, value in section.items():
-        merged.setdefault(key, (value, f"mesh.{key}"))
+        raise FieldError(f"mesh.{sorted(unknown)[0]}",
+                         f"unknown key (allowed: {', '.join(KEYS)})")
+    given = {key: request[key] for key in KEYS if request.get(key) is not None}
 
-    def get(key, default):
-        return merged.get(key, ((defaults or {}).get(key, default), key))
+    def get(key, parse, default):
+        """``parse(value, where)`` of the caller's value, else the preset's, else the
+        caller's default; else ``default``."""
+        if key in given:
+            try:
+                return parse(given[key], key)
+            except FieldError as exc:
+                raise exc.requested() from None
+        if key in section:
+            return parse(section[key], f"mesh.{key}")
+        if key in (defaults or {}):
+            return parse(defaults[key], key)
+        return default
 
-    size, where = get("size", DEFAULT_SIZE)
-    size = size if isinstance(size, tuple) else parse_size(size, where)
-    camera, where = get("camera", "front")
-    camera = parse_camera(camera, where) if isinstance(camera, str) else camera
-    light, where = get("light", None)
+    size = get("size", lambda v, w: v if isinstance(v, tuple) else parse_size(v, w),
+               DEFAULT_SIZE)
+    camera = get("camera", lambda v, w: parse_camera(v, w) if isinstance(v, str) else v,
+                 "front")
+    camera = parse_camera(camera) if isinstance(camera, str) else camera
+    light = get("light", lambda v, w: parse_light(v, w) if isinstance(v, str) else v, None)
     light = DEFAULT_LIGHTS[camera.kind] if light is None else (
-        parse_light(light, where) if isinstance(light, str) else light)
-    filter_, where = get("filter", "analytic")
-    filter_ = choice(filter_, where, MESH_FILTERS)
-    spp, where = get("spp", None)
-    if spp is not None:
-        if isinstance(spp, bool) or not isinstance(spp, int) or not 1 <= spp <= MAX_SPP:
-            raise PresetError(f"{where}: expected a whole number of samples 1 to {MAX_SPP}, "
-                              f"got {json.dumps(spp)}")
-    shade, where = get("shade", "lit")
-    shade = choice(shade, where, SHADES)
-    numbers = {}
-    for key in ("uv_scale", "roughness", "specular", "ambient"):
-        value, where = get(key, getattr(SHADING_DEFAULTS, key))
-        numbers[key] = ranged_number(value, where, *SHADING_RANGES[key])
-    slope_variance, where = get("slope_variance", True)
-    if not isinstance(slope_variance, bool):
-        raise PresetError(f"{where}: expected true or false, got {json.dumps(slope_variance)}")
-    if spp is not None and cli.get("filter") not in (None, "none"):
-        raise StylizeError("--spp renders the point-sampled reference: it cannot be combined "
-                           f"with --filter {cli['filter']}")
+        parse_light(light) if isinstance(light, str) else light)
+    filter_ = get("filter", lambda v, w: choice(v, w, MESH_FILTERS), "analytic")
+    spp = get("spp", _samples, None)
+    shade = get("shade", lambda v, w: choice(v, w, SHADES), "lit")
+    numbers = {key: get(key, lambda v, w, k=key: ranged_number(v, w, *SHADING_RANGES[k]),
+                        getattr(SHADING_DEFAULTS, key))
+               for key in ("uv_scale", "roughness", "specular", "ambient")}
+    slope_variance = get("slope_variance", _flag, True)
+    if spp is not None and given.get("filter") not in (None, "none"):
+        raise FieldError("spp", "renders the point-sampled reference: it cannot be combined "
+                                f"with {{other}} {given['filter']}", "request", other="filter")
     shading = Shading(bump=preset.bump, slope_variance=slope_variance, **numbers)
     return MeshSettings(size=size, camera=camera, light=light, filter=filter_, spp=spp,
                         shade=shade, shading=shading)
+
+
+def _samples(value, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SPP:
+        raise FieldError(where, f"expected a whole number of samples 1 to {MAX_SPP}, got "
+                                f"{json.dumps(value)}")
+    return value
+
+
+def _flag(value, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise FieldError(where, f"expected true or false, got {json.dumps(value)}")
+    return value

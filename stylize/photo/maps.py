@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from ..control_maps import ControlMaps
-from ..errors import StylizeError
+from ..errors import FieldError, StylizeError
 from ..model import Preset
 from . import analysis
 from .style import LayerStyle, PhotoStyle
@@ -49,7 +49,7 @@ def working_size(width: int, height: int, side: int = WORKING_SIDE) -> tuple[int
     return max(1, round(width * factor)), max(1, round(height * factor))
 
 
-def parse_mapping(text: str, where: str = "--map") -> dict[str, str]:
+def parse_mapping(text: str, where: str = "mapping") -> dict[str, str]:
     """``"rotation=B,density=1-G"`` -> ``{"rotation": "B", "density": "1-G"}``, validated."""
     mapping: dict[str, str] = {}
     for item in (part.strip() for part in text.split(",")):
@@ -57,10 +57,10 @@ def parse_mapping(text: str, where: str = "--map") -> dict[str, str]:
             continue
         name, sep, channel = item.partition("=")
         if not sep:
-            raise StylizeError(f"{where} {item!r}: expected PARAM=CHANNEL, e.g. density=G")
+            raise FieldError(where, f"{item!r}: expected PARAM=CHANNEL, e.g. density=G")
         mapping[name.strip()] = channel.strip().upper()
     if not mapping:
-        raise StylizeError(f"{where}: expected PARAM=CHANNEL pairs, e.g. rotation=B,density=G")
+        raise FieldError(where, "expected PARAM=CHANNEL pairs, e.g. rotation=B,density=G")
     check_mapping(mapping, where)
     return mapping
 
@@ -68,12 +68,12 @@ def parse_mapping(text: str, where: str = "--map") -> dict[str, str]:
 def check_mapping(mapping: dict[str, str], where: str = "mapping") -> None:
     for name, channel in mapping.items():
         if name not in MAP_PARAMETERS:
-            raise StylizeError(f"{where}: {name!r} is not a parameter a control image can "
-                               f"drive (use {', '.join(MAP_PARAMETERS)})")
+            raise FieldError(where, f"{name!r} is not a parameter a control image can drive "
+                                    f"(use {', '.join(MAP_PARAMETERS)})")
         base = channel[2:] if channel.startswith("1-") else channel
         if base not in CHANNELS:
-            raise StylizeError(f"{where} {name}={channel}: the channel must be one of "
-                               f"{', '.join(CHANNELS)} (or 1-G for the inverted value)")
+            raise FieldError(where, f"{name}={channel}: the channel must be one of "
+                                    f"{', '.join(CHANNELS)} (or 1-G for the inverted value)")
 
 
 def control_channel(control: np.ndarray, channel: str, where: str = "control image") -> np.ndarray:

@@ -15,17 +15,12 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import StylizeError
-from ..model import Preset, bundled_preset_names, load_preset
+from ..model import Preset
 from ..renderer import Renderer
 from . import analysis
 from .compose import base_canvas, composite_layer, residual
 from .maps import PhotoAnalysis, check_mapping, checked_photo, layer_controls
 from .style import photo_style
-
-
-def photo_preset_names() -> list[str]:
-    """Bundled presets made for photographs (their JSON has a ``"photo"`` section), sorted."""
-    return [name for name in bundled_preset_names() if "photo" in load_preset(name).extra]
 
 
 def photo_uv(width: int, height: int) -> tuple[float, float, float, float]:

@@ -12,18 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.texture import TextureJob
 from ..errors import StylizeError
-from ..images import srgb_decode
-from .params import TextureRequest
-
-# Light for the "lit" view, in tangent space (x = +u, y = +v = down the image, z = out of the
-# surface): from the upper left and 45 degrees up, the usual convention for reading relief.
-_LIGHT = np.array([-0.5, -0.5, 0.70710678], dtype=np.float32)
-_AMBIENT = 0.3
 
 
 class PhotoUnavailable(StylizeError):
-    """The photo feature (``stylize.photo.stylize_photo``) is not installed (HTTP 503)."""
+    """The photo feature (``stylize.photo.pipeline.stylize_photo``) is not installed (HTTP 503)."""
 
 
 @dataclass
@@ -33,29 +27,13 @@ class Rendered:
     channels: tuple[np.ndarray, list[str]] | None = None  # every texture channel, for EXR
 
 
-def texture_view(result, request: TextureRequest) -> np.ndarray:
-    """(H, W, 3) linear RGB that shows ``request.view`` of a :class:`TextureResult`."""
-    if request.view == "albedo":
-        return result.albedo
-    normals = result.normals(request.preset.bump)
-    if request.view == "normals":
-        # 0.5 + 0.5 n as the stored bytes: decoded here so the writer's sRGB curve undoes it.
-        return srgb_decode(0.5 + 0.5 * normals)
-    # Lambert with ambient, scaled so a flat surface (n = z) shows the albedo unchanged.
-    shade = _AMBIENT + (1.0 - _AMBIENT) * np.clip(normals @ _LIGHT, 0.0, None)
-    flat = _AMBIENT + (1.0 - _AMBIENT) * _LIGHT[2]
-    return (result.albedo * (shade / flat)[..., None]).astype(np.float32)
-
-
-def texture_job(request: TextureRequest, channels: bool = False) -> Callable:
-    """Render ``request``; with ``channels``, also keep the EXR channels of ``stylize
-    texture`` (R, G, B, height, dhdu, dhdv)."""
+def texture_job(job: TextureJob, channels: bool = False) -> Callable:
+    """Render ``job``; with ``channels``, also keep the EXR channels of ``stylize texture``
+    (R, G, B, height, dhdu, dhdv)."""
     def run(renderer) -> Rendered:
         started = time.perf_counter()
-        result = renderer.render_texture(request.preset, size=request.size, uv=request.uv,
-                                         filter=request.filter)
-        pixels = texture_view(result, request)
-        return Rendered(pixels, (time.perf_counter() - started) * 1000.0,
+        result = job.render(renderer)
+        return Rendered(job.view_pixels(result), (time.perf_counter() - started) * 1000.0,
                         result.channels() if channels else None)
 
     return run
@@ -64,7 +42,7 @@ def texture_job(request: TextureRequest, channels: bool = False) -> Callable:
 def photo_stylizer() -> Callable:
     """``stylize.photo.stylize_photo``, or :class:`PhotoUnavailable` saying what is missing."""
     try:
-        from ..photo import stylize_photo
+        from ..photo import stylize_photo  # optional: the server runs without the photo feature
     except ImportError as exc:
         raise PhotoUnavailable(f"photo stylization is not available in this installation "
                                f"({exc})") from None
@@ -73,21 +51,14 @@ def photo_stylizer() -> Callable:
 
 def photo_mapping(value) -> dict[str, str] | None:
     """The ``mapping`` of a photo request: ``"rotation=B,density=G"`` text (as ``--map``) or
-    an object ``{"rotation": "B"}``; checked by the photo feature's own parser."""
+    an object ``{"rotation": "B"}``; None when absent."""
     if value is None or value == "" or value == {}:
         return None
     try:
-        from ..photo.maps import check_mapping, parse_mapping
+        from ..core.photo import control_mapping  # optional, as photo_stylizer
     except ImportError as exc:
         raise PhotoUnavailable(f"control images need the photo feature ({exc})") from None
-
-    if isinstance(value, str):
-        return parse_mapping(value, "mapping")
-    if isinstance(value, dict) and all(isinstance(v, str) for v in value.values()):
-        mapping = {str(k): v.strip().upper() for k, v in value.items()}
-        check_mapping(mapping)
-        return mapping
-    raise StylizeError('mapping: expected "PARAM=CHANNEL,..." text or an object of channels')
+    return control_mapping(value).mapping
 
 
 def photo_job(stylize: Callable, rgb: np.ndarray, preset, control=None, mapping=None

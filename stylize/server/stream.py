@@ -47,8 +47,8 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from ..errors import StylizeError
 from .imaging import encode_jpeg
 from .jobs import texture_job
-from .params import texture_request
-from .scenes import live_job, live_request, mesh_job, mesh_request
+from .params import live_request, mesh_request, texture_request
+from .scenes import live_job, mesh_job
 from .worker import Superseded
 
 log = logging.getLogger("stylize.server")

@@ -182,7 +182,7 @@ class RenderWorker:
             # Framebuffer 0 (always a valid name) is bound after each job: moderngl re-binds
             # the last bound framebuffer when it creates one, and a job that released its
             # framebuffer while bound would make the next job's first one fail with
-            # GL_INVALID_OPERATION (Renderer.release_framebuffer avoids it for its own).
+            # GL_INVALID_OPERATION (Renderer.unbind avoids it for its own).
             self._default_framebuffer = self.renderer.ctx.detect_framebuffer(0)
         except Exception as exc:  # no EGL/GL: report it on every job instead of dying
             log.error("cannot create the renderer: %s", exc)

@@ -1,0 +1,104 @@
+"""Texture jobs: a preset rendered flat over a uv window (``stylize texture``, the app's
+Texture tab, gallery and thumbnails).
+
+Size, uv window and filter come from the caller, else from the preset's own ``size``,
+``uv`` and ``filter`` keys, else from the defaults here: one place for every entry point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import FieldError
+from ..images import normals_as_data
+from ..limits import MAX_PIXELS
+from ..model import FILTERS, PARAMETERIZATIONS, Preset, parse_filter, parse_size, parse_uv
+from .fields import requested, requested_choice
+
+DEFAULT_TEXTURE_PRESET = "hive"
+DEFAULT_SIZE = (1024, 1024)
+"""Output size of ``stylize texture`` when neither the caller nor the preset gives one."""
+PREVIEW_SIZE = (512, 512)
+"""The app's Texture preview size when the request and the preset give none."""
+DEFAULT_UV = (0.0, 0.0, 1.0, 1.0)
+VIEWS = ("albedo", "lit", "normals")
+"""What a texture job shows: the albedo, the albedo lit through the bump normals (paper
+Eq. 9) by a light from the upper left, or the tangent-space normals stored as data."""
+
+# Light for the "lit" view, in tangent space (x = +u, y = +v = down the image, z = out of the
+# surface): from the upper left and 45 degrees up, the usual convention for reading relief.
+_LIGHT = np.array([-0.5, -0.5, 0.70710678], dtype=np.float32)
+_AMBIENT = 0.3
+
+
+@dataclass(frozen=True)
+class TextureJob:
+    """One flat render of ``preset``: validated, with every default resolved."""
+
+    preset: Preset
+    size: tuple[int, int]
+    uv: tuple[float, float, float, float]
+    filter: str
+    view: str = "albedo"
+    parameterization: str = "covariance"
+
+    def params(self) -> dict:
+        """The preset JSON plus the render settings: what an output's metadata stores, and
+        a preset that repeats the render."""
+        data = self.preset.to_dict()
+        data.update(size=list(self.size), uv=list(self.uv), filter=self.filter)
+        return data
+
+    def render(self, renderer, progress: Callable[[int, int], None] | None = None):
+        """The :class:`~stylize.renderer.TextureResult` of this job."""
+        return renderer.render_texture(self.preset, size=self.size, uv=self.uv,
+                                       filter=self.filter,
+                                       parameterization=self.parameterization,
+                                       progress=progress)
+
+    def view_pixels(self, result) -> np.ndarray:
+        """(H, W, 3) linear RGB that shows :attr:`view` of ``result``."""
+        if self.view == "albedo":
+            return result.albedo
+        normals = result.normals(self.preset.bump)
+        if self.view == "normals":
+            return normals_as_data(normals)
+        # Lambert with ambient, scaled so a flat surface (n = z) shows the albedo unchanged.
+        shade = _AMBIENT + (1.0 - _AMBIENT) * np.clip(normals @ _LIGHT, 0.0, None)
+        flat = _AMBIENT + (1.0 - _AMBIENT) * _LIGHT[2]
+        return (result.albedo * (shade / flat)[..., None]).astype(np.float32)
+
+
+def texture_job(
+    preset: Preset,
+    *,
+    size=None,
+    uv=None,
+    filter: str | None = None,
+    view: str | None = None,
+    parameterization: str | None = None,
+    default_size: tuple[int, int] = DEFAULT_SIZE,
+    max_pixels: int = MAX_PIXELS,
+) -> TextureJob:
+    """A :class:`TextureJob`; ``size`` (N, ``"WxH"`` or [W, H]), ``uv`` (``"U0,V0,U1,V1"``
+    or four numbers) and ``filter`` default to the preset's own, then to the defaults here.
+    ``max_pixels`` is the caller's limit on the area (a server's is below the engine's)."""
+    size = requested("size", parse_size, size) if size is not None else (
+        preset.size or tuple(default_size))
+    if size[0] * size[1] > max_pixels:
+        raise FieldError("size", f"{size[0]}x{size[1]} is over the limit of {max_pixels} "
+                                 f"pixels", "request")
+    uv = requested("uv", parse_uv, uv) if uv is not None else (preset.uv or DEFAULT_UV)
+    filter = requested("filter", parse_filter, filter) if filter is not None else (
+        preset.filter or FILTERS[0])
+    view = requested_choice("view", view, VIEWS) if view is not None else "albedo"
+    parameterization = (requested_choice("parameterization", parameterization,
+                                         PARAMETERIZATIONS)
+                        if parameterization is not None else PARAMETERIZATIONS[0])
+    if parameterization == "pavie" and filter != "none":
+        raise FieldError("parameterization", "pavie is the unfiltered baseline: use filter "
+                                             "none", "request")
+    return TextureJob(preset, size, uv, filter, view, parameterization)

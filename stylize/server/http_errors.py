@@ -1,0 +1,65 @@
+"""Errors -> HTTP replies: every error is a status and a JSON body ``{"error": "..."}``.
+
+:func:`status_for` maps the project's exceptions to 4xx/5xx statuses;
+:func:`exception_handlers` is the table that :func:`stylize.server.create_app` gives
+Starlette.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from starlette.exceptions import HTTPException
+from starlette.requests import Request
+from starlette.responses import JSONResponse
+
+from ..errors import GLUnavailableError, NotFound, StylizeError
+from .imaging import UploadTooLarge
+from .jobs import PhotoUnavailable
+from .scenes import SceneUnavailable
+from .worker import Superseded, WorkerStopped
+
+log = logging.getLogger("stylize.server")
+
+
+def error_response(status: int, message: str) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
+
+
+# -- errors -> JSON ----------------------------------------------------------------------
+def status_for(exc: Exception) -> int:
+    if isinstance(exc, UploadTooLarge):
+        return 413
+    if isinstance(exc, NotFound):
+        return 404
+    if isinstance(exc, PhotoUnavailable | SceneUnavailable | GLUnavailableError | WorkerStopped):
+        return 503
+    return 400
+
+
+async def _stylize_error(request: Request, exc: StylizeError) -> JSONResponse:
+    return error_response(status_for(exc), str(exc))
+
+
+async def _http_error(request: Request, exc: HTTPException) -> JSONResponse:
+    return error_response(exc.status_code, str(exc.detail))
+
+
+async def _superseded(request: Request, exc: Superseded) -> JSONResponse:
+    return error_response(409, "superseded by a newer preview from the same client")
+
+
+async def _internal_error(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("internal error on %s %s", request.method, request.url.path)
+    return error_response(500, f"internal error ({type(exc).__name__}); the server keeps running")
+
+
+def exception_handlers() -> dict:
+    """Exception class -> handler, for ``Starlette(exception_handlers=...)`` (a new dict
+    per app)."""
+    return {
+        StylizeError: _stylize_error,
+        HTTPException: _http_error,
+        Superseded: _superseded,
+        Exception: _internal_error,
+    }

@@ -1,0 +1,273 @@
+"""The HTTP handlers of ``stylize serve``: :class:`StylizeServer`, one per app, with its
+config, render worker and caches. Which URL reaches which handler, and the contract they
+keep (statuses, JSON shapes, the ``X-Stylize-Preview`` header), is in
+:mod:`stylize.server.app`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+
+import cv2
+import numpy as np
+from starlette.exceptions import HTTPException
+from starlette.requests import Request
+from starlette.responses import JSONResponse, Response
+
+from .. import __version__
+from ..errors import PresetError, StylizeError
+from ..images import read_image
+from ..model import preset_from_dict
+from ..presets import bundled_preset_data, bundled_preset_names
+from .config import ServerConfig
+from .imaging import decode_upload, encode_image
+from .jobs import (
+    PhotoUnavailable,
+    Rendered,
+    photo_job,
+    photo_mapping,
+    photo_stylizer,
+    texture_job,
+)
+from .page_files import app_root, page_file_response, sample_photos, static_files
+from .params import (
+    DEFAULT_TEXTURE_PRESET,
+    parse_params_text,
+    resolve_preset,
+    texture_request,
+)
+from .request_bodies import read_form, read_json, text_field
+from .scenes import SceneUnavailable, mesh_modules
+from .worker import RenderWorker
+
+log = logging.getLogger("stylize.server")
+
+PREVIEW_HEADER = "x-stylize-preview"
+DEFAULT_PHOTO_PRESET = "painterly"
+DEFAULT_LIVE_PRESET = "stipple"
+THUMBNAIL_SIZE = (96, 96)
+
+
+# -- the application ---------------------------------------------------------------------
+class StylizeServer:
+    """Routes and state of one server: its config, its render worker, its caches."""
+
+    def __init__(self, config: ServerConfig, worker: RenderWorker, owns_worker: bool):
+        self.config = config
+        self.worker = worker
+        self.owns_worker = owns_worker
+        self.files = static_files(app_root())
+        self.samples = sample_photos(self.files)
+        self.thumbnails: dict[tuple[str, str], bytes] = {}
+        self._thumbnail_source: np.ndarray | None = None
+
+    # feature probes
+    def photo(self):
+        if self.config.photo is None:
+            raise PhotoUnavailable("photo stylization is disabled on this server")
+        if self.config.photo == "auto":
+            return photo_stylizer()
+        return self.config.photo
+
+    def require_meshes(self) -> None:
+        if not self.config.meshes:
+            raise SceneUnavailable("meshes are disabled on this server")
+        mesh_modules()
+
+    def features(self) -> dict[str, bool]:
+        try:
+            self.photo()
+            photo = True
+        except PhotoUnavailable:
+            photo = False
+        try:
+            self.require_meshes()
+            meshes = True
+        except SceneUnavailable:
+            meshes = False
+        return {"texture": True, "photo": photo, "stream": True, "mesh": meshes,
+                "live": meshes}
+
+    def default_live_preset(self) -> str:
+        """Stippling (the cheapest photo look to keep moving on a software renderer), else
+        the photo default."""
+        names = bundled_preset_names()
+        return DEFAULT_LIVE_PRESET if DEFAULT_LIVE_PRESET in names else \
+            self._default_photo_preset()
+
+    def preview_key(self, request: Request, route: str):
+        client = request.headers.get(PREVIEW_HEADER)
+        return None if not client else (route, client[:64])
+
+    # routes
+    async def healthz(self, request: Request) -> JSONResponse:
+        worker = self.worker
+        return JSONResponse({
+            "status": "ok" if worker.error is None else "degraded",
+            "version": __version__,
+            "gl": worker.info or None,
+            "gl_error": None if worker.error is None else str(worker.error),
+            "features": self.features(),
+            "queue": worker.waiting,
+            "jobs_done": worker.jobs_done,
+            "limits": {
+                "max_upload_bytes": self.config.max_upload_bytes,
+                "max_upload_pixels": self.config.max_upload_pixels,
+                "max_texture_pixels": self.config.max_texture_pixels,
+                "max_stream_pixels": self.config.max_stream_pixels,
+            },
+        })
+
+    async def presets(self, request: Request) -> JSONResponse:
+        rows = []
+        for name in bundled_preset_names():
+            try:
+                data = bundled_preset_data(name)
+                preset = preset_from_dict(data, name=name)
+            except PresetError as exc:  # a broken bundled file must not hide the others
+                log.error("bundled preset %s: %s", name, exc)
+                continue
+            rows.append({"name": name, "description": preset.description,
+                         "kind": "photo" if "photo" in data else "texture",
+                         "gaussians_per_cell": len(preset.kernel) * preset.impulses_per_cell,
+                         "thumbnail": f"/api/presets/{name}/thumbnail.png", "data": data})
+        return JSONResponse(rows)
+
+    async def preset(self, request: Request) -> JSONResponse:
+        return JSONResponse(bundled_preset_data(request.path_params["name"]))
+
+    async def thumbnail(self, request: Request) -> Response:
+        """A texture preset rendered over its uv window; a photo preset applied to a crop of
+        the first sample photo (when the photo feature is here)."""
+        name = request.path_params["name"]
+        data = bundled_preset_data(name)
+        key = (name, json.dumps(data, sort_keys=True))
+        if key not in self.thumbnails:
+            preset = resolve_preset(data)
+            try:
+                stylize_photo = self.photo() if "photo" in data and self.samples else None
+            except PhotoUnavailable:
+                stylize_photo = None
+            if stylize_photo is not None:
+                crop = await asyncio.to_thread(self._thumbnail_photo)
+                job = photo_job(stylize_photo, crop, preset)
+            else:
+                req = texture_request({"preset": data, "size": list(THUMBNAIL_SIZE)},
+                                      self.config.max_texture_pixels, THUMBNAIL_SIZE)
+                job = texture_job(req)
+            rendered = await self.worker.run(job, background=True)
+            self.thumbnails[key] = await asyncio.to_thread(encode_image, rendered.pixels, ".png")
+        return Response(self.thumbnails[key], media_type="image/png",
+                        headers={"Cache-Control": "max-age=60"})
+
+    def warm_up(self) -> None:
+        """Queue tiny renders that compile the texture and photo programs (a second or more
+        on a software renderer), so the page's first result does not wait for the compiler.
+        Not awaited: the server answers meanwhile, and real work queues behind these."""
+        tiny = texture_request({"size": [8, 8]}, self.config.max_texture_pixels, (8, 8))
+        self.worker.submit(texture_job(tiny))
+        try:
+            stylize_photo = self.photo()
+        except PhotoUnavailable:
+            return
+        preset = resolve_preset(None, default=self._default_photo_preset())
+        self.worker.submit(photo_job(stylize_photo, np.full((16, 16, 3), 0.5, np.float32),
+                                     preset))
+
+    def _thumbnail_photo(self) -> np.ndarray:
+        """The centre of the first sample photo, THUMBNAIL_SIZE, linear RGB (cached)."""
+        if self._thumbnail_source is None:
+            path = self.files[self.samples[0]["url"].lstrip("/")]
+            rgb = read_image(path).rgb()
+            height, width = rgb.shape[:2]
+            side = min(height, width) // 2
+            top, left = (height - side) // 2, (width - side) // 2
+            crop = rgb[top : top + side, left : left + side]
+            self._thumbnail_source = cv2.resize(crop, THUMBNAIL_SIZE, interpolation=cv2.INTER_AREA)
+        return self._thumbnail_source
+
+    async def validate(self, request: Request) -> JSONResponse:
+        body = await read_json(request)
+        if not isinstance(body, dict):
+            raise PresetError("preset: expected a JSON object")
+        preset = resolve_preset(body)
+        return JSONResponse({"ok": True, "preset": preset.to_dict()})
+
+    async def texture(self, request: Request) -> Response:
+        body = await read_json(request)
+        if not isinstance(body, dict):
+            raise StylizeError("expected a JSON object such as {\"preset\": \"hive\"}")
+        fmt = body.get("format", "png")
+        if fmt not in ("png", "exr"):
+            raise StylizeError(f"format: {json.dumps(fmt)} is not one of png, exr")
+        body = {k: v for k, v in body.items() if k != "format"}
+        req = texture_request(body, self.config.max_texture_pixels,
+                              self.config.default_texture_size)
+        rendered: Rendered = await self.worker.run(texture_job(req, channels=fmt == "exr"),
+                                                   self.preview_key(request, "texture"))
+        return await self._image_response(rendered, req.params(), fmt, req.preset.name)
+
+    async def stylize(self, request: Request) -> Response:
+        stylize_photo = self.photo()
+        form = await read_form(request, self.config.max_upload_bytes)
+        upload = form.get("image")
+        if upload is None or isinstance(upload, str):
+            raise StylizeError("the form has no file field 'image'")
+        params = parse_params_text(text_field(form, "params"))
+        fmt = text_field(form, "format") or "png"
+        if fmt not in ("png", "exr"):
+            raise StylizeError(f"format: {json.dumps(fmt[:40])} is not one of png, exr")
+        spec = params.pop("preset", None)
+        mapping = params.pop("mapping", None)
+        preset = resolve_preset(spec, params, default=self._default_photo_preset())
+        mapping = photo_mapping(mapping)
+        limit = self.config.max_upload_pixels
+        rgb = await asyncio.to_thread(decode_upload, await upload.read(), upload.filename, limit)
+        control = None
+        control_upload = form.get("control")
+        if isinstance(control_upload, str):
+            raise StylizeError("the form field 'control' must be an image file")
+        if control_upload is not None:
+            control = await asyncio.to_thread(decode_upload, await control_upload.read(),
+                                              control_upload.filename, limit, True)
+        if mapping and control is None:
+            raise StylizeError("a mapping needs a control image (form field 'control')")
+        job = photo_job(stylize_photo, rgb, preset, control=control, mapping=mapping)
+        rendered = await self.worker.run(job, self.preview_key(request, "stylize"))
+        meta = preset.to_dict()
+        if mapping:
+            meta["mapping"] = mapping
+        return await self._image_response(rendered, meta, fmt, preset.name)
+
+    def _default_photo_preset(self) -> str:
+        """The first preset made for photos (``painterly`` when it ships), else hive."""
+        names = [n for n in bundled_preset_names() if "photo" in bundled_preset_data(n)]
+        if DEFAULT_PHOTO_PRESET in names:
+            return DEFAULT_PHOTO_PRESET
+        return names[0] if names else DEFAULT_TEXTURE_PRESET
+
+    async def _image_response(self, rendered: Rendered, params: dict, fmt: str, name: str
+                              ) -> Response:
+        suffix = "." + fmt
+        pixels, names = rendered.pixels, None
+        if fmt == "exr" and rendered.channels is not None:
+            pixels, names = rendered.channels
+        content = await asyncio.to_thread(encode_image, pixels, suffix, params, names)
+        media = "image/png" if fmt == "png" else "image/x-exr"
+        safe = "".join(ch for ch in name if ch.isalnum() or ch in "-_")[:40] or "stylize"
+        return Response(content, media_type=media, headers={
+            "X-Render-Ms": f"{rendered.render_ms:.1f}",
+            "Content-Disposition": f'inline; filename="{safe}{suffix}"',
+        })
+
+    async def samples_list(self, request: Request) -> JSONResponse:
+        return JSONResponse(self.samples)
+
+    async def static(self, request: Request) -> Response:
+        path = request.path_params.get("path", "") or "index.html"
+        file = self.files.get(path)
+        if file is None:
+            raise HTTPException(404, f"not found: /{path[:80]}")
+        return page_file_response(file)
