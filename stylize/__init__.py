@@ -1,14 +1,33 @@
-"""stylize: filtered local spot noise (Cavalier, Gilet, Ghazanfarpour 2019) on the GPU."""
+"""stylize: filtered local spot noise (Cavalier, Gilet, Ghazanfarpour 2019) on the GPU.
+
+The names below are loaded on first use (PEP 562), so that importing a pure module such as
+:mod:`stylize.model` or :mod:`stylize.core` does not load the GPU stack.
+"""
+
+from importlib import import_module
 
 __version__ = "0.1.0"
 
-from .control_maps import ControlMaps  # noqa: E402
-from .errors import StylizeError  # noqa: E402
-from .model import Gaussian, Preset, preset_from_dict  # noqa: E402
-from .presets import load_preset  # noqa: E402
-from .renderer import Renderer, TextureResult  # noqa: E402
+_EXPORTS = {
+    "ControlMaps": "control_maps",
+    "Gaussian": "model",
+    "Preset": "model",
+    "preset_from_dict": "model",
+    "load_preset": "presets",
+    "Renderer": "renderer",
+    "TextureResult": "renderer",
+    "StylizeError": "errors",
+}
 
-__all__ = [
-    "ControlMaps", "Gaussian", "Preset", "Renderer", "StylizeError", "TextureResult",
-    "load_preset", "preset_from_dict", "__version__",
-]
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module 'stylize' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])
+
+
+__all__ = [*sorted(_EXPORTS), "__version__"]

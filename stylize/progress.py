@@ -1,37 +1,41 @@
-"""A dependency-free progress bar on stderr (silent when stderr is not a terminal,
-unless forced), for renders, batches and benchmarks."""
+"""Progress bars on stderr for renders, batches and benchmarks: tqdm's, with the rate and the
+time left, drawn only when stderr is a terminal (unless forced), so logs and pipes stay clean.
+"""
 
 from __future__ import annotations
 
 import sys
-import time
+
+from tqdm import tqdm
 
 
 class Progress:
-    def __init__(self, label: str, total: int, stream=None, force: bool = False):
-        self.label = label
-        self.total = max(1, total)
+    """A bar for ``total`` steps; call it as ``progress(done, total)`` (the renderers'
+    callback) or :meth:`update`. Use as a context manager."""
+
+    def __init__(self, label: str, total: int, stream=None, force: bool = False,
+                 quiet: bool = False):
         self.stream = stream or sys.stderr
-        self.enabled = force or getattr(self.stream, "isatty", lambda: False)()
-        self.start = time.perf_counter()
+        self.enabled = not quiet and (force or getattr(self.stream, "isatty", lambda: False)())
+        self._bar = tqdm(total=max(1, total), desc=label, file=self.stream,
+                         disable=not self.enabled, dynamic_ncols=True, leave=True,
+                         bar_format="{desc} {bar} {n_fmt}/{total_fmt} "
+                                    "[{elapsed}<{remaining}, {rate_fmt}]")
         self.done = 0
 
     def update(self, done: int | None = None, total: int | None = None) -> None:
-        if total is not None:
-            self.total = max(1, total)
+        """``done`` steps of ``total`` finished (one more step when ``done`` is None)."""
+        if total is not None and max(1, total) != self._bar.total:
+            self._bar.total = max(1, total)
         self.done = self.done + 1 if done is None else done
-        if not self.enabled:
-            return
-        fraction = min(1.0, self.done / self.total)
-        bar = "#" * int(fraction * 30)
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\r{self.label} [{bar:<30}] {self.done}/{self.total} {elapsed:5.1f}s")
-        self.stream.flush()
+        self._bar.update(self.done - self._bar.n)
+
+    def write(self, message: str) -> None:
+        """A line on the bar's stream that does not break the bar."""
+        self._bar.write(message, file=self.stream)
 
     def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
+        self._bar.close()
 
     def __call__(self, done: int, total: int) -> None:
         self.update(done, total)

@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         plot_out = check_output(args.plot)
         check_plot_request(args.plot, config)
-    with Renderer() as renderer, Progress("bench", 1) as bar:
+    with Renderer() as renderer, Progress("bench", 1, quiet=args.quiet) as bar:
         report = run_bench(renderer, config, progress=None if args.quiet else bar)
     if plot_out is not None:
         write_plot(report, plot_out)

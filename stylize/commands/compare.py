@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     job = cli_mesh_job(args, COMPARE_DEFAULTS)
     scene = load_scene_for(job, args.quiet)
     with Renderer() as renderer, MeshRenderer(renderer, job.bake_size) as meshes, \
-            Progress("compare", 2 + len(MODES)) as bar:
+            Progress("compare", 2 + len(MODES), quiet=args.quiet) as bar:
         comparison = compare(meshes, scene, job.preset, job.settings.size, spp,
                              job.settings.shading, progress=None if args.quiet else bar)
     picture = figure(comparison, background=BACKGROUND)

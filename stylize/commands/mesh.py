@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene_for(job, args.quiet)
     settings = job.settings
     with Renderer() as renderer, MeshRenderer(renderer, job.bake_size) as meshes, \
-            Progress("mesh", settings.spp or 1) as bar:
+            Progress("mesh", settings.spp or 1, quiet=args.quiet) as bar:
         result = meshes.render(scene, job.preset, settings.size, filter=settings.filter,
                                spp=settings.spp, shading=settings.shading,
                                progress=None if args.quiet else bar)

@@ -35,7 +35,7 @@ from ..photo import photo_preset_names, stylize_photo
 from ..presets import parse_assignment
 from ..progress import Progress
 from ..renderer import Renderer
-from ._common import add_set_argument, check_output
+from ._common import add_set_argument, check_output, cli_message
 
 
 def register(subparsers) -> None:
@@ -142,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
               f"{', '.join(photo_preset_names())}", file=sys.stderr)
     with Renderer() as renderer:
         if not batch:
-            with Progress("photo", 1) as bar:
+            with Progress("photo", 1, quiet=args.quiet) as bar:
                 done = _stylize_one(renderer, jobs[0], preset, args, control,
                                     None if args.quiet else bar)
             if not args.quiet:
@@ -159,15 +159,13 @@ def _run_batch(renderer: Renderer, jobs: list[PhotoFile], preset: Preset, args,
                control: Control | None) -> int:
     """Stylize every job; a bad input is reported and skipped. Returns how many failed."""
     failed = 0
-    with Progress("photo", len(jobs)) as bar:
+    with Progress("photo", len(jobs), quiet=args.quiet) as bar:
         for index, job in enumerate(jobs, start=1):
             try:
                 _stylize_one(renderer, job, preset, args, control, None)
             except StylizeError as exc:
                 failed += 1
-                # Start a fresh line when the bar is drawn on this one.
-                lead = "\n" if bar.enabled and not args.quiet else ""
-                print(f"{lead}stylize: error: {exc} (skipped)", file=sys.stderr)
+                bar.write(f"stylize: error: {cli_message(exc)} (skipped)")
             if not args.quiet:
                 bar.update(index)
     return failed

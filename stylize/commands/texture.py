@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     out = check_output(args.output)
     normal_out = check_output(args.normal) if args.normal else None
     params = job.params()
-    with Renderer() as renderer, Progress("texture", 1, force=False) as bar:
+    with Renderer() as renderer, Progress("texture", 1, quiet=args.quiet) as bar:
         result = job.render(renderer, progress=None if args.quiet else bar)
     if out.suffix.lower() == ".exr":
         pixels, names = result.channels()

@@ -20,7 +20,7 @@ from ..mesh.geometry import BUILTIN_SHAPES
 from ..mesh.scene import CameraSpec, parse_camera
 from ..mesh.settings import BAKE_SIZE, MESH_FILTERS, SHADES, MeshSettings, resolve
 from ..model import Preset, parse_size
-from ..presets import Override, resolve_preset
+from ..presets import Override, bundled_preset_names, resolve_preset
 from .fields import requested, requested_choice, requested_number
 
 DEFAULT_MESH_PRESET = "hive"
@@ -178,6 +178,18 @@ LIVE_BACKGROUND = (1.0, 1.0, 1.0)
 """White behind the live scene: blank paper for the presets whose ink follows darkness."""
 LIVE_MATERIAL = (0.6, 0.6, 0.6)
 """The live scene's plain grey surface: its shading alone drives the post-process."""
+
+
+LIVE_PRESET = "stipple"
+"""The Live view's preset when a request names none: stippling, the cheapest photo look to
+keep moving on a software renderer."""
+
+
+def default_live_preset() -> str:
+    """:data:`LIVE_PRESET` when it ships, else the default photo preset."""
+    from .photo import default_photo_preset  # photo analysis: loaded only when needed
+
+    return LIVE_PRESET if LIVE_PRESET in bundled_preset_names() else default_photo_preset()
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,7 @@ from ..errors import FieldError, StylizeError
 from ..images import WRITE_FORMATS
 from ..model import Preset, parse_size
 from ..photo.maps import check_mapping, parse_mapping
-from ..photo.pipeline import photo_uv
-from ..photo.style import photo_style
+from ..photo.style import photo_style, photo_uv
 from ..presets import Override, bundled_preset_data, photo_preset_names, resolve_preset
 from .fields import requested
 from .texture import DEFAULT_TEXTURE_PRESET

@@ -1,12 +1,29 @@
 """Photographs as spot-noise control maps (paper Figs. 7 and 9): analysis of a photo into
-rotation, scale, density and colour maps, photo presets, and :func:`stylize_photo`."""
+rotation, scale, density and colour maps, photo presets, and :func:`stylize_photo`.
 
-from ..presets import photo_preset_names
-from .maps import parse_mapping
-from .pipeline import photo_uv, stylize_photo
-from .style import LayerStyle, PhotoStyle, photo_style
+- :mod:`.analysis`: structure tensor, orientation, detail, tone and saliency (OpenCV);
+- :mod:`.style`: the preset's ``photo`` section, validated (plain Python);
+- :mod:`.maps`: one photo's control maps per layer;
+- :mod:`.compose`: the canvas and how each layer is laid on it;
+- :mod:`.pipeline`: :func:`stylize_photo`, the pass that renders every layer on the GPU.
 
-__all__ = [
-    "LayerStyle", "PhotoStyle", "parse_mapping", "photo_preset_names", "photo_style",
-    "photo_uv", "stylize_photo",
-]
+The names below load on first use, so the plain modules import no GPU code.
+"""
+
+from importlib import import_module
+
+_EXPORTS = {
+    "LayerStyle": "style", "PhotoStyle": "style", "photo_style": "style", "photo_uv": "style",
+    "parse_mapping": "maps", "stylize_photo": "pipeline",
+}
+
+
+def __getattr__(name: str):
+    if name == "photo_preset_names":
+        return import_module("..presets", __name__).photo_preset_names
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module 'stylize.photo' has no attribute {name!r}")
+
+
+__all__ = [*sorted(_EXPORTS), "photo_preset_names"]

@@ -20,12 +20,7 @@ from ..renderer import Renderer
 from . import analysis
 from .compose import base_canvas, composite_layer, residual
 from .maps import PhotoAnalysis, check_mapping, checked_photo, layer_controls
-from .style import photo_style
-
-
-def photo_uv(width: int, height: int) -> tuple[float, float, float, float]:
-    """The uv window of a (W, H) output: square cells, ``frequency`` cells per height."""
-    return (0.0, 0.0, width / height, 1.0)
+from .style import photo_style, photo_uv
 
 
 def stylize_photo(

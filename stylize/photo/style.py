@@ -192,3 +192,8 @@ def photo_style(preset: Preset) -> PhotoStyle:
         noise.append(_layer_noise(preset, item.get("noise", {}), f"{where}.noise"))
     return PhotoStyle(layers=tuple(layers), noise=tuple(noise), **values)
 
+
+def photo_uv(width: int, height: int) -> tuple[float, float, float, float]:
+    """The uv window of a (W, H) output: square cells, ``frequency`` cells per image height,
+    so strokes keep their size relative to the picture whatever its resolution."""
+    return (0.0, 0.0, width / height, 1.0)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..core.texture import PREVIEW_SIZE
+
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "[::1]")
 
 
@@ -26,4 +28,4 @@ class ServerConfig:
     photo: object = "auto"
     """The photo stylizer: "auto" imports ``stylize.photo.stylize_photo``; None disables it;
     a callable with its signature replaces it (tests)."""
-    default_texture_size: tuple[int, int] = (512, 512)
+    default_texture_size: tuple[int, int] = PREVIEW_SIZE

@@ -17,6 +17,8 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 
 from .. import __version__
+from ..core.mesh import default_live_preset
+from ..core.photo import default_photo_preset
 from ..errors import PresetError, StylizeError
 from ..images import read_image
 from ..model import preset_from_dict
@@ -33,7 +35,6 @@ from .jobs import (
 )
 from .page_files import app_root, page_file_response, sample_photos, static_files
 from .params import (
-    DEFAULT_TEXTURE_PRESET,
     parse_params_text,
     resolve_preset,
     texture_request,
@@ -45,8 +46,6 @@ from .worker import RenderWorker
 log = logging.getLogger("stylize.server")
 
 PREVIEW_HEADER = "x-stylize-preview"
-DEFAULT_PHOTO_PRESET = "painterly"
-DEFAULT_LIVE_PRESET = "stipple"
 THUMBNAIL_SIZE = (96, 96)
 
 
@@ -91,11 +90,7 @@ class StylizeServer:
                 "live": meshes}
 
     def default_live_preset(self) -> str:
-        """Stippling (the cheapest photo look to keep moving on a software renderer), else
-        the photo default."""
-        names = bundled_preset_names()
-        return DEFAULT_LIVE_PRESET if DEFAULT_LIVE_PRESET in names else \
-            self._default_photo_preset()
+        return default_live_preset()
 
     def preview_key(self, request: Request, route: str):
         client = request.headers.get(PREVIEW_HEADER)
@@ -242,11 +237,7 @@ class StylizeServer:
         return await self._image_response(rendered, meta, fmt, preset.name)
 
     def _default_photo_preset(self) -> str:
-        """The first preset made for photos (``painterly`` when it ships), else hive."""
-        names = [n for n in bundled_preset_names() if "photo" in bundled_preset_data(n)]
-        if DEFAULT_PHOTO_PRESET in names:
-            return DEFAULT_PHOTO_PRESET
-        return names[0] if names else DEFAULT_TEXTURE_PRESET
+        return default_photo_preset()
 
     async def _image_response(self, rendered: Rendered, params: dict, fmt: str, name: str
                               ) -> Response:

@@ -55,7 +55,8 @@ log = logging.getLogger("stylize.server")
 
 MESSAGE_LIMIT = 1 << 16
 """Largest request message in bytes (a 16-Gaussian preset is about 3 kB)."""
-DEFAULT_QUALITY = 80
+JPEG_QUALITY = 80
+"""The stream's JPEG quality when a message asks for none (the transport's, not a job's)."""
 
 
 def pack_frame(header: dict, jpeg: bytes) -> bytes:
@@ -94,7 +95,7 @@ def frame_job(server, message: dict):
 
 def _quality(value) -> int:
     if value is None:
-        return DEFAULT_QUALITY
+        return JPEG_QUALITY
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise StylizeError("quality: expected a number from 30 to 95")
     return int(min(95, max(30, value)))
