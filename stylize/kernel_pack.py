@@ -106,7 +106,8 @@ def pack_kernel(preset: Preset, dtype=np.float32) -> KernelPack:
 
 
 def analytic_mean(preset: Preset) -> tuple[float, np.ndarray]:
-    """(height, albedo) expectation of the noise with no control maps (MATH.md, far field)."""
+    """(height, albedo) expectation of the noise with no control maps (docs/MATH.md,
+    "Far field")."""
     pack = pack_kernel(preset)
     amount = (preset.impulses_per_cell * preset.density * pack.mean_weight
               * pack.scale_square_factor * preset.scale**2)

@@ -1,6 +1,6 @@
 """``stylize bench``: the quick run's JSON and plot, and the pieces its numbers rest on.
 
-Benchmarks are not timed tests (issue 6): nothing here asserts a speed. What is asserted is
+Benchmarks are not timed tests: nothing here asserts a speed. What is asserted is
 that the rows are well formed and self-consistent, that the sweep really evaluates the
 Gaussians per pixel it claims, that the floor shader really computes what it is timed for,
 and that ``LCSN_SLOPES=0`` removes only the slopes.
@@ -70,7 +70,7 @@ def test_quick_json_has_every_row(quick_run):
         assert REQUIRED_KEYS <= set(row), row
         assert row["renderer"] == report["renderer"] and row["renderer"]
         assert 0 < row["ms_min"] <= row["ms_median"] <= row["ms_max"]
-        assert len(row["ms_samples"]) >= 5  # issue 6: median of at least five
+        assert len(row["ms_samples"]) >= 5  # the benchmark's rule: median of at least five
         assert row["draws_per_sample"] == 1  # --quick times single draws
         # Each row's ratio is to the floor timed at the row's own Gaussians per pixel.
         assert row["ratio_to_floor"] == pytest.approx(row["ms_median"] / row["floor_ms"])

@@ -1,6 +1,6 @@
 // Local spot noise: Cavalier, Gilet, Ghazanfarpour 2019, "Local Spot Noise for Procedural
 // Surface Details Synthesis", Eq. 4, with the analytic footprint filter of Eqs. 5-6, the
-// slopes of Eqs. 7-8 and a far field the paper leaves open (see ../shared/MATH.md).
+// slopes of Eqs. 7-8 and a far field the paper leaves open (see docs/MATH.md).
 //
 // Everything is in *noise space*: one grid cell is one unit. This file holds the entry point,
 // lcsn_evaluate, and its walk over the impulses that can reach the shading point; the engine's

@@ -1,5 +1,5 @@
 // Local spot noise, far field: what becomes of footprints wider than the window of impulses
-// can cover, a part the paper leaves open (../shared/MATH.md). lcsn_evaluate (lib/lcsn.glsl)
+// can cover, a part the paper leaves open (docs/MATH.md, "Far field"). lcsn_evaluate (lib/lcsn.glsl)
 // asks lcsn_far_field first, returns lcsn_far_field_mean where the contrast left is negligible,
 // and otherwise blends the window's sum with lcsn_far_field_blend.
 

@@ -32,7 +32,7 @@ The modules, one job each:
 * :mod:`.timing`: the timer, the timed draws and the floor program (the GPU side).
 * :mod:`.runner`: :func:`run_bench`, one run into a JSON-ready report, and the culling
   agreement.
-* :mod:`.report`: issue 6's targets and the Markdown tables.
+* :mod:`.report`: the performance targets and the Markdown tables.
 * :mod:`.plot`: the Fig. 5 plot, drawn with matplotlib (the ``bench`` extra).
 
 Only the renderer touches the GPU: :mod:`.timing` and :mod:`.runner` draw through its

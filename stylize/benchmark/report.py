@@ -1,6 +1,7 @@
-"""What a report says: issue 6's targets, as ratios of medians from one run on one device,
-and the Markdown tables ``stylize bench`` prints (device, Table 1 and Fig. 5 tables, culling
-agreement, targets); the JSON text a report is saved as."""
+"""What a report says: the project's performance targets (BENCHMARKS.md, "Definitions"),
+as ratios of medians from one run on one device; the Markdown tables ``stylize bench``
+prints (device, Table 1 and Fig. 5 tables, culling agreement, targets); and the JSON text a
+report is saved as."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def _ratio_target(name: str, limit: float, cases: list[tuple[str, float]], at_mo
 
 
 def evaluate_targets(report: dict) -> list[dict]:
-    """Issue 6's targets, as ratios of medians from this one run on one device."""
+    """The project's performance targets, as ratios of medians from this one run on one device."""
     rows = report["rows"]
     index = _index(rows)
     scenes = list(dict.fromkeys(r["scene"] for r in rows))

@@ -27,7 +27,7 @@ def _peak_error(culled: np.ndarray, unculled: np.ndarray) -> float:
 
 
 def culling_agreement(culled: TextureResult, unculled: TextureResult) -> dict[str, float]:
-    """Issue 6's equal-output test, per output: max |culled − unculled| / peak."""
+    """The benchmark's equal-output test, per output: max |culled − unculled| / peak."""
     return {
         "height": _peak_error(culled.height, unculled.height),
         "albedo": _peak_error(culled.albedo, unculled.albedo),

@@ -27,7 +27,7 @@ from ..resources import set_uniforms
 from .scenes import BenchScene
 
 MIN_REPEATS = 5
-"""Issue 6: the median of at least five timed samples."""
+"""The benchmark's rule: the median of at least five timed samples."""
 DEFAULT_SAMPLE_MS = 25.0
 """A timed sample repeats a draw until it lasts this long (FrameTimer.measure)."""
 TIMERS = ("auto", "query", "clock")

@@ -36,8 +36,9 @@ def run(args) -> int:
     except ImportError as exc:
         raise StylizeError(f"the app needs its extras ({exc.name} is missing): "
                            "pip install -e '.[app]'") from None
-    from ..server.app import LOOPBACK_HOSTS, ServerConfig, create_app
+    from ..server.app import create_app
     from ..server.background import bind_socket, url_of, uvicorn_server
+    from ..server.config import LOOPBACK_HOSTS, ServerConfig
 
     if not 0 <= args.port <= 65535:
         raise StylizeError(f"--port {args.port}: expected 0 to 65535")

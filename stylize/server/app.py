@@ -31,16 +31,14 @@ import contextlib
 from starlette.applications import Starlette
 from starlette.routing import Route, WebSocketRoute
 
-# LOOPBACK_HOSTS and ServerConfig are also re-exported: ``stylize serve``
-# (stylize/commands/serve.py) imports them from this module.
-from .config import LOOPBACK_HOSTS, ServerConfig
+from .config import ServerConfig
 from .host_guard import GuardMiddleware
 from .http_errors import exception_handlers
 from .routes import StylizeServer
 from .stream import stream_endpoint
 from .worker import RenderWorker
 
-__all__ = ["LOOPBACK_HOSTS", "ServerConfig", "create_app"]
+__all__ = ["create_app"]
 
 
 def create_app(config: ServerConfig | None = None, worker: RenderWorker | None = None,

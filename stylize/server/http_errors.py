@@ -13,7 +13,7 @@ from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import JSONResponse
 
-from ..errors import GLUnavailableError, NotFound, StylizeError
+from ..errors import GLUnavailableError, NotFound, OverrideError, StylizeError
 from .imaging import UploadTooLarge
 from .jobs import PhotoUnavailable
 from .scenes import SceneUnavailable
@@ -37,8 +37,16 @@ def status_for(exc: Exception) -> int:
     return 400
 
 
+def http_message(exc: StylizeError) -> str:
+    """The error text of a JSON reply: fields are named by their JSON key (the core's field
+    names), an override by its key inside ``overrides``."""
+    if isinstance(exc, OverrideError):
+        return f"overrides.{exc.key}: {exc.reason}"
+    return str(exc)
+
+
 async def _stylize_error(request: Request, exc: StylizeError) -> JSONResponse:
-    return error_response(status_for(exc), str(exc))
+    return error_response(status_for(exc), http_message(exc))
 
 
 async def _http_error(request: Request, exc: HTTPException) -> JSONResponse:

@@ -45,6 +45,7 @@ import time
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..errors import StylizeError
+from .http_errors import http_message
 from .imaging import encode_jpeg
 from .jobs import texture_job
 from .params import live_request, mesh_request, texture_request
@@ -135,7 +136,7 @@ async def stream_endpoint(websocket: WebSocket, server) -> None:
         except Superseded:
             return  # a newer request from this tab took its place
         except StylizeError as exc:
-            await send_text({"type": "error", "id": request_id, "error": str(exc)})
+            await send_text({"type": "error", "id": request_id, "error": http_message(exc)})
         except Exception as exc:  # a bug: report it to the tab and keep the stream open
             log.exception("stream frame failed")
             await send_text({"type": "error", "id": request_id,
