@@ -3,10 +3,11 @@ pass of ``stylize mesh`` and ``stylize compare``.
 
 - :mod:`.geometry`: built-in shapes with UVs, tangent frames, the box-projection UV fallback;
 - :mod:`.scene`: loading files and built-ins into a pyrender scene with a camera and a light;
-- :mod:`.render`: :class:`~.render.MeshRenderer`, the filter modes and the reference;
+- :mod:`.shading`: :class:`~.shading.MeshRenderer`, the filter modes and the reference;
 - :mod:`.moments`: closed forms of the slope variance a pixel footprint hides;
-- :mod:`.settings`: a preset's ``mesh`` section plus command-line values;
-- :mod:`.compare`: every mode against the reference, metrics and the figure.
+- :mod:`.settings`: a preset's ``mesh`` section plus the caller's values, the shading
+  constants and :class:`~.settings.Shading` (plain values, no GPU);
+- :mod:`.comparison`: every mode against the reference, metrics and the figure.
 
 Importing this package imports neither pyrender nor trimesh; :mod:`.scene` does, when used.
 """
