@@ -119,12 +119,12 @@ class Renderer:
         self._owns_context = ctx is None
         self.ctx = ctx if ctx is not None else gl.create_context()
         self._programs: dict[tuple, moderngl.Program] = {}
+        self._released = False
         self._sets: list[GpuResources] = []
         self._own = self.resources()
         self._vaos: dict[int, moderngl.VertexArray] = {}
         self._neutral: tuple[moderngl.Texture, moderngl.Texture] | None = None
         self._idle = self._own.framebuffer([self._own.renderbuffer((1, 1))])
-        self._released = False
 
     # -- lifetime -------------------------------------------------------------------------
     def __enter__(self) -> Renderer:
@@ -157,7 +157,7 @@ class Renderer:
     def resources(self) -> GpuResources:
         """A new, empty set of GPU objects on this context: keep it for objects that live
         between draws, or use it as a context manager for a draw's temporary ones."""
-        if getattr(self, "_released", False):
+        if self._released:
             raise StylizeError("this Renderer was released")
         resources = GpuResources(self)
         self._sets.append(resources)

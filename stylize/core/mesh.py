@@ -43,9 +43,7 @@ def mesh_preset(source, overrides: list[Override] = (), *, seed: int | None = No
     """The preset of a mesh job: an empty ``mesh`` section first (so an override such as
     ``mesh.camera=grazing`` works on any preset), the overrides, ``seed`` and ``bump``, then
     :data:`MESH_FILTER_REACH` unless the preset sets its own ``filter_reach``."""
-    overrides = list(overrides)
-    if bump is not None:
-        overrides.append(("bump", requested_number("bump", bump, 0.0, 100.0)))
+    overrides = [*overrides, ("bump", bump)] if bump is not None else overrides
     return resolve_preset(source if source is not None else DEFAULT_MESH_PRESET, overrides,
                           seed=seed, files=files, sections=("mesh",),
                           defaults={"filter_reach": MESH_FILTER_REACH})

@@ -16,7 +16,7 @@ from ..images import WRITE_FORMATS
 from ..model import Preset, parse_size
 from ..photo.maps import check_mapping, parse_mapping
 from ..photo.style import photo_style, photo_uv
-from ..presets import Override, bundled_preset_data, photo_preset_names, resolve_preset
+from ..presets import Override, photo_preset_names, resolve_preset
 from .fields import requested
 from .texture import DEFAULT_TEXTURE_PRESET
 
@@ -45,11 +45,6 @@ def photo_preset(source, overrides: list[Override] = (), *, seed: int | None = N
                             overrides, seed=seed, files=files)
     photo_style(preset)
     return preset
-
-
-def has_photo_section(source) -> bool:
-    """Whether a bundled preset was made for photographs (``"photo"`` in its JSON)."""
-    return "photo" in bundled_preset_data(source)
 
 
 # -- control images --------------------------------------------------------------------------

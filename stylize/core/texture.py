@@ -98,7 +98,4 @@ def texture_job(
     parameterization = (requested_choice("parameterization", parameterization,
                                          PARAMETERIZATIONS)
                         if parameterization is not None else PARAMETERIZATIONS[0])
-    if parameterization == "pavie" and filter != "none":
-        raise FieldError("parameterization", "pavie is the unfiltered baseline: use filter "
-                                             "none", "request")
     return TextureJob(preset, size, uv, filter, view, parameterization)

@@ -120,11 +120,9 @@ def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> Mesh
     size = get("size", lambda v, w: v if isinstance(v, tuple) else parse_size(v, w),
                DEFAULT_SIZE)
     camera = get("camera", lambda v, w: parse_camera(v, w) if isinstance(v, str) else v,
-                 "front")
-    camera = parse_camera(camera) if isinstance(camera, str) else camera
-    light = get("light", lambda v, w: parse_light(v, w) if isinstance(v, str) else v, None)
-    light = DEFAULT_LIGHTS[camera.kind] if light is None else (
-        parse_light(light) if isinstance(light, str) else light)
+                 CameraSpec("front"))
+    light = get("light", lambda v, w: parse_light(v, w) if isinstance(v, str) else v,
+                DEFAULT_LIGHTS[camera.kind])
     filter_ = get("filter", lambda v, w: choice(v, w, MESH_FILTERS), "analytic")
     spp = get("spp", _samples, None)
     shade = get("shade", lambda v, w: choice(v, w, SHADES), "lit")

@@ -2,9 +2,10 @@
 
 Four ways to get the noise onto the surface (``filter``):
 
-* ``analytic``: the spot noise evaluated per fragment with the footprint Σ_P = σ² J Jᵀ from
-  ``dFdx``/``dFdy`` (paper Eqs. 5-6), and, past the paper, the slope variance the footprint hides
-  added to the specular roughness (``slope_variance``; LEAN mapping's idea);
+* ``analytic``: the spot noise evaluated per fragment with the footprint Σ_P = σ² J Jᵀ, J the
+  exact Jacobian from the camera's rays (paper Eqs. 5-6; ``lib/footprint.glsl``), and, past
+  the paper, the slope variance the footprint hides added to the specular roughness
+  (``slope_variance``; LEAN mapping's idea);
 * ``none``: one point sample per pixel (Pavie et al. 2016, the paper's baseline);
 * ``mipmap``: what a user would otherwise do: bake albedo and a tangent-space normal map once at
   2048² (analytically filtered at the bake's own texel size), then let the hardware filter them
@@ -32,7 +33,7 @@ from statistics import NormalDist
 import moderngl
 import numpy as np
 
-from ..errors import StylizeError
+from ..errors import FieldError, StylizeError
 from ..model import Preset
 from ..renderer import TILE, Renderer, noise_defines
 from ..resources import set_uniforms
@@ -42,6 +43,7 @@ from .scene import MeshScene
 from .settings import ANISOTROPY, BAKE_SIZE, MAX_SPP, MESH_FILTERS, PIXEL_SIGMA, Shading
 
 _TARGETS = ("lit", "albedo", "normal", "surface", "slope_covariance")
+
 
 @dataclass
 class MeshResult:
@@ -87,7 +89,7 @@ def pixel_filter_offsets(
     ``shift`` rotates the unit square first (Cranley-Patterson), for independent replicates.
     """
     if not 1 <= count <= MAX_SPP:
-        raise StylizeError(f"--spp: {count} is out of range (1 to {MAX_SPP})")
+        raise FieldError("spp", f"{count} is out of range (1 to {MAX_SPP})", "request")
     normal = NormalDist(0.0, sigma)
     offsets = np.empty((count, 2))
     for i in range(count):
