@@ -133,9 +133,6 @@ class GpuResources:
             if not isinstance(obj, moderngl.Framebuffer | moderngl.VertexArray):
                 obj.release()
 
-    def __len__(self) -> int:
-        return len(self._objects)
-
     def __enter__(self) -> GpuResources:
         return self
 
