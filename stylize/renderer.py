@@ -138,6 +138,8 @@ class Renderer:
         if self._released:
             return
         self._released = True
+        bound = self.ctx.fbo
+        theirs = bound is not None and not any(s.made(bound) for s in self._sets)
         for resources in reversed([s for s in self._sets if s is not self._own]):
             resources.release()
         self._own.release()
@@ -148,6 +150,10 @@ class Renderer:
         if self._owns_context:
             gl.collect(self.ctx)
             self.ctx.release()
+        else:
+            # A borrowed context stays in use: leave it bound to the caller's framebuffer, or
+            # to framebuffer 0 (always a valid name) when the bound one was ours.
+            (bound if theirs else self.ctx.detect_framebuffer(0)).use()
 
     @property
     def info(self) -> dict[str, str]:

@@ -106,6 +106,10 @@ class GpuResources:
         return self._keep(self._renderer.ctx.scope(framebuffer=framebuffer,
                                                    enable_only=enable_only))
 
+    def made(self, obj) -> bool:
+        """Whether ``obj`` is one of this set's live objects."""
+        return any(o is obj for o in self._objects)
+
     # -- release ----------------------------------------------------------------------------
     def release_object(self, obj) -> None:
         """Release one object this set made (a framebuffer unbound first)."""

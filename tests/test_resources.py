@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from stylize.errors import StylizeError
+from stylize.presets import load_preset
 from stylize.renderer import Renderer, noise_defines
 from stylize.resources import set_uniforms
 
@@ -42,13 +43,27 @@ def test_release_object_frees_one_and_keeps_the_rest(renderer):
     assert _released(kept)
 
 
-def test_a_renderer_releases_sets_still_alive_with_it(gl_context):
+def test_a_renderer_releases_sets_still_alive_with_it(gl_context, renderer):
     own = Renderer(ctx=gl_context)
     left_open = own.resources().texture((2, 2))
+    own.render_texture(load_preset("hive"), size=(4, 4))  # binds and releases framebuffers
     own.release()
     assert _released(left_open)
     with pytest.raises(StylizeError, match="released"):
         own.resources()
+    # The borrowed context is left with a valid binding: the next render raises no GL error.
+    renderer.render_texture(load_preset("hive"), size=(4, 4))
+
+
+def test_a_borrowing_renderer_gives_the_callers_binding_back(gl_context, renderer):
+    with renderer.resources() as theirs:
+        fbo = theirs.framebuffer([theirs.texture((2, 2))])
+        fbo.use()
+        borrower = Renderer(ctx=gl_context)
+        borrower.render_texture(load_preset("hive"), size=(4, 4))
+        fbo.use()  # as a caller does before drawing its own frame
+        borrower.release()
+        assert gl_context.fbo is fbo
 
 
 def test_set_uniforms_transposes_matrices_and_skips_dropped_uniforms(renderer):
