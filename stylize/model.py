@@ -30,6 +30,9 @@ FILTERS = ("analytic", "none")
 PARAMETERIZATIONS = ("covariance", "pavie")
 """Kernel forms: the paper's covariance form, and Pavie et al.'s homogeneous baseline."""
 ROTATION_MODES = ("constant", "mirror")
+THINNING_MODES = ("random", "even")
+"""How the density test draws ξ: a uniform hash per impulse (paper §3), or the blue-noise rank
+of its cell (:mod:`stylize.thinning`), which keeps evenly spaced impulses at every density."""
 
 # (default, low, high) for every scalar key; None means "required".
 _SCALARS: dict[str, tuple[float | None, float, float]] = {
@@ -55,7 +58,7 @@ _WEIGHT_LIMITS = (-100.0, 100.0)
 _SEED_LIMITS = (0, 2**32 - 1)
 _KNOWN_KEYS = set(_SCALARS) | {
     "name", "description", "impulses_per_cell", "weights", "seed", "kernel", "rotation_mode",
-    "background", "color", "size", "uv", "filter", "photo", "mesh",
+    "thinning", "background", "color", "size", "uv", "filter", "photo", "mesh",
 }
 
 
@@ -89,6 +92,7 @@ class Preset:
     rotation: float = 0.0
     rotation_mode: str = "constant"
     rotation_randomness: float = 0.0
+    thinning: str = "random"
     scale: float = 1.0
     scale_randomness: float = 0.0
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -114,6 +118,7 @@ class Preset:
             "rotation": self.rotation,
             "rotation_mode": self.rotation_mode,
             "rotation_randomness": self.rotation_randomness,
+            "thinning": self.thinning,
             "scale": self.scale,
             "scale_randomness": self.scale_randomness,
             "background": list(self.background),
@@ -281,6 +286,7 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
     values["kernel"] = tuple(_gaussian(g, f"kernel.{i}") for i, g in enumerate(kernel))
     values["rotation_mode"] = choice(data.get("rotation_mode", "constant"), "rotation_mode",
                                      ROTATION_MODES)
+    values["thinning"] = choice(data.get("thinning", "random"), "thinning", THINNING_MODES)
     for key in ("background", "color"):
         if key in data:
             values[key] = ranged_vector(data[key], key, 3, *_COLOR_LIMITS)

@@ -14,6 +14,7 @@ import numpy as np
 from .control_maps import ControlMaps, control_transform
 from .kernel_pack import pack_kernel
 from .model import REACH_SIGMAS, Preset
+from .thinning import cell_ranks
 
 FAR_FIELD_SKIP = 1e-3
 """lcsn.glsl's LCSN_FAR_FIELD_SKIP."""
@@ -190,12 +191,16 @@ def _accumulate(preset, pack, p, clamped, footprint_max, footprint_reach, cell, 
     cx, cy = bits[:, 0].astype(np.uint32), bits[:, 1].astype(np.uint32)
     odd = ((cell[:, 0] + cell[:, 1]) & 1) != 0
     jitter = color_at(corner + 0.5)[:, 3]
-    for k in range(preset.impulses_per_cell):
+    n = preset.impulses_per_cell
+    rank = cell_ranks(cx, cy, pack.seed_base) if preset.thinning == "even" else None
+    for k in range(n):
         z0 = np.full(cx.shape, (pack.seed_base + 2 * k) & 0xFFFFFFFF, dtype=np.uint32)
         r0 = np.stack([hash_unit(h) for h in pcg3d(cx, cy, z0)], -1)
         impulse = corner + 0.5 + jitter[:, None] * (r0[:, :2] - 0.5)
         control = params_at(impulse)
-        keep = r0[:, 2] < preset.density * control[:, 2]
+        density = preset.density * control[:, 2]
+        # Even thinning: ξ = (k + rank)/K, compared as K ξ (lcsn_impulse_kept).
+        keep = r0[:, 2] < density if rank is None else k + rank < density * n
         z1 = np.full(cx.shape, (pack.seed_base + 2 * k + 1) & 0xFFFFFFFF, dtype=np.uint32)
         r1 = np.stack([hash_unit(h) for h in pcg3d(cx, cy, z1)], -1)
         s = preset.scale * control[:, 1] * np.exp2(preset.scale_randomness * (2 * r1[:, 2] - 1))
@@ -312,3 +317,25 @@ def downsample(image: np.ndarray, wy: np.ndarray, wx: np.ndarray) -> np.ndarray:
     if image.ndim == 2:
         return wy @ image @ wx.T
     return np.stack([wy @ image[..., c] @ wx.T for c in range(image.shape[2])], axis=-1)
+
+
+def impulses(preset: Preset, first: tuple[int, int], last: tuple[int, int]
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Every candidate impulse of the cells ``first`` … ``last`` (inclusive, noise space) with
+    no control maps: positions (M, 2) and whether the density test keeps each (M,), by the
+    formulas of ``_accumulate``; cells row by row, k = 0 … K−1 in each."""
+    pack = pack_kernel(preset, dtype=np.float64)
+    ys, xs = np.mgrid[first[1]:last[1] + 1, first[0]:last[0] + 1]
+    cell = np.stack([xs.ravel(), ys.ravel()], -1).astype(np.int64)
+    bits = cell & 0xFFFFFFFF
+    cx, cy = bits[:, 0].astype(np.uint32), bits[:, 1].astype(np.uint32)
+    n = preset.impulses_per_cell
+    rank = cell_ranks(cx, cy, pack.seed_base) if preset.thinning == "even" else None
+    positions, kept = [], []
+    for k in range(n):
+        z0 = np.full(cx.shape, (pack.seed_base + 2 * k) & 0xFFFFFFFF, dtype=np.uint32)
+        r0 = np.stack([hash_unit(h) for h in pcg3d(cx, cy, z0)], -1)
+        positions.append(cell + 0.5 + preset.jitter * (r0[:, :2] - 0.5))
+        kept.append(r0[:, 2] < preset.density if rank is None
+                    else k + rank < preset.density * n)
+    return (np.stack(positions, 1).reshape(-1, 2), np.stack(kept, 1).reshape(-1))

@@ -25,9 +25,13 @@ from .glsl import ShaderSource, load_shader
 from .kernel_pack import KernelPack, pack_kernel
 from .model import FILTERS, MAX_GAUSSIANS, PARAMETERIZATIONS, Preset
 from .resources import GpuResources, set_uniforms
+from .thinning import rank_tile, tile_offset
 
 TILE = 1024
 """Tile side in pixels: bounds one draw call's duration (GPU watchdogs) and reports progress."""
+THINNING_BINDING = 0
+"""Uniform-block binding point of the even-thinning rank tile (``LcsnThinningRanks``); no
+other block is bound anywhere."""
 
 
 class ShaderCompileError(StylizeError):
@@ -124,6 +128,7 @@ class Renderer:
         self._own = self.resources()
         self._vaos: dict[int, moderngl.VertexArray] = {}
         self._neutral: tuple[moderngl.Texture, moderngl.Texture] | None = None
+        self._thinning_ranks: moderngl.Buffer | None = None
         self._idle = self._own.framebuffer([self._own.renderbuffer((1, 1))])
 
     # -- lifetime -------------------------------------------------------------------------
@@ -255,6 +260,8 @@ class Renderer:
 
         The textures of ``controls`` are made in ``scope`` (the caller's draw scope, which
         releases them after drawing); without control maps, neutral 1x1 maps are bound.
+        The rank tile of even thinning is a uniform block, bound whatever the preset's
+        ``thinning`` (an active block must have a buffer), and takes no texture unit.
         """
         pack = pack or pack_kernel(preset)
         scale_max = preset.scale * 2.0**preset.scale_randomness
@@ -281,6 +288,8 @@ class Renderer:
             "u_rotation": preset.rotation,
             "u_rotation_mirror": int(preset.rotation_mode == "mirror"),
             "u_rotation_randomness": preset.rotation_randomness,
+            "u_thinning_even": int(preset.thinning == "even"),
+            "u_thinning_offset": tile_offset(pack.seed_base),
             "u_scale": preset.scale,
             "u_scale_randomness": preset.scale_randomness,
             "u_background": preset.background,
@@ -307,6 +316,16 @@ class Renderer:
         set_uniforms(program, values)
         for unit, texture in zip(texture_units, textures, strict=True):
             texture.use(unit)
+        if "LcsnThinningRanks" in program:
+            program["LcsnThinningRanks"].binding = THINNING_BINDING
+            self._thinning_rank_buffer().bind_to_uniform_block(THINNING_BINDING)
+
+    def _thinning_rank_buffer(self) -> moderngl.Buffer:
+        """The ranks as little-endian uint16, two per uint of the block (8 KiB, under the
+        16 KiB every GL guarantees for a uniform block)."""
+        if self._thinning_ranks is None:
+            self._thinning_ranks = self._own.buffer(rank_tile().astype("<u2"))
+        return self._thinning_ranks
 
     def _neutral_textures(self) -> tuple[moderngl.Texture, moderngl.Texture]:
         if self._neutral is None:

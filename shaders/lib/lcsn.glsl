@@ -96,6 +96,12 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
                 k_end = u_impulses_per_cell;
             } else {
                 uvec3 lcg = lcsn_impulse_lcg(walk_cell, walk_k);
+                // Even thinning's rank: one lookup per cell in reach, which the uniform branch
+                // skips where thinning is random.
+                float walk_rank = 0.0;
+                if (u_thinning_even != 0) {
+                    walk_rank = lcsn_thinning_rank(walk_cell);
+                }
                 for (int k = walk_k; k < k_end; ++k) {
                     vec3 r0 = hash_unit3(hash_pcg3d_from_lcg(lcg));
                     lcg.z += 2u * LCSN_LCG_STEP;
@@ -107,7 +113,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
                     vec2 d = p - impulse;
                     candidate = dot(d, d) <= widest_reach2;
 #endif
-                    if (candidate && lcsn_impulse_kept(impulse, r0.z)) {
+                    if (candidate && lcsn_impulse_kept(walk_rank, k, impulse, r0.z)) {
                         int bit = walk_index - chunk + k - walk_k;
                         marked[bit >> 5] |= 1u << uint(bit & 31);
                     }

@@ -57,6 +57,9 @@
 #define LCSN_FAR_FIELD_SKIP 1e-3
 #define LCSN_PI 3.14159265358979
 
+// Side of the blue-noise rank tile of even thinning, cells (stylize.thinning.TILE).
+#define LCSN_THINNING_TILE 64
+
 // Bits of u_control_flags: which control maps are bound (lib/lcsn_controls.glsl).
 #define LCSN_CONTROL_ROTATION 1
 #define LCSN_CONTROL_SCALE 2
@@ -84,6 +87,8 @@ uniform vec2 u_weight_range;         // w ~ U[min, max]
 uniform float u_rotation;            // φ0, radians
 uniform int u_rotation_mirror;       // 1: φ -> -φ in odd cells (cell.x + cell.y odd), Fig. 6
 uniform float u_rotation_randomness; // φ += randomness · π · U[-1, 1]
+uniform int u_thinning_even;         // 1: the density test ranks cells by u_thinning_ranks
+uniform uvec2 u_thinning_offset;     // where cell (0, 0) reads it, 0..LCSN_THINNING_TILE-1
 uniform float u_scale;               // s0
 uniform float u_scale_randomness;    // s = s0 · 2^(randomness · U[-1, 1])
 uniform vec3 u_background;           // linear rgb albedo where no spot lies
@@ -108,6 +113,14 @@ uniform vec4 u_control_from_noise;   // control uv = p * xy + zw
 // (stylize.mesh.moments.stationary_slope_variance_unit; set by the caller, not bind_noise).
 uniform float u_slope_moment_unit;
 #endif
+
+// Even thinning's void-and-cluster ranks 0..TILE²-1 (stylize.thinning), row by row, two 16-bit
+// ranks per uint (low half first): a uniform block, not a texture, because a texel fetch in
+// the impulse walk slowed llvmpipe down even where the uniform branch skipped it (stipple
+// renders about 10 % slower with random thinning; this block a few %).
+layout(std140) uniform LcsnThinningRanks {
+    uvec4 u_thinning_ranks[LCSN_THINNING_TILE * LCSN_THINNING_TILE / 8];
+};
 
 struct LcsnSample {
     float height;

@@ -28,11 +28,30 @@ vec2 lcsn_impulse_position(vec2 corner, float jitter, vec2 r)
     return corner + 0.5 + jitter * (r - 0.5);
 }
 
-// The density test (paper §3, δ(ξ < d)): whether the impulse at `position` whose first key drew
-// ξ = `xi` is kept.
-bool lcsn_impulse_kept(vec2 position, float xi)
+// Even thinning's rank of a cell, (rank + ½)/TILE² in (0, 1): the void-and-cluster tile of
+// stylize.thinning at (cell + offset) mod TILE (negative cells wrap as uint32, as in numpy).
+// The rank is a whole number below 2^12 and TILE² a power of two, so the value is exact in
+// float32 and float64 alike.
+float lcsn_thinning_rank(ivec2 cell)
 {
-    return xi < u_density * lcsn_control_params(position).z;
+    uvec2 at = (uvec2(cell) + u_thinning_offset) & uint(LCSN_THINNING_TILE - 1);
+    uint index = at.y * uint(LCSN_THINNING_TILE) + at.x;
+    uint word = u_thinning_ranks[index >> 3u][(index >> 1u) & 3u];
+    float rank = float((word >> ((index & 1u) * 16u)) & 0xFFFFu);
+    return (rank + 0.5) * (1.0 / float(LCSN_THINNING_TILE * LCSN_THINNING_TILE));
+}
+
+// The density test (paper §3, δ(ξ < d)): whether impulse k of a cell, at `position`, whose
+// first key drew ξ = `xi`, is kept. Even thinning replaces ξ by (k + rank)/K, with `rank` the
+// cell's lcsn_thinning_rank (the caller reads it once per cell, and only when thinning is
+// even), and compares K ξ = k + rank, exact in float32, with K d: a cell keeps ⌊K d⌋ impulses
+// or one more, and the cells with one more are the lowest ranks, spread evenly at every d
+// (docs/MATH.md). Selects, not a branch: random thinning stays the expression xi < d.
+bool lcsn_impulse_kept(float rank, int k, vec2 position, float xi)
+{
+    float density = u_density * lcsn_control_params(position).z;
+    bool even = u_thinning_even != 0;
+    return (even ? float(k) + rank : xi) < (even ? density * float(u_impulses_per_cell) : density);
 }
 
 // One impulse of a window, with what its evaluation needs.
