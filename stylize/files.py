@@ -4,7 +4,6 @@ partial output where the user asked for one."""
 from __future__ import annotations
 
 import os
-import secrets
 from pathlib import Path
 
 from .errors import StylizeError
@@ -14,7 +13,8 @@ def reserve_temporary(folder: Path, stem: str, suffix: str) -> Path:
     """Create an empty, uniquely named file in ``folder``, with the permissions a plain
     ``open`` would give (0666 less the umask; mkstemp's 0600 would survive the rename)."""
     for _ in range(100):
-        name = Path(folder) / f".{stem}.{secrets.token_hex(4)}{suffix}"
+        # secrets.token_hex(4) without the secrets module, which loads hashlib and hmac
+        name = Path(folder) / f".{stem}.{os.urandom(4).hex()}{suffix}"
         try:
             os.close(os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
             return name

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import sys
 
-from tqdm import tqdm
-
 
 class Progress:
     """A bar for ``total`` steps; call it as ``progress(done, total)`` (the renderers'
@@ -17,25 +15,36 @@ class Progress:
                  quiet: bool = False):
         self.stream = stream or sys.stderr
         self.enabled = not quiet and (force or getattr(self.stream, "isatty", lambda: False)())
+        self.done = 0
+        self._bar = None
+        if not self.enabled:
+            return  # nothing is drawn: tqdm (tens of milliseconds to import) is not loaded
+        from tqdm import tqdm
+
         self._bar = tqdm(total=max(1, total), desc=label, file=self.stream,
-                         disable=not self.enabled, dynamic_ncols=True, leave=True,
+                         dynamic_ncols=True, leave=True,
                          bar_format="{desc} {bar} {n_fmt}/{total_fmt} "
                                     "[{elapsed}<{remaining}, {rate_fmt}]")
-        self.done = 0
 
     def update(self, done: int | None = None, total: int | None = None) -> None:
         """``done`` steps of ``total`` finished (one more step when ``done`` is None)."""
+        self.done = self.done + 1 if done is None else done
+        if self._bar is None:
+            return
         if total is not None and max(1, total) != self._bar.total:
             self._bar.total = max(1, total)
-        self.done = self.done + 1 if done is None else done
         self._bar.update(self.done - self._bar.n)
 
     def write(self, message: str) -> None:
         """A line on the bar's stream that does not break the bar."""
-        self._bar.write(message, file=self.stream)
+        if self._bar is None:
+            print(message, file=self.stream)
+        else:
+            self._bar.write(message, file=self.stream)
 
     def close(self) -> None:
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
 
     def __call__(self, done: int, total: int) -> None:
         self.update(done, total)

@@ -5,13 +5,18 @@
 - The plain description and the core import no GPU, mesh-loading or server code.
 - The HTTP adapter does not import the CLI's, and neither holds defaults of its own.
 - Each adapter words a field error its own way from the same structured error.
+- Every command imports only what it needs: building the parser loads no numpy, OpenCV,
+  OpenImageIO, moderngl or tqdm, and ``photo`` and ``texture`` load no mesh, benchmark or
+  server code.
 """
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -80,3 +85,82 @@ def test_each_adapter_words_the_same_error():
     assert cli_message(conflict) == "--spp: cannot be combined with --filter mipmap"
     assert str(conflict) == "spp: cannot be combined with filter mipmap"
     assert cli_message(override).startswith("--set kernel.9.angle: ")
+
+
+# -- what each command loads ----------------------------------------------------------------
+HEAVY = ("numpy", "cv2", "OpenImageIO", "moderngl", "tqdm")
+"""What building the parser (every command does) and printing help must not load."""
+NOT_FOR_PICTURES = ("pyrender", "trimesh", "starlette", "uvicorn", "stylize.server",
+                    "stylize.mesh", "stylize.benchmark")
+"""What rendering a photo or a texture must not load (prefixes of module names)."""
+
+
+def _modules_after(statement: str) -> tuple[object, set[str]]:
+    """Run ``statement`` in a fresh interpreter, its stdout discarded, and return the exit
+    status (``status``, as the statement or a SystemExit sets it; else 0) and every module
+    then loaded."""
+    code = textwrap.dedent(f"""
+        import contextlib, io, json, sys
+        from stylize.cli import build_parser, main
+        status = 0
+        with contextlib.redirect_stdout(io.StringIO()):
+            try:
+                {statement}
+            except SystemExit as exc:
+                status = exc.code
+        print(json.dumps({{"status": status, "modules": sorted(sys.modules)}}))
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    return report["status"], set(report["modules"])
+
+
+def _among(modules: set[str], names) -> list[str]:
+    """The ``names`` of which ``modules`` holds the module or one of its submodules."""
+    return sorted({name for name in names for m in modules
+                   if m == name or m.startswith(name + ".")})
+
+
+@pytest.mark.parametrize("statement", [
+    "build_parser()", "status = main(['--help'])", "status = main(['photo', '--help'])",
+])
+def test_building_the_parser_loads_no_heavy_module(statement):
+    status, modules = _modules_after(statement)
+    assert status == 0
+    assert _among(modules, HEAVY) == []
+
+
+def test_the_photo_help_quotes_the_core_defaults(capsys):
+    # The help writes them out so as not to load the core (see stylize/commands/photo.py).
+    from stylize.cli import main
+    from stylize.core.photo import DEFAULT_PHOTO_PRESET, FIG7_MAPPING
+
+    with pytest.raises(SystemExit):
+        main(["photo", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default {DEFAULT_PHOTO_PRESET}; see `stylize presets`)" in text
+    assert f"(default {FIG7_MAPPING}, the paper's Fig. 7)" in text
+
+
+@pytest.mark.parametrize("command", ["photo", "texture"])
+def test_rendering_a_picture_loads_no_mesh_benchmark_or_server_code(command, tmp_path):
+    import numpy as np
+
+    from stylize.images import write_image
+
+    out = tmp_path / "out.png"
+    if command == "photo":
+        ramp = np.linspace(0.1, 0.9, 16, dtype=np.float32)
+        photo = tmp_path / "in.png"
+        write_image(photo, np.dstack([ramp[None, :].repeat(16, 0), ramp[:, None].repeat(16, 1),
+                                      np.full((16, 16), 0.5, np.float32)]))
+        argv = ["photo", str(photo), "--preset", "stipple"]
+    else:
+        argv = ["texture", "hive"]
+    argv += ["--size", "16", "-o", str(out), "--quiet"]
+    status, modules = _modules_after(f"status = main({argv!r})")
+    assert status == 0
+    assert out.is_file()
+    assert _among(modules, NOT_FOR_PICTURES) == []

@@ -6,11 +6,12 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import FieldError, OverrideError, StylizeError
-from ..images import WRITE_FORMATS
-from ..model import Preset
-from ..presets import parse_assignment, resolve_preset
+
+if TYPE_CHECKING:
+    from ..model import Preset
 
 
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +25,8 @@ def cli_preset(args: argparse.Namespace, spec: str | None = None, **options) -> 
     """The preset named by ``spec`` (default ``args.preset``: a bundled name or a JSON file)
     with the ``--set`` assignments and ``--seed`` of ``args``; ``options`` as
     :func:`stylize.presets.resolve_preset_data` (``sections``, ``defaults``)."""
+    from ..presets import parse_assignment, resolve_preset
+
     overrides = [parse_assignment(text) for text in getattr(args, "overrides", [])]
     return resolve_preset(spec or args.preset, overrides, seed=getattr(args, "seed", None),
                           **options)
@@ -51,6 +54,8 @@ def _flag(field: str) -> str:
 
 def check_output(path: str) -> Path:
     """Fail before any work when an output path cannot be written."""
+    from ..images import WRITE_FORMATS  # numpy and OpenImageIO: not while the parser is built
+
     out = Path(path)
     if out.suffix.lower() not in WRITE_FORMATS:
         raise StylizeError(f"{path}: unsupported output format {out.suffix or '(none)'} "

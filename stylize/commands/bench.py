@@ -9,23 +9,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..benchmark import (
-    DEFAULT_SAMPLE_MS,
-    MIN_REPEATS,
-    QUICK_CONFIG,
-    TIMERS,
-    VARIANT_NAMES,
-    BenchConfig,
-    bench_config,
-)
 from ..errors import StylizeError
 from ..files import write_text_atomic
-from ..model import parse_size
 from ..progress import Progress
 from ._common import check_output
 
-DEFAULTS = BenchConfig()
+if TYPE_CHECKING:
+    from ..benchmark import BenchConfig
 
 
 def _size(size: tuple[int, int], square_as_n: bool = False) -> str:
@@ -37,18 +29,31 @@ def _list(values) -> str:
 
 
 def register(subparsers) -> None:
-    quick = QUICK_CONFIG
-    p = subparsers.add_parser(
-        "bench", help="time the paper's Fig. 5 sweep and Table 1 scenes",
-        description=f"Time every Fig. 5 variant ({', '.join(VARIANT_NAMES)}) with culling off "
-                    "and on, and a floor shader that evaluates as many Gaussians with no "
-                    "hashing or cell logic, over a sweep of Gaussians per pixel and the Table 1 "
-                    "scenes. Prints Markdown tables.",
+    subparsers.add_parser("bench", help="time the paper's Fig. 5 sweep and Table 1 scenes",
+                          add_arguments=_add_arguments)
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    # The defaults are the benchmark package's (it loads the GPU stack): only for `bench`.
+    from ..benchmark import (
+        DEFAULT_SAMPLE_MS,
+        MIN_REPEATS,
+        QUICK_CONFIG,
+        TIMERS,
+        VARIANT_NAMES,
+        BenchConfig,
     )
-    p.add_argument("--size", help=f"Fig. 5 sweep size, WxH (default {_size(DEFAULTS.sweep_size)}"
+
+    quick = QUICK_CONFIG
+    defaults = BenchConfig()
+    p.description = (f"Time every Fig. 5 variant ({', '.join(VARIANT_NAMES)}) with culling off "
+                     "and on, and a floor shader that evaluates as many Gaussians with no "
+                     "hashing or cell logic, over a sweep of Gaussians per pixel and the "
+                     "Table 1 scenes. Prints Markdown tables.")
+    p.add_argument("--size", help=f"Fig. 5 sweep size, WxH (default {_size(defaults.sweep_size)}"
                                   f"; --quick {_size(quick.sweep_size)})")
     p.add_argument("--scene-size", help="Table 1 scene size, N or WxH (default "
-                                        f"{_size(DEFAULTS.scene_size, True)}; --quick "
+                                        f"{_size(defaults.scene_size, True)}; --quick "
                                         f"{_size(quick.scene_size, True)})")
     p.add_argument("--json", metavar="FILE", help="write every row, the culling agreement and "
                                                   "the targets as JSON")
@@ -56,20 +61,20 @@ def register(subparsers) -> None:
     p.add_argument("--quick", action="store_true",
                    help="every variant and scene at small sizes (about 5 s on 2 CPU cores)")
     p.add_argument("--kernels", help="sweep Gaussians per kernel, comma separated (default "
-                                     f"{_list(DEFAULTS.sweep_kernels)}; --quick "
+                                     f"{_list(defaults.sweep_kernels)}; --quick "
                                      f"{_list(quick.sweep_kernels)}; 'none' skips)")
     p.add_argument("--scenes", help="Table 1 presets, comma separated (default "
-                                    f"{_list(DEFAULTS.scenes)}; 'none' skips)")
+                                    f"{_list(defaults.scenes)}; 'none' skips)")
     p.add_argument("--variants", help=f"comma separated subset of {_list(VARIANT_NAMES)}")
     p.add_argument("--repeats", type=int, help=f"timed draws per row, at least {MIN_REPEATS} "
-                                               f"(default {DEFAULTS.repeats})")
-    p.add_argument("--warmup", type=int, help=f"untimed draws first (default {DEFAULTS.warmup}"
+                                               f"(default {defaults.repeats})")
+    p.add_argument("--warmup", type=int, help=f"untimed draws first (default {defaults.warmup}"
                                               f"; --quick {quick.warmup})")
     p.add_argument("--sample-ms", type=float,
                    help="each timed sample repeats a draw until it lasts this long, and "
                         f"reports the time per draw (default {DEFAULT_SAMPLE_MS:g}; --quick "
                         f"{quick.sample_ms:g}: one draw)")
-    p.add_argument("--timer", choices=TIMERS, default=DEFAULTS.timer,
+    p.add_argument("--timer", choices=TIMERS, default=defaults.timer,
                    help="GL timer queries, or finish() and a wall clock; auto picks the clock "
                         "on software rasterizers, whose queries miss the rasterization")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
@@ -96,6 +101,9 @@ def _kernels(text: str) -> tuple[int, ...]:
 
 def config_from_args(args: argparse.Namespace) -> BenchConfig:
     """The run the options ask for: only the options given change the package's defaults."""
+    from ..benchmark import bench_config
+    from ..model import parse_size
+
     changes: dict = {"timer": args.timer}
     if args.size:
         changes["sweep_size"] = parse_size(args.size, "--size")

@@ -8,7 +8,6 @@ import os
 import sys
 from pathlib import Path
 
-from ..core.mesh import BACKGROUND, COMPARE_DEFAULTS, COMPARE_SPP
 from ..errors import StylizeError
 from ..files import write_text_atomic
 from ..progress import Progress
@@ -17,14 +16,20 @@ from .mesh import add_mesh_arguments, cli_mesh_job, load_scene_for
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
+    subparsers.add_parser(
         "compare", help="compare none, mipmap and analytic filtering with the reference",
-        description="Render MESH with every filter mode and the supersampled reference; write "
-                    "a PNG figure (renders and error heat maps, albedo and lit) and a JSON of "
-                    "each mode's RMSE against the reference. Defaults: grazing camera, "
-                    f"{COMPARE_DEFAULTS['size'][0]}x{COMPARE_DEFAULTS['size'][1]}, "
-                    f"{COMPARE_SPP} samples per pixel.",
+        add_arguments=_add_arguments,
     )
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..core.mesh import COMPARE_DEFAULTS, COMPARE_SPP  # numpy: only when it is used
+
+    p.description = ("Render MESH with every filter mode and the supersampled reference; "
+                     "write a PNG figure (renders and error heat maps, albedo and lit) and a "
+                     "JSON of each mode's RMSE against the reference. Defaults: grazing "
+                     f"camera, {COMPARE_DEFAULTS['size'][0]}x{COMPARE_DEFAULTS['size'][1]}, "
+                     f"{COMPARE_SPP} samples per pixel.")
     add_mesh_arguments(p)
     p.add_argument("--spp", type=int, default=COMPARE_SPP, metavar="N",
                    help=f"reference samples per pixel (default {COMPARE_SPP})")
@@ -34,6 +39,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.mesh import BACKGROUND, COMPARE_DEFAULTS
     from ..images import write_image
     from ..mesh.comparison import MODES, compare, figure
     from ..mesh.shading import MeshRenderer

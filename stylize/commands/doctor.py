@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.metadata
-import platform
-import shutil
-
 from ..errors import GLUnavailableError
 
 PACKAGES = ("numpy", "moderngl", "glcontext", "OpenImageIO", "opencv-contrib-python-headless",
@@ -18,6 +14,10 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    import importlib.metadata
+    import platform
+    import shutil
+
     from .. import __version__, gl
 
     print(f"stylize      {__version__}")

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..errors import StylizeError
-from ..images import srgb_decode, srgb_encode, write_image
-from ..presets import bundled_preset_names, load_preset
 from ..progress import Progress
-from ..renderer import Renderer
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def register(subparsers) -> None:
@@ -31,11 +29,18 @@ def register(subparsers) -> None:
 
 def texture_presets() -> list[str]:
     """Bundled presets meant for textures (photo presets carry a "photo" section)."""
+    from ..presets import bundled_preset_names, load_preset
+
     return [n for n in bundled_preset_names() if "photo" not in load_preset(n).extra]
 
 
 def labelled(albedo: np.ndarray, label: str) -> np.ndarray:
     """The render with its name written along the bottom (drawn in sRGB, returned linear)."""
+    import cv2
+    import numpy as np
+
+    from ..images import srgb_decode, srgb_encode
+
     image = np.ascontiguousarray((srgb_encode(albedo) * 255).astype(np.uint8))
     height = image.shape[0]
     scale = max(0.4, height / 512)
@@ -46,6 +51,8 @@ def labelled(albedo: np.ndarray, label: str) -> np.ndarray:
 
 
 def contact_sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
+    import numpy as np
+
     rows = []
     blank = np.zeros_like(tiles[0])
     for start in range(0, len(tiles), columns):
@@ -56,6 +63,10 @@ def contact_sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
 
 
 def run(args) -> int:
+    from ..images import write_image
+    from ..presets import load_preset
+    from ..renderer import Renderer
+
     if not 16 <= args.size <= 4096:
         raise StylizeError(f"--size: {args.size} is out of range (16 to 4096)")
     out = Path(args.output)
@@ -84,8 +95,10 @@ def render_photo_presets(out: Path, photo_name: str, longest: int) -> None:
     """Every photo preset on one of the photographs the web app ships (so a wheel has it)."""
     from importlib import resources
 
-    from ..images import read_image
+    from ..images import read_image, write_image
     from ..photo import photo_preset_names, stylize_photo
+    from ..presets import load_preset
+    from ..renderer import Renderer
 
     samples = resources.files("stylize.app") / "static" / "samples"
     source = samples / photo_name

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 
-from ..images import read_params
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("info", help="print the preset JSON stored in an output file",
@@ -17,5 +15,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from ..images import read_params
+
     print(json.dumps(read_params(args.file), indent=2, sort_keys=True))
     return 0

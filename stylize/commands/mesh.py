@@ -5,22 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..core.mesh import (
-    BACKGROUND,
-    DEFAULT_MESH_PRESET,
-    MeshJob,
-    mesh_job,
-    mesh_preset,
-    shaded_image,
-)
-from ..mesh.geometry import BUILTIN_SHAPES
-from ..mesh.settings import BAKE_SIZE, MESH_FILTERS, SHADES
-from ..presets import parse_assignment
 from ..progress import Progress
 from ._common import add_set_argument, check_output
+
+if TYPE_CHECKING:
+    from ..core.mesh import MeshJob
 
 _SETTINGS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
              "slope_variance")
@@ -28,7 +19,12 @@ _SETTINGS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "r
 
 
 def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
-    """The arguments ``mesh`` and ``compare`` share: what to render and how to light it."""
+    """The arguments ``mesh`` and ``compare`` share: what to render and how to light it.
+    Their defaults live in the mesh modules (numpy): call it when the command is used."""
+    from ..core.mesh import DEFAULT_MESH_PRESET
+    from ..mesh.geometry import BUILTIN_SHAPES
+    from ..mesh.settings import BAKE_SIZE
+
     parser.add_argument("mesh", metavar="MESH",
                         help=f"a .glb/.gltf/.obj/.ply file or a built-in: "
                              f"{', '.join(BUILTIN_SHAPES)}")
@@ -56,12 +52,18 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
+    subparsers.add_parser(
         "mesh", help="shade a mesh with filtered spot-noise albedo and normals",
         description="Render a mesh with the spot noise mapped by its UVs. .png/.tif/.jpg hold "
                     "sRGB colour (normals as 0.5 + 0.5 n); .exr holds linear R, G, B and "
                     "coverage A (normals: world x, y, z).",
+        add_arguments=_add_arguments,
     )
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..mesh.settings import MESH_FILTERS, SHADES
+
     add_mesh_arguments(p)
     p.add_argument("--filter", choices=MESH_FILTERS,
                    help="analytic (default): the footprint filter; none: one point sample; "
@@ -81,6 +83,9 @@ def register(subparsers) -> None:
 def cli_mesh_job(args: argparse.Namespace, defaults: dict | None = None) -> MeshJob:
     """The :class:`MeshJob` the shared arguments describe; ``defaults`` replaces built-in
     settings defaults (``compare`` starts from the grazing camera)."""
+    from ..core.mesh import mesh_job, mesh_preset
+    from ..presets import parse_assignment
+
     preset = mesh_preset(args.preset, [parse_assignment(t) for t in args.overrides],
                          seed=args.seed, bump=args.bump)
     request = {key: getattr(args, key, None) for key in _SETTINGS}
@@ -99,6 +104,9 @@ def load_scene_for(job: MeshJob, quiet: bool):
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..core.mesh import BACKGROUND, shaded_image
     from ..images import write_image
     from ..mesh.shading import MeshRenderer
     from ..renderer import Renderer

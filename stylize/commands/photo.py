@@ -13,29 +13,16 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import OpenImageIO as oiio
-
-from ..core.fields import requested
-from ..core.photo import (
-    DEFAULT_PHOTO_PRESET,
-    FIG7_MAPPING,
-    ControlMapping,
-    PhotoFile,
-    control_mapping,
-    output_size,
-    photo_params,
-    photo_preset,
-    plan_photo_files,
-)
 from ..errors import StylizeError
-from ..images import read_header, read_image, write_image
-from ..model import Preset, parse_size
-from ..photo import photo_preset_names, stylize_photo
-from ..presets import parse_assignment
 from ..progress import Progress
-from ..renderer import Renderer
 from ._common import add_set_argument, check_output, cli_message
+
+if TYPE_CHECKING:
+    from ..core.photo import ControlMapping, PhotoFile
+    from ..model import Preset
+    from ..renderer import Renderer
 
 
 def register(subparsers) -> None:
@@ -48,15 +35,18 @@ def register(subparsers) -> None:
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files or folders")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT",
                    help="a file for one input; a folder (made if missing) for several")
-    p.add_argument("--preset", default=DEFAULT_PHOTO_PRESET,
-                   help=f"photo preset name or JSON file (default {DEFAULT_PHOTO_PRESET}; "
-                        f"see `stylize presets`)")
+    # The help spells out stylize.core.photo's DEFAULT_PHOTO_PRESET and FIG7_MAPPING (a test
+    # checks them) instead of importing that module, which loads numpy, OpenCV and
+    # OpenImageIO: every command builds this parser. Without --preset, run() asks the core.
+    p.add_argument("--preset",
+                   help="photo preset name or JSON file (default painterly; "
+                        "see `stylize presets`)")
     p.add_argument("--control", metavar="IMAGE",
                    help="your own control image, stretched over the output")
     p.add_argument("--map", dest="mapping", metavar="PARAM=CHANNEL,...",
                    help="what the control image drives: rotation, scale, density, "
                         "randomness, jitter = R, G, B, A, L or 1-G "
-                        f"(default {FIG7_MAPPING}, the paper's Fig. 7)")
+                        "(default rotation=B,density=G,randomness=A, the paper's Fig. 7)")
     add_set_argument(p)
     p.add_argument("--seed", type=int, help="replace the preset's seed")
     p.add_argument("--size", help="output WxH (the photo's aspect ratio) or N for the longer "
@@ -74,6 +64,10 @@ def register(subparsers) -> None:
 def _bits(source: Path, requested: int | None) -> int:
     if requested:
         return requested
+    import OpenImageIO as oiio
+
+    from ..images import read_header
+
     return 16 if read_header(source).format.basetype == oiio.UINT16 else 8
 
 
@@ -94,6 +88,8 @@ def _native_stderr_dropped():
 
 
 def _read(path, raw: bool = False):
+    from ..images import read_image
+
     with _native_stderr_dropped():
         return read_image(path, raw=raw)
 
@@ -107,6 +103,8 @@ class Control:
 
 
 def _control(args) -> Control | None:
+    from ..core.photo import control_mapping
+
     if not args.control:
         if args.mapping:
             raise StylizeError("--map needs --control IMAGE")
@@ -117,6 +115,10 @@ def _control(args) -> Control | None:
 
 def _stylize_one(renderer: Renderer, job: PhotoFile, preset: Preset, args,
                  control: Control | None, progress) -> str:
+    from ..core.photo import output_size, photo_params
+    from ..images import write_image
+    from ..photo import stylize_photo
+
     rgb = _read(job.source).rgb()
     size = output_size((rgb.shape[1], rgb.shape[0]), args.size, str(job.source))
     result = stylize_photo(renderer, rgb, preset,
@@ -131,6 +133,15 @@ def _stylize_one(renderer: Renderer, job: PhotoFile, preset: Preset, args,
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.fields import requested
+    from ..core.photo import default_photo_preset, photo_preset, plan_photo_files
+    from ..model import parse_size
+    from ..photo import photo_preset_names
+    from ..presets import parse_assignment
+    from ..renderer import Renderer
+
+    if args.preset is None:
+        args.preset = default_photo_preset()
     preset = photo_preset(args.preset, [parse_assignment(t) for t in args.overrides],
                           seed=args.seed)
     if args.size:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 
-from ..presets import bundled_preset_names, load_preset
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("presets", help="list the bundled presets")
@@ -14,6 +12,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from ..presets import bundled_preset_names, load_preset
+
     rows = []
     for name in bundled_preset_names():
         preset = load_preset(name)

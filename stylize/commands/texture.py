@@ -6,20 +6,22 @@ import argparse
 import os
 import sys
 
-from ..core.texture import texture_job
-from ..images import normals_as_data, write_image
-from ..model import FILTERS, PARAMETERIZATIONS
 from ..progress import Progress
-from ..renderer import Renderer
 from ._common import add_set_argument, check_output, cli_preset
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser(
+    subparsers.add_parser(
         "texture", help="render a preset to an image",
         description="Render a spot-noise preset over a uv window. .exr holds float32 channels "
                     "R, G, B, height, dhdu, dhdv (linear); .png/.tif/.jpg the sRGB albedo.",
+        add_arguments=_add_arguments,
     )
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..model import FILTERS, PARAMETERIZATIONS  # numpy: only when this command is used
+
     p.add_argument("preset", metavar="PRESET", help="bundled name (see `stylize presets`) or "
                                                     "a JSON file")
     p.add_argument("-o", "--output", required=True, metavar="OUT")
@@ -40,6 +42,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.texture import texture_job
+    from ..images import normals_as_data, write_image
+    from ..renderer import Renderer
+
     job = texture_job(cli_preset(args), size=args.size, uv=args.uv, filter=args.filter,
                       parameterization=args.parameterization)
     out = check_output(args.output)
