@@ -1,0 +1,169 @@
+"""``stylize evaluate photos``: the metrics (SSIM against scikit-image's, tone error, the blur,
+crushed shadows and dimmed highlights), the sheets and tables, and one small run end to end
+on the session's renderer."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from stylize.cli import build_parser, main
+from stylize.commands import evaluate
+from stylize.images import read_image, write_image
+from stylize.photo import evaluation as ev
+
+
+def natural(height: int = 96, width: int = 128, seed: int = 0) -> np.ndarray:
+    """A grey picture with shapes at several scales, 0..255 float."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:height, 0:width]
+    picture = 128 + 80 * np.sin(x / 9.0) * np.cos(y / 13.0) + 20 * rng.standard_normal(
+        (height, width))
+    picture[20:50, 30:70] += 40
+    return np.clip(picture, 0, 255)
+
+
+def test_ssim_of_an_image_with_itself_is_one():
+    picture = natural()
+    assert ev.ssim(picture, picture) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_ssim_of_an_image_and_its_negative_is_low():
+    picture = natural()
+    assert ev.ssim(picture, 255 - picture) < 0.0
+
+
+def test_ssim_matches_scikit_image():
+    metrics = pytest.importorskip("skimage.metrics")
+    a = natural(seed=1)
+    rng = np.random.default_rng(2)
+    for b in (np.clip(a + 25 * rng.standard_normal(a.shape), 0, 255), 0.6 * a + 40,
+              ev.blurred(a, 2.0), natural(seed=3)):
+        ours = ev.ssim(a, b)
+        theirs = metrics.structural_similarity(a, b, gaussian_weights=True, sigma=1.5,
+                                               use_sample_covariance=False, data_range=255)
+        assert ours == pytest.approx(theirs, abs=1e-3)
+
+
+def test_ssim_needs_two_grey_images_of_one_shape():
+    with pytest.raises(ValueError):
+        ev.ssim(np.zeros((8, 8)), np.zeros((8, 9)))
+
+
+def test_tone_error_of_a_shift_is_the_shift():
+    picture = natural().astype(np.uint8) // 2 + 40  # room above for the shift
+    assert ev.tone_error(picture, picture + 12) == pytest.approx(12.0)
+    rgb = np.repeat(picture[..., None], 3, axis=2)
+    metrics = ev.photo_metrics(rgb, rgb + 12)  # through grey and the blur as well
+    assert metrics.tone_error == pytest.approx(12.0, abs=1e-3)
+    assert metrics.ssim > 0.95
+
+
+def test_the_blur_hides_strokes_and_keeps_tone():
+    # A one-pixel checkerboard of black and white reads as mid-grey from a little way off:
+    # against flat grey its tone error is under a grey level once blurred, 127 without.
+    y, x = np.mgrid[0:64, 0:64]
+    checker = np.where((x + y) % 2 == 0, 0, 255).astype(np.uint8)
+    grey = np.full_like(checker, 128)
+    assert ev.tone_error(checker, grey) == pytest.approx(127.5, abs=0.01)
+    metrics = ev.photo_metrics(grey, checker)
+    assert metrics.tone_error < 1.0
+    assert metrics.ssim > 0.99
+
+
+def test_the_blur_keeps_flat_borders_flat_and_sigma_zero_is_none():
+    flat = np.full((40, 30), 200, np.uint8)
+    assert np.allclose(ev.blurred(flat), 200.0)
+    picture = natural()
+    assert np.array_equal(ev.blurred(picture, 0), picture.astype(np.float32))
+    assert ev.blurred(picture).std() < picture.std()
+
+
+def test_black_lifted_and_white_dimmed():
+    photo = np.zeros((64, 128, 3), np.uint8)
+    photo[:, 64:] = 255
+    grey = np.full_like(photo, 128)
+    metrics = ev.photo_metrics(photo, grey)
+    assert metrics.black_lifted == 1.0 and metrics.white_dimmed == 1.0
+    assert 0.3 < metrics.black_share < 0.5 and 0.3 < metrics.white_share < 0.5
+    assert ev.photo_metrics(photo, photo).black_lifted == 0.0
+    assert ev.photo_metrics(photo, photo).white_dimmed == 0.0
+    none = ev.photo_metrics(grey, grey)
+    assert none.black_lifted is None and none.white_dimmed is None
+
+
+def test_opencv_filters_keep_the_size():
+    rgb8 = np.repeat(natural(32, 48).astype(np.uint8)[..., None], 3, axis=2)
+    for name, apply in ev.OPENCV_FILTERS.items():
+        out = apply(rgb8)
+        assert out.shape == rgb8.shape and out.dtype == np.uint8, name
+
+
+def test_tiles_and_sheets():
+    assert ev.tile_size((1024, 683)) == (512, 342)
+    assert ev.tile_size((48, 32)) == (48, 32)
+    tiles = [ev.labelled_tile(np.zeros((64, 96, 3), np.uint8), f"t{i}", "x", (48, 32))
+             for i in range(5)]
+    assert len({t.shape for t in tiles}) == 1 and tiles[0].shape[1] == 48
+    sheet = ev.contact_sheet(tiles, columns=4, gap=4)
+    height = tiles[0].shape[0]
+    assert sheet.shape == (2 * height + 3 * 4, 4 * 48 + 5 * 4, 3)
+
+
+def test_goals_mark_the_cells_that_miss():
+    row = {"photo": "p", "method": "m", "kind": "preset", "seconds": 0.5, "peak_bytes": 2e6,
+           "metrics": {"tone_error": 20.0, "ssim": 0.9, "black_lifted": None,
+                       "white_dimmed": 0.25}}
+    cells = ev.table_cells([row], ev.Goals(tone=15, ssim=0.8))[0]
+    assert cells[2] == f"20.0 {ev.MISS}" and cells[3] == "0.900"
+    assert cells[4] == "–" and cells[5] == "25%" and cells[7] == "2"
+    assert ev.MISS not in "".join(ev.table_cells([row], ev.Goals())[0])
+    assert "---:" in ev.markdown_table(ev.HEADER, [cells])
+
+
+def photo(path, seed: int):
+    rng = np.random.default_rng(seed)
+    y = np.linspace(0.02, 0.95, 48)[None, :, None].repeat(32, axis=0)
+    write_image(path, np.clip(y + 0.08 * rng.standard_normal((32, 48, 3)), 0, 1))
+    return path
+
+
+def test_a_small_run_writes_sheets_outputs_and_tables(renderer, tmp_path, capsys):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    photo(photos / "a.png", 0)
+    photo(photos / "b.png", 1)
+    (photos / "notes.txt").write_text("not a picture")
+    out = tmp_path / "out"
+    args = build_parser().parse_args([
+        "evaluate", "photos", str(photos), "-o", str(out), "--preset", "stipple",
+        "--set", "frequency=60", "--size", "48", "--goal-tone", "0", "--goal-ssim", "0.5"])
+    assert evaluate.run_with(renderer, args) == 0
+    printed = capsys.readouterr().out
+    assert "stipple" in printed and "cv2.stylization" in printed
+
+    for name in ("a", "b"):
+        sheet = read_image(out / f"{name}-sheet.png")
+        assert sheet.size[0] == 4 * 48 + 5 * 4  # input and three filters, then the preset
+        assert read_image(out / name / "stipple.png").size == (48, 32)
+    results = json.loads((out / "results.json").read_text())
+    assert results["presets"] == ["stipple"] and results["photos"] == ["a", "b"]
+    assert len(results["rows"]) == 2 * (1 + len(ev.OPENCV_FILTERS))
+    preset_rows = [r for r in results["rows"] if r["kind"] == "preset"]
+    assert all(r["seconds"] > 0 and r["peak_bytes"] > 0 for r in preset_rows)
+    assert all("tone_error" in r["misses"] for r in results["rows"])  # a goal of 0 is missed
+    table = (out / "results.md").read_text()
+    assert "| a | stipple |" in table and "| b | cv2.xphoto.oilPainting |" in table
+    assert ev.MISS in table
+
+
+def test_missing_or_empty_folders_are_refused(tmp_path, capsys):
+    # Both fail before a GL context is made, so the command line runs in-process.
+    assert main(["evaluate", "photos", str(tmp_path / "none"), "-o", str(tmp_path / "o")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "readme.txt").write_text("")
+    assert main(["evaluate", "photos", str(tmp_path / "empty"), "-o", str(tmp_path / "o")]) == 2
+    assert "holds no image files" in capsys.readouterr().err
