@@ -4,12 +4,25 @@ leaves a GL error behind (as moderngl's own test-suite does)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 ARTIFACTS = ROOT / "test-artifacts"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _private_cache(tmp_path_factory):
+    """Measured tone curves go to a folder of this run, never the user's cache."""
+    previous = os.environ.get("STYLIZE_CACHE_DIR")
+    os.environ["STYLIZE_CACHE_DIR"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if previous is None:
+        os.environ.pop("STYLIZE_CACHE_DIR", None)
+    else:
+        os.environ["STYLIZE_CACHE_DIR"] = previous
 
 
 @pytest.fixture(scope="session")

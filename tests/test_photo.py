@@ -143,9 +143,9 @@ def _blurred_difference(out: np.ndarray, photo: np.ndarray, sigma: float) -> np.
 
 # Deviations the presets make on purpose, switched off to measure how faithfully strokes
 # carry the photo's colour: chroma scaling, random brightness and tint per spot, impasto
-# shading and paper showing between the spots.
+# shading, paper showing between the spots and contours inked over them.
 FAITHFUL = ["photo.saturation=1", "photo.color_variation=0", "photo.tint_variation=0",
-            "photo.impasto=0", "photo.base_photo=1"]
+            "photo.impasto=0", "photo.base_photo=1", "photo.lines=false"]
 
 
 @pytest.mark.parametrize("name", ["painterly", "pointillism", "mosaic"])

@@ -46,7 +46,8 @@ def test_live_frames_composite_exactly_as_photos(renderer, gl_context):
     # "none" but the colour, no random tints), the GPU frame and stylize_photo run the same
     # noise with the same uniforms and the same compositing arithmetic, over two layers,
     # "over" then "multiply", with impasto: they may differ only by float32 rounding and the
-    # GPU's exp/pow (a few ulps; measured 2e-7). Tolerance 1e-5.
+    # GPU's exp/pow (a few ulps; measured 2e-7). Tolerance 1e-5. Live frames drive the layers
+    # with the frame's own tone, so the photo is stylized with tone "none" (no calibration).
     width, height = 96, 64
     photo = np.empty((height, width, 3), np.float32)
     photo[:] = (0.6, 0.3, 0.1)
@@ -54,6 +55,7 @@ def test_live_frames_composite_exactly_as_photos(renderer, gl_context):
         "photo.rotation=\"none\"", "photo.scale=\"none\"", "photo.randomness=\"none\"",
         "photo.color_variation=0", "photo.tint_variation=0", "photo.impasto=0.05",
         "photo.layers.0.density=\"none\"", "photo.layers.0.composite=\"multiply\"",
+        "photo.tone=\"none\"",
     ])
     cpu = stylize_photo(renderer, photo, preset)
     frame = upload(gl_context, photo)

@@ -244,6 +244,8 @@ def orientation_field(
     flow: float = 0.002,
     min_coherence: float = 0.2,
     max_side: int | None = 1024,
+    flat_level: float = 0.0,
+    flat_angle: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Edge-tangent orientation and coherence for spot rotation.
 
@@ -284,6 +286,12 @@ def orientation_field(
             surroundings' (noise, isotropic texture). ``flow = min_coherence = 0`` disables
             the fill.
         max_side: longer side of the working image; None analyses at full resolution.
+        flat_level: where the smoothed coherent energy |(j22 - j11, -2 j12)| is below this
+            fraction of its 99th percentile, the angle turns toward ``flat_angle``, fully at
+            zero energy and linearly in between (doubled-angle vectors of unit length
+            mixed), so that flat areas get even strokes instead of a direction filled in
+            from far away; 0 disables it.
+        flat_angle: the angle flat areas turn toward, radians.
 
     Returns:
         (angle, coherence): (H, W) float32 arrays. angle is the edge-tangent direction in
@@ -309,6 +317,14 @@ def orientation_field(
         vec = _pyramid_fill(field, float(flow), float(min_coherence))
     else:
         vec = np.ascontiguousarray(field[..., :2])
+    if flat_level > 0:
+        energy = np.hypot(field[..., 0], field[..., 1])
+        reference = flat_level * float(np.percentile(energy, 99.0))
+        if reference > 0:
+            weight = np.clip(energy / reference, 0.0, 1.0)[..., None]
+            unit = vec / np.maximum(np.hypot(vec[..., 0], vec[..., 1]), 1e-20)[..., None]
+            flat = np.array([np.cos(2.0 * flat_angle), np.sin(2.0 * flat_angle)], np.float32)
+            vec = weight * unit + (1.0 - weight) * flat
     vec = resize_map(vec, (w, h))
     angle = _half_angle(vec[..., 0], vec[..., 1])
     return _out(angle), _out(np.clip(coherence, 0.0, 1.0))

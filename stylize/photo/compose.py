@@ -20,8 +20,10 @@ import numpy as np
 
 from ..images import srgb_encode
 from ..renderer import TextureResult
+from .analysis import resize_map
 from .maps import blur
-from .style import LayerStyle, PhotoStyle
+from .style import LayerStyle, LineStyle, PhotoStyle
+from .tone import fill_weight, tone_of
 
 LIGHT = np.array([-1.0, -1.0, 2.0]) / np.sqrt(6.0)
 """Unit light direction for impasto, image axes (x right, y down, z toward the viewer): from
@@ -83,3 +85,37 @@ def residual(photo: np.ndarray, canvas: np.ndarray, pixels_per_cell: float) -> n
     distance = np.sqrt(np.mean(np.square(difference), axis=2)).astype(np.float32)
     distance = blur(distance, pixels_per_cell)
     return np.clip(distance / RESIDUAL_REFERENCE, 0.0, 1.0).astype(np.float32)
+
+
+def ink_fill(canvas: np.ndarray, photo: np.ndarray, target: np.ndarray, style: PhotoStyle,
+             darkest: float, height: int) -> np.ndarray:
+    """The canvas with ink laid in the gaps between strokes where the target tone is darker
+    than the strokes reach (:func:`stylize.photo.tone.fill_weight`), times ``style.fill``.
+
+    The ink is the first layer's colour, or, where that layer takes the photo's colours, the
+    (drive-toned) photo blurred over half a grid cell: the gaps take the colour of the strokes
+    around them. The canvas' tone is judged over a grid cell, the scale at which strokes and
+    gaps merge into a tone."""
+    pixels_per_cell = height / style.noise[0].frequency
+    if style.layers[0].color == "photo":
+        ink = blur(photo, 0.5 * pixels_per_cell)
+        ink_tone = tone_of(ink)
+    else:
+        color = np.asarray(style.noise[0].color, dtype=np.float32)
+        ink = np.broadcast_to(color, canvas.shape)
+        ink_tone = float(tone_of(color.reshape(1, 1, 3))[0, 0])
+    canvas_tone = blur(tone_of(canvas), pixels_per_cell)
+    weight = style.fill * fill_weight(target, canvas_tone, ink_tone, darkest)
+    weight = weight[..., None]
+    return (canvas * (1.0 - weight) + ink * weight).astype(np.float32)
+
+
+def ink_lines(canvas: np.ndarray, coverage: np.ndarray, lines: LineStyle) -> np.ndarray:
+    """The canvas with the line drawing inked over it: ``coverage`` (any size, resized
+    bilinearly to the canvas, which its anti-aliased edges allow) times ``lines.strength``."""
+    height, width = canvas.shape[:2]
+    if coverage.shape != (height, width):
+        coverage = resize_map(coverage, (width, height))
+    alpha = (lines.strength * np.clip(coverage, 0.0, 1.0))[..., None]
+    color = np.asarray(lines.color, dtype=np.float32)
+    return (canvas * (1.0 - alpha) + color * alpha).astype(np.float32)

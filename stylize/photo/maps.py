@@ -29,9 +29,12 @@ import numpy as np
 
 from ..control_maps import ControlMaps
 from ..errors import FieldError, StylizeError
+from ..images import srgb_decode
 from ..model import Preset
-from . import analysis
+from . import analysis, tone
+from .lines import LineSettings, line_coverage
 from .style import LayerStyle, PhotoStyle
+from .tone import ToneCurve
 
 WORKING_SIDE = 1024
 """Longer side of the working image, pixels: the analysis scales (``structure_sigma`` etc.)
@@ -124,11 +127,19 @@ def checked_photo(rgb) -> np.ndarray:
 
 class PhotoAnalysis:
     """The working image of one photo and its analysis, each computed once when first asked
-    for and shared by every layer."""
+    for and shared by every layer.
 
-    def __init__(self, rgb: np.ndarray, style: PhotoStyle, side: int = WORKING_SIDE):
+    Structure (orientation, detail, saliency) is read from the photo as it is; tone and
+    colour from the photo with its tone replaced by the *drive* tone, ``curve.drive`` of the
+    target tone (:mod:`.tone`), so that the layers reproduce the photo's tone. Without a
+    curve the drive is the target tone itself.
+    """
+
+    def __init__(self, rgb: np.ndarray, style: PhotoStyle, side: int = WORKING_SIDE,
+                 curve: ToneCurve | None = None):
         rgb = checked_photo(rgb)
         self.style = style
+        self.curve = curve
         self.size = working_size(rgb.shape[1], rgb.shape[0], side)
         self.rgb = np.maximum(analysis.resize_map(rgb, self.size), 0.0)
 
@@ -141,8 +152,15 @@ class PhotoAnalysis:
         """(edge-tangent angle, coherence) at working resolution."""
         return analysis.orientation_field(
             self.luminance, sigma=self.style.structure_sigma,
-            smoothing=self.style.structure_smoothing, max_side=None,
+            smoothing=self.style.structure_smoothing, flow=self.style.structure_flow,
+            flat_level=self.style.structure_flat, flat_angle=self.style.flat_angle,
+            max_side=None,
         )
+
+    @cached_property
+    def light(self) -> np.ndarray:
+        """CIE lightness L*/100 of the photo as it is (what the line drawing reads)."""
+        return analysis.lightness(self.luminance)
 
     @cached_property
     def detail(self) -> np.ndarray:
@@ -159,20 +177,40 @@ class PhotoAnalysis:
         return analysis.saliency_density(self.rgb, max_side=None)
 
     @cached_property
-    def tone(self) -> np.ndarray:
-        """CIE lightness L*/100 with the style's ``levels`` and ``sharpen``, in [0, 1]."""
-        light = analysis.lightness(self.luminance)
-        style = self.style
-        if style.levels > 0:
-            low, high = np.percentile(light, [1.0, 99.0])
-            if high - low > 1e-3:  # a flat photo stays as it is rather than becoming noise
-                stretched = np.clip((light - low) / (high - low), 0.0, 1.0)
-                light = light + style.levels * (stretched - light)
-        if style.sharpen > 0:
-            light = light + style.sharpen * (light - blur(light, style.sharpen_radius))
-        return np.clip(light, 0.0, 1.0).astype(np.float32)
+    def target(self) -> np.ndarray:
+        """The tone the picture should have (:func:`target_tone`), in [0, 1]."""
+        return target_tone(self.rgb, self.style)
 
-    def density_source(self, name: str) -> np.ndarray:
+    @cached_property
+    def drive(self) -> np.ndarray:
+        """The tone the layers are driven with to reproduce :attr:`target`."""
+        return self.curve.drive(self.target) if self.curve is not None else self.target
+
+    @cached_property
+    def color_rgb(self) -> np.ndarray:
+        """The working image with the drive tone: the colours spots and canvas take."""
+        return tone.with_tone(self.rgb, self.drive)
+
+    @cached_property
+    def tone(self) -> np.ndarray:
+        """CIE lightness L*/100 of the drive tone, in [0, 1]: what ``darkness`` and
+        ``lightness`` read."""
+        return analysis.lightness(srgb_decode(self.drive))
+
+    @cached_property
+    def contours(self) -> np.ndarray:
+        """Ink coverage of the photo's line drawing (:func:`.lines.line_coverage`) with the
+        style's ``lines`` settings, or the defaults."""
+        settings = self.style.lines.settings if self.style.lines is not None else LineSettings()
+        tangent, coherence = self.orientation
+        return line_coverage(self.light, tangent, coherence, settings)
+
+    def density_source(self, name: str, pixels_per_cell: float = 1.0) -> np.ndarray:
+        if name == "contours":
+            # Lines are a pixel or two wide; spread over half a cell, every impulse whose
+            # stroke would touch one sees it. Coverage 1/4 after the spread counts as full.
+            near = blur(self.contours, 0.5 * pixels_per_cell)
+            return np.clip(4.0 * near, 0.0, 1.0).astype(np.float32)
         if name == "darkness":
             return 1.0 - self.tone
         if name == "lightness":
@@ -180,6 +218,17 @@ class PhotoAnalysis:
         if name == "saliency":
             return self.saliency
         return self.detail
+
+
+def target_tone(rgb: np.ndarray, style: PhotoStyle, pixel_scale: float = 1.0) -> np.ndarray:
+    """The photo's tone (:func:`.tone.tone_of`) with the style's ``levels`` (contrast about
+    the mean, :func:`.tone.contrast`) and ``sharpen`` (unsharp masking of ``sharpen_radius``
+    working pixels, times ``pixel_scale`` output pixels per working pixel), in [0, 1]."""
+    target = tone.contrast(tone.tone_of(rgb), style.levels)
+    if style.sharpen > 0:
+        target = target + style.sharpen * (
+            target - blur(target, style.sharpen_radius * pixel_scale))
+    return np.clip(target, 0.0, 1.0).astype(np.float32)
 
 
 def layer_controls(
@@ -206,9 +255,14 @@ def layer_controls(
                 raise StylizeError("photo: the residual density source needs the canvas")
             source = analysis.resize_map(residual, photo.size)
         else:
-            source = photo.density_source(layer.density)
+            source = photo.density_source(layer.density, photo.size[1] / noise.frequency)
         source = source ** np.float32(layer.density_gamma)
         maps.density = low + (high - low) * source
+        if maps.scale is not None:
+            # Strokes shrunk by s cover s² of the area: as many more of them keep the
+            # coverage, and so the tone, of the flat areas the tone curve was measured on.
+            maps.density = np.minimum(maps.density * (layer.scale_range[1] / maps.scale) ** 2,
+                                      1.0)
     if layer.randomness == "coherence":
         clean, isotropic = layer.randomness_range
         maps.randomness = clean + (isotropic - clean) * (1.0 - photo.orientation[1])
@@ -229,7 +283,7 @@ def _spot_colors(photo: PhotoAnalysis, layer: LayerStyle, seed: int,
     Each impulse reads one texel, so an independent factor per texel is a random colour per
     spot: exp(b N + t N_c), b shared by the channels (brightness), t per channel (tint).
     """
-    colors = saturate(blur(photo.rgb, layer.color_blur * pixels_per_cell), layer.saturation)
+    colors = saturate(blur(photo.color_rgb, layer.color_blur * pixels_per_cell), layer.saturation)
     if layer.color_variation > 0 or layer.tint_variation > 0:
         rng = np.random.default_rng(seed)
         height, width = colors.shape[:2]

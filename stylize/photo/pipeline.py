@@ -1,11 +1,8 @@
-"""Stylize a photograph with a photo preset (paper Fig. 9): control maps from the photo, one
-filtered noise render per layer, composited on a canvas.
-
-Noise space: the output (W, H) covers uv = (0, 0, W/H, 1), so grid cells are square and a
-preset's ``frequency`` is grid cells per image *height*; strokes keep their size relative to
-the picture whatever its resolution. Every layer is rendered at the output resolution with
-the analytic filter, so strokes that come out smaller than a pixel (a high frequency on a
-small output) turn into their mean colour instead of aliasing.
+"""Stylize a photograph with a photo preset: the preset's layer stack
+(:mod:`stylize.photo.layers`) driven through its measured tone response
+(:mod:`stylize.photo.calibration`), then ink where the strokes cannot reach the photo's
+darkest tones (:func:`stylize.photo.compose.ink_fill`) and the preset's line drawing
+(:mod:`stylize.photo.lines`) over everything.
 """
 
 from __future__ import annotations
@@ -17,10 +14,11 @@ import numpy as np
 from ..errors import StylizeError
 from ..model import Preset
 from ..renderer import Renderer
-from . import analysis
-from .compose import base_canvas, composite_layer, residual
-from .maps import PhotoAnalysis, check_mapping, checked_photo, layer_controls
-from .style import photo_style, photo_uv
+from .calibration import tone_curve
+from .compose import ink_fill, ink_lines
+from .layers import output_photo, render_layers
+from .maps import PhotoAnalysis, check_mapping, checked_photo
+from .style import photo_style
 
 
 def stylize_photo(
@@ -56,23 +54,12 @@ def stylize_photo(
     width, height = (int(v) for v in size) if size else (rgb.shape[1], rgb.shape[0])
     if width < 1 or height < 1:
         raise StylizeError(f"size: {width}x{height} has no pixels")
-    same = (width, height) == (rgb.shape[1], rgb.shape[0])
-    photo = rgb if same else analysis.resize_map(rgb, (width, height))
-    work = PhotoAnalysis(rgb, style)
-    uv = photo_uv(width, height)
-    canvas = base_canvas(photo, style, height / style.noise[0].frequency)
-    layers = len(style.layers)
-    for index, (layer, noise) in enumerate(zip(style.layers, style.noise, strict=True)):
-        missed = (residual(photo, canvas, height / noise.frequency)
-                  if layer.density == "residual" else None)
-        maps = layer_controls(work, layer, noise, index, control, mapping, missed)
-
-        def report(done: int, total: int, index: int = index) -> None:
-            if progress is not None:
-                progress(index * total + done, layers * total)
-
-        result = renderer.render_texture(noise, size=(width, height), uv=uv,
-                                         filter=noise.filter or "analytic", controls=maps,
-                                         progress=report)
-        canvas = composite_layer(canvas, result, noise.background, layer, noise.frequency)
+    curve = tone_curve(renderer, style, height) if style.tone == "calibrated" else None
+    work = PhotoAnalysis(rgb, style, curve=curve)
+    photo, target = output_photo(rgb, work, (width, height))
+    canvas = render_layers(renderer, work, photo, control, mapping, progress)
+    if style.fill > 0 and curve is not None:
+        canvas = ink_fill(canvas, photo, target, style, curve.darkest, height)
+    if style.lines is not None and style.lines.strength > 0:
+        canvas = ink_lines(canvas, work.contours, style.lines)
     return canvas

@@ -13,12 +13,34 @@ or ``kernel``, the other keys override layer keys)::
       "layers": [{"noise": {"rotation": 1.5708}, "density_gamma": 3.0}]
     }
 
-Tone keys (they shape the lightness L* that ``darkness`` and ``lightness`` read):
-``levels`` (0..1) stretches L* from its 1st to its 99th percentile onto 0..1 by that much
-(each photo then uses the whole range of ink), ``sharpen`` adds that many times the local
-contrast ``L* - blur(L*)`` (unsharp masking, the usual preparation for halftoning) with a
-blur of ``sharpen_radius`` working pixels. ``structure_sigma`` and ``structure_smoothing``
-are the analysis scales of :func:`stylize.photo.analysis.orientation_field`.
+Tone keys (:mod:`stylize.photo.tone`): ``tone`` is ``"calibrated"`` (default: the layers are
+driven through the preset's measured tone response, so the picture keeps the photo's tone)
+or ``"none"`` (the photo's tone drives the layers as it is). ``levels`` (0..1) raises the
+contrast about the mean tone, by that fraction of the stretch that takes the 1st or 99th
+percentile to black or white (the mean tone stays), ``sharpen`` adds that many times the
+local contrast ``t - blur(t)`` (unsharp masking, the usual preparation for halftoning) with
+a blur of ``sharpen_radius`` working pixels. ``fill`` (0..1, default 1) is how much ink
+fills the gaps between strokes where the photo is darker than the densest strokes reach
+(solid blacks); the ink is the first layer's colour, or the photo's where it takes the
+photo's.
+
+``structure_sigma`` and ``structure_smoothing`` are the analysis scales of
+:func:`stylize.photo.analysis.orientation_field`, and ``structure_flow`` its ``flow``: the
+fraction of the photo's strongest structure (its 99th percentile of coherent gradient
+energy) below which an area counts as flat and takes the direction of the structure around
+it, smoothly filled in, instead of its own noise. ``structure_flat`` (0..1, default 0) goes
+further: where the coherent energy is below that fraction of the 99th percentile, strokes
+turn toward ``flat_angle`` (radians from the x axis toward the bottom, default π/4, plus
+each layer's own rotation; all of the way where there is no structure at all), as an
+engraver lays even parallel lines over a sky.
+
+``lines``: a flow-guided contour drawing inked over the layers (:mod:`stylize.photo.lines`:
+a difference of Gaussians across the edge tangent flow, smoothed along it, soft-thresholded),
+so that thin, important structures (spectacles, spokes, vessels) survive whatever the strokes
+do; ``true`` for the defaults or an object of ``width``, ``length``, ``threshold``,
+``softness``, ``noise``, ``texture``, ``texture_radius`` (working pixels and lightness units,
+see :class:`stylize.photo.lines.LineSettings`), ``color`` (linear RGB) and ``strength``
+(0..1).
 
 Layer keys (all optional):
 
@@ -27,6 +49,9 @@ Layer keys (all optional):
 * ``scale``: ``"detail"`` (``scale_range[0]`` where the photo has detail, ``scale_range[1]``
   where it is flat) or ``"none"``;
 * ``density``: ``"darkness"`` (1 - L*), ``"lightness"`` (L*), ``"saliency"``, ``"detail"``,
+  ``"contours"`` (near the lines of the photo's line drawing, the ``lines`` settings or their
+  defaults, spread over half a grid cell: a finer layer there lays small strokes or tiles in
+  rows along the contours),
   ``"residual"`` (how far the canvas so far is from the photo: later layers paint where the
   earlier ones missed, as Hertzmann's 1998 painterly rendering does) or ``"none"``; the map
   is ``low + (high - low) s^density_gamma`` with ``density_range``;
@@ -51,13 +76,17 @@ from dataclasses import dataclass, field, replace
 
 from ..errors import PresetError
 from ..model import Preset, preset_from_dict, ranged_number, ranged_vector
+from .lines import RANGES as LINE_RANGES
+from .lines import LineSettings
 
 ROTATION_SOURCES = ("structure", "none")
 SCALE_SOURCES = ("detail", "none")
-DENSITY_SOURCES = ("darkness", "lightness", "saliency", "detail", "residual", "none")
+DENSITY_SOURCES = ("darkness", "lightness", "saliency", "detail", "contours", "residual",
+                   "none")
 RANDOMNESS_SOURCES = ("coherence", "none")
 COLOR_SOURCES = ("photo", "preset")
 COMPOSITES = ("over", "multiply")
+TONE_MODES = ("calibrated", "none")
 MAX_LAYERS = 4
 
 
@@ -84,6 +113,16 @@ class LayerStyle:
 
 
 @dataclass(frozen=True)
+class LineStyle:
+    """The ``lines`` object: a flow-guided contour drawing (:mod:`stylize.photo.lines`) inked
+    over the layers in ``color`` with coverage ``strength`` times the line coverage."""
+
+    settings: LineSettings = LineSettings()
+    color: tuple[float, float, float] = (0.002, 0.002, 0.003)
+    strength: float = 1.0
+
+
+@dataclass(frozen=True)
 class PhotoStyle:
     """A validated ``"photo"`` section; ``layers[i]`` pairs with ``noise[i]``."""
 
@@ -92,9 +131,15 @@ class PhotoStyle:
     base_blur: float = 0.5
     structure_sigma: float = 2.0
     structure_smoothing: float = 16.0
+    structure_flow: float = 0.002
+    structure_flat: float = 0.0
+    flat_angle: float = 0.7854
+    tone: str = "calibrated"
+    fill: float = 1.0
     levels: float = 0.0
     sharpen: float = 0.0
     sharpen_radius: float = 4.0
+    lines: LineStyle | None = None
     layers: tuple[LayerStyle, ...] = (LayerStyle(),)
     noise: tuple[Preset, ...] = field(default_factory=tuple)
 
@@ -114,13 +159,15 @@ _RANGES = {
 }
 _GLOBAL_NUMBERS = {
     "base_photo": (0.0, 1.0), "base_blur": (0.0, 16.0), "structure_sigma": (0.0, 32.0),
-    "structure_smoothing": (0.0, 256.0), "levels": (0.0, 1.0), "sharpen": (0.0, 8.0),
-    "sharpen_radius": (0.5, 64.0),
+    "structure_smoothing": (0.0, 256.0), "structure_flow": (0.0, 1.0),
+    "structure_flat": (0.0, 1.0), "flat_angle": (-3.1416, 3.1416), "levels": (0.0, 1.0),
+    "sharpen": (0.0, 8.0),
+    "sharpen_radius": (0.5, 64.0), "fill": (0.0, 1.0),
 }
 _LAYER_KEYS = set(_CHOICES) | set(_NUMBERS) | set(_RANGES)
 # "source" is what `stylize photo` records in its outputs' metadata (input, control image,
 # mapping); it describes a render and is ignored when the preset is read back.
-_GLOBAL_KEYS = set(_GLOBAL_NUMBERS) | {"paper", "layers", "source"}
+_GLOBAL_KEYS = set(_GLOBAL_NUMBERS) | {"paper", "layers", "source", "tone", "lines"}
 
 
 def _layer(data: dict, where: str, inherited: LayerStyle) -> LayerStyle:
@@ -160,6 +207,27 @@ def _layer_noise(preset: Preset, overrides, where: str) -> Preset:
         raise PresetError(f"{where}.{exc}") from None
 
 
+def _lines(data) -> LineStyle | None:
+    """``photo.lines``: false or absent for none, true for the defaults, or an object."""
+    if data is False or data is None:
+        return None
+    if data is True:
+        return LineStyle()
+    if not isinstance(data, dict):
+        raise PresetError("photo.lines: expected true, false or an object of line keys")
+    unknown = set(data) - set(LINE_RANGES) - {"color", "strength"}
+    if unknown:
+        raise PresetError(f"photo.lines.{sorted(unknown)[0]}: unknown key")
+    settings = {key: ranged_number(data[key], f"photo.lines.{key}", *LINE_RANGES[key])
+                for key in LINE_RANGES if key in data}
+    values = {}
+    if "color" in data:
+        values["color"] = ranged_vector(data["color"], "photo.lines.color", 3, 0.0, 10.0)
+    if "strength" in data:
+        values["strength"] = ranged_number(data["strength"], "photo.lines.strength", 0.0, 1.0)
+    return LineStyle(settings=LineSettings(**settings), **values)
+
+
 def photo_style(preset: Preset) -> PhotoStyle:
     """Validate ``preset.extra["photo"]`` (an empty section when absent) into a PhotoStyle."""
     data = preset.extra.get("photo", {})
@@ -172,9 +240,15 @@ def photo_style(preset: Preset) -> PhotoStyle:
     if "paper" in data:
         paper = data["paper"]
         values["paper"] = ranged_vector(paper, "photo.paper", 3, 0.0, 10.0)
+    if "tone" in data:
+        if data["tone"] not in TONE_MODES:
+            raise PresetError(f"photo.tone: {json.dumps(data['tone'])} is not one of "
+                              f"{', '.join(TONE_MODES)}")
+        values["tone"] = data["tone"]
     for key, limits in _GLOBAL_NUMBERS.items():
         if key in data:
             values[key] = ranged_number(data[key], f"photo.{key}", *limits)
+    values["lines"] = _lines(data.get("lines"))
     first = _layer(data, "photo", LayerStyle())
     layers = [first]
     noise = [preset]
