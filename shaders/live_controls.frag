@@ -28,9 +28,23 @@ uniform float u_tint_variation;   // std of ln factor per channel
 uniform float u_detail_reference; // RMS lightness gradient per control texel read as detail 1
 uniform float u_jitter;
 uniform uint u_seed;
+// The preset's calibrated drive (stylize.photo.tone.ToneCurve.drive) at display tones k/16,
+// k = 0..16: the tone the layers are driven with to reproduce tone t. u_calibrated == 0
+// leaves the frame's tone as it is.
+#define LIVE_DRIVE_STEPS 16
+uniform int u_calibrated;
+uniform float u_drive[LIVE_DRIVE_STEPS + 1];
 
 layout(location = 0) out vec4 out_params; // rotation (rad), scale, density, randomness
 layout(location = 1) out vec4 out_color;  // spot colour (linear rgb), jitter
+
+// The drive tone for display tone t in [0, 1], piecewise linear in the table.
+float live_drive(float t)
+{
+    float x = clamp(t, 0.0, 1.0) * float(LIVE_DRIVE_STEPS);
+    int i = min(int(x), LIVE_DRIVE_STEPS - 1);
+    return mix(u_drive[i], u_drive[i + 1], x - float(i));
+}
 
 void main()
 {
@@ -39,6 +53,16 @@ void main()
     vec4 color = texelFetch(t_color, here, 0);
     vec4 shape = texelFetch(t_shape, here, 0);
     float detail = clamp(sqrt(max(tensor.x + tensor.y, 0.0)) / u_detail_reference, 0.0, 1.0);
+    // Tone and colour the layers read: the frame's, or with its tone replaced by the drive
+    // tone at constant chromaticity (stylize.photo.tone.with_tone).
+    float light = color.a;
+    vec3 rgb = color.rgb;
+    if (u_calibrated != 0) {
+        float y = photo_luminance(color.rgb);
+        float drive_y = photo_srgb_decode(vec3(live_drive(photo_srgb_encode(vec3(y)).x))).x;
+        light = photo_lightness(drive_y);
+        rgb = y < 1e-4 ? vec3(drive_y) : min(color.rgb * (drive_y / y), vec3(1.0));
+    }
 
     float rotation = 0.0;
     if (u_rotation_source == 1) {
@@ -57,8 +81,8 @@ void main()
     }
     float density = 1.0;
     if (u_density_source != 0) {
-        float source = u_density_source == 1 ? 1.0 - color.a
-                     : u_density_source == 2 ? color.a : detail;
+        float source = u_density_source == 1 ? 1.0 - light
+                     : u_density_source == 2 ? light : detail;
         density = mix(u_density_range.x, u_density_range.y, pow(source, u_density_gamma));
     }
     float randomness = 0.0;
@@ -68,8 +92,8 @@ void main()
     }
     vec3 spot = vec3(1.0);
     if (u_color_source == 1) {
-        float y = photo_luminance(color.rgb);
-        spot = max(vec3(y) + u_saturation * (color.rgb - vec3(y)), vec3(0.0));
+        float y = photo_luminance(rgb);
+        spot = max(vec3(y) + u_saturation * (rgb - vec3(y)), vec3(0.0));
         // One independent factor per texel is one per spot: each impulse reads one texel.
         vec3 deviates = photo_normal3(uvec3(uvec2(here), u_seed));
         spot *= exp(u_color_variation * deviates.x + u_tint_variation

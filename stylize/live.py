@@ -19,7 +19,10 @@ the GPU counterpart of :func:`stylize.photo.maps.layer_controls`) and the filter
 laid on the canvas (``live_post.frag``, compositing as :mod:`stylize.photo.compose`). Every texture
 and framebuffer is made once, in the constructor, and released by :meth:`release`.
 
-Differences from photographs: luminance drives density, image structure or (where the surface
+Tone is calibrated as for photographs (the layers are driven through the preset's measured
+tone response, :mod:`stylize.photo.tone`; the curve is measured once, when the processor is
+made), but there is no ink fill and no line layer. Other differences from photographs:
+luminance drives density, image structure or (where the surface
 is seen at a slant) screen-space normals drive rotation, depth drives scale when a depth
 texture is given (near = large strokes); the orientation is smoothed by a plain Gaussian (no
 edge-aware smoothing, no fill of flat areas), ``levels`` and ``sharpen`` are not applied,
@@ -32,6 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import moderngl
+import numpy as np
 
 from .control_maps import (
     FLAG_COLOR,
@@ -44,7 +48,8 @@ from .errors import StylizeError
 from .kernel_pack import KernelPack, pack_kernel
 from .limits import MAX_SIDE
 from .model import Preset
-from .photo.style import LayerStyle, photo_style
+from .photo.calibration import tone_curve
+from .photo.style import LayerStyle, PhotoStyle, photo_style
 from .renderer import Renderer, noise_defines
 from .resources import set_uniforms
 
@@ -62,6 +67,17 @@ _DENSITY = {"none": 0, "darkness": 1, "lightness": 2, "detail": 3, "residual": 3
 _RANDOMNESS = {"none": 0, "coherence": 1}
 _COLOR = {"preset": 0, "photo": 1}
 _SCALE_FROM_DEPTH = 2
+DRIVE_STEPS = 16
+"""live_controls.frag's LIVE_DRIVE_STEPS: the drive table holds tones k/16, k = 0..16."""
+
+
+def drive_table(renderer: Renderer, style: PhotoStyle, height: int) -> np.ndarray | None:
+    """The calibrated drive tone at display tones k/16 (the photo pipeline's tone curve for
+    frames ``height`` pixels tall), or None when the style's tone is not calibrated."""
+    if style.tone != "calibrated":
+        return None
+    curve = tone_curve(renderer, style, height)
+    return curve.drive(np.linspace(0.0, 1.0, DRIVE_STEPS + 1)).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -140,6 +156,7 @@ class FramePostProcessor:
             "u_depth_range": tuple(depth_range) if depth_range else (0.0, 0.0),
         }
         self._srgb_output = int(srgb_output)
+        self._drive = drive_table(renderer, self.style, height)
         self.control_size = (max(1, round(width * control_scale)),
                              max(1, round(height * control_scale)))
         self._control_scale = control_scale
@@ -314,7 +331,10 @@ class FramePostProcessor:
             "u_tint_variation": style.tint_variation,
             "u_detail_reference": DETAIL_REFERENCE, "u_jitter": layer.noise.jitter,
             "u_seed": (layer.noise.seed + index) & 0xFFFFFFFF,
+            "u_calibrated": int(self._drive is not None),
         })
+        if self._drive is not None:
+            self._controls["u_drive"].write(self._drive.tobytes())
         self._draw(self._controls, self._controls_fbo)
 
     def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool) -> None:

@@ -260,3 +260,27 @@ def test_live_demo_runs_frames_and_prints_their_times(tmp_path):
     scene, stylized = saved[:, :96], saved[:, 96:]
     assert np.percentile(stylized, 90) > 0.7 and np.percentile(stylized, 5) < 0.1
     assert np.abs(stylized - scene).mean() > 0.05
+
+
+@pytest.mark.parametrize("name", ["stipple", "sketch", "pointillism"])
+def test_live_frames_reproduce_the_tone_of_a_wedge(renderer, gl_context, name):
+    # Live frames are driven through the same measured tone response as photographs: on a
+    # step wedge and a ramp the blurred tone stays within the photos' bound (15 grey levels,
+    # tests/test_photo_tone.py); uncalibrated, these presets are off by 12 to 29.
+    from .test_photo_tone import TONE_BOUND, grey8, wedge_and_ramp
+
+    photo = wedge_and_ramp()
+    height, width = photo.shape[:2]
+    frame = upload(gl_context, photo)
+    try:
+        errors = {}
+        for tone in ("calibrated", "none"):
+            preset = load_preset(name, [f'photo.tone="{tone}"'])
+            with FramePostProcessor(renderer, preset, (width, height)) as post:
+                post.process(frame)
+                out = read(post.output_texture)
+            errors[tone] = np.abs(grey8(out) - grey8(photo))[12:-12, 12:-12].mean()
+    finally:
+        frame.release()
+    assert errors["calibrated"] <= TONE_BOUND
+    assert errors["calibrated"] < errors["none"]
