@@ -93,12 +93,12 @@ def ink_fill(canvas: np.ndarray, photo: np.ndarray, target: np.ndarray, style: P
     than the strokes reach (:func:`stylize.photo.tone.fill_weight`), times ``style.fill``.
 
     The ink is the first layer's colour, or, where that layer takes the photo's colours, the
-    (drive-toned) photo blurred over half a grid cell: the gaps take the colour of the strokes
-    around them. The canvas' tone is judged over a grid cell, the scale at which strokes and
-    gaps merge into a tone."""
+    (drive-toned) photo itself at each pixel: not blurred, so that beside a highlight the
+    dark gaps do not take its colour (a halo). The canvas' tone is judged over a grid cell,
+    the scale at which strokes and gaps merge into a tone."""
     pixels_per_cell = height / style.noise[0].frequency
     if style.layers[0].color == "photo":
-        ink = blur(photo, 0.5 * pixels_per_cell)
+        ink = photo
         ink_tone = tone_of(ink)
     else:
         color = np.asarray(style.noise[0].color, dtype=np.float32)
