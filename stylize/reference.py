@@ -339,3 +339,36 @@ def impulses(preset: Preset, first: tuple[int, int], last: tuple[int, int]
         kept.append(r0[:, 2] < preset.density if rank is None
                     else k + rank < preset.density * n)
     return (np.stack(positions, 1).reshape(-1, 2), np.stack(kept, 1).reshape(-1))
+
+
+def spots(preset: Preset, first: tuple[int, int], last: tuple[int, int]
+          ) -> dict[str, np.ndarray]:
+    """The kept impulses of the cells ``first`` … ``last`` (inclusive) with no control maps,
+    by the formulas of ``_accumulate``: ``position`` (M, 2), ``weight`` w, ``angle`` φ and
+    ``scale`` s (M,), each spot being ``w k(R(-φ)(p - position)/s)``."""
+    pack = pack_kernel(preset, dtype=np.float64)
+    ys, xs = np.mgrid[first[1]:last[1] + 1, first[0]:last[0] + 1]
+    cell = np.stack([xs.ravel(), ys.ravel()], -1).astype(np.int64)
+    bits = cell & 0xFFFFFFFF
+    cx, cy = bits[:, 0].astype(np.uint32), bits[:, 1].astype(np.uint32)
+    odd = ((cell[:, 0] + cell[:, 1]) & 1) != 0
+    n = preset.impulses_per_cell
+    rank = cell_ranks(cx, cy, pack.seed_base) if preset.thinning == "even" else None
+    out: dict[str, list[np.ndarray]] = {"position": [], "weight": [], "angle": [], "scale": []}
+    for k in range(n):
+        z0 = np.full(cx.shape, (pack.seed_base + 2 * k) & 0xFFFFFFFF, dtype=np.uint32)
+        r0 = np.stack([hash_unit(h) for h in pcg3d(cx, cy, z0)], -1)
+        keep = r0[:, 2] < preset.density if rank is None else k + rank < preset.density * n
+        z1 = np.full(cx.shape, (pack.seed_base + 2 * k + 1) & 0xFFFFFFFF, dtype=np.uint32)
+        r1 = np.stack([hash_unit(h) for h in pcg3d(cx, cy, z1)], -1)
+        phi = np.full(len(cell), preset.rotation)
+        if preset.rotation_mode == "mirror":
+            phi = np.where(odd, -phi, phi)
+        phi = phi + preset.rotation_randomness * math.pi * (2 * r1[:, 1] - 1)
+        out["position"].append((cell + 0.5 + preset.jitter * (r0[:, :2] - 0.5))[keep])
+        out["weight"].append((preset.weights[0] + (preset.weights[1] - preset.weights[0])
+                              * r1[:, 0])[keep])
+        out["angle"].append(phi[keep])
+        out["scale"].append((preset.scale * np.exp2(preset.scale_randomness
+                                                    * (2 * r1[:, 2] - 1)))[keep])
+    return {key: np.concatenate(value) for key, value in out.items()}

@@ -24,10 +24,16 @@ import math
 import numpy as np
 import pytest
 
-from stylize import preset_from_dict
+from stylize import load_preset, preset_from_dict
 from stylize.gaussmath import covariance
 from stylize.mesh.moments import (
     filtered_slope_covariance,
+    kernel_pair_constants,
+    kernel_slope_covariance,
+    kernel_slope_energy,
+    noise_slope_covariance,
+    slope_cross_energy,
+    slope_cross_moment,
     slope_energy,
     slope_second_moment,
     stationary_slope_variance_unit,
@@ -138,3 +144,163 @@ def test_stationary_slope_variance_matches_simulation():
     predicted = preset.impulses_per_cell * preset.density * stationary_slope_variance_unit(preset)
     error = 4.0 * per_axis.std() / math.sqrt(len(per_axis)) + 0.03 * predicted
     assert abs(per_axis.mean() - predicted) < error
+
+
+def _random_covariance(rng, low=0.03, high=0.2):
+    return covariance(rng.uniform(0, math.pi), rng.uniform(low, high), rng.uniform(low, high))
+
+
+def _pair_quadrature(spots, footprint, x):
+    """(E_P[∇g_a∇g_bᵀ] for every pair, E_P[∇g_a] for each) by the trapezoid rule, as
+    :func:`_quadrature_moments`, the grid fine enough for the sharpest product g_a g_b."""
+    lower = np.linalg.cholesky(footprint)
+    precision = max(np.linalg.eigvalsh(np.eye(2) + lower.T @ (
+        np.linalg.inv(a[2]) + np.linalg.inv(b[2])) @ lower).max() for a in spots for b in spots)
+    step = min(1.0 / math.sqrt(precision) / 4.0, 0.02)
+    n = int(math.ceil(16.0 / step)) + 1
+    assert n <= 2401, "case too sharp for the test grid"
+    z = np.linspace(-8.0, 8.0, n)
+    h = z[1] - z[0]
+    zz = np.stack(np.meshgrid(z, z, indexing="ij"), -1)
+    weight = np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * h * h
+    y = x + zz @ lower.T
+    gradients = [_gradient(y, amplitude, mean, cov) for amplitude, mean, cov in spots]
+    second = [[np.einsum("ij,ija,ijb->ab", weight, ga, gb) for gb in gradients]
+              for ga in gradients]
+    first = [np.einsum("ij,ija->a", weight, g) for g in gradients]
+    return second, first
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_cross_moments_of_overlapping_gaussians_match_quadrature(seed):
+    # Three Gaussians of random covariances, means, signed amplitudes and a random footprint,
+    # overlapping (means within one standard deviation of each other): every pair's
+    # E_P[∇g_a∇g_bᵀ], and the whole kernel's hidden covariance.
+    rng = np.random.default_rng(seed)
+    spots = [(rng.uniform(-1.5, 1.5), rng.uniform(-0.1, 0.1, 2), _random_covariance(rng))
+             for _ in range(3)]
+    footprint = _random_covariance(rng, 0.02, 0.12)
+    x = rng.uniform(-0.15, 0.15, 2)
+    second, first = _pair_quadrature(spots, footprint, x)
+    scale = max(np.abs(m).max() for row in second for m in row)
+    for i, a in enumerate(spots):
+        for j, b in enumerate(spots):
+            closed = slope_cross_moment(x, *a, *b, footprint)
+            np.testing.assert_allclose(closed, second[i][j], rtol=1e-9, atol=1e-9 * scale)
+    total_first = sum(first)
+    expected = sum(m for row in second for m in row) - np.outer(total_first, total_first)
+    hidden = kernel_slope_covariance(x, spots, footprint)
+    np.testing.assert_allclose(hidden, expected, rtol=1e-9, atol=1e-9 * scale)
+    assert np.linalg.eigvalsh(hidden).min() >= -1e-12 * scale
+
+
+def test_cross_moment_of_a_gaussian_with_itself_is_its_second_moment():
+    cov, mean, amplitude, footprint, x = CASES[0]
+    np.testing.assert_allclose(
+        slope_cross_moment(x, amplitude, mean, cov, amplitude, mean, cov, footprint),
+        slope_second_moment(x, amplitude, mean, cov, footprint), rtol=1e-12)
+    np.testing.assert_allclose(slope_cross_energy(amplitude, mean, cov, amplitude, mean, cov),
+                               slope_energy(amplitude, cov), rtol=1e-12)
+
+
+def test_kernel_slope_energy_of_a_ring_matches_quadrature():
+    # Bubbles' ring: a difference of two concentric Gaussians and a small off-centre highlight.
+    # The cross terms cancel most of the per-Gaussian energies (2.2 against 15.8 per axis),
+    # which is why they may not be dropped.
+    preset = load_preset("bubbles")
+    gaussians = [(g.amplitude, np.asarray(g.offset), g.covariance()) for g in preset.kernel]
+    step = min(math.sqrt(0.5 * np.linalg.eigvalsh(c).min()) for _, _, c in gaussians) / 4.0
+    half = 8.0 * max(math.sqrt(np.linalg.eigvalsh(c).max()) for _, _, c in gaussians) + 0.2
+    n = int(math.ceil(2 * half / step)) + 1
+    t = np.linspace(-half, half, n)
+    h = t[1] - t[0]
+    grid = np.stack(np.meshgrid(t, t, indexing="ij"), -1)
+    gradient = sum(_gradient(grid, a, m, c) for a, m, c in gaussians)
+    energy = np.einsum("ija,ijb->ab", gradient, gradient) * h * h
+    closed = kernel_slope_energy(preset.kernel)
+    np.testing.assert_allclose(closed, energy, rtol=1e-9, atol=1e-9 * np.abs(energy).max())
+    apart = sum(slope_energy(a, c) for a, _, c in gaussians)
+    assert np.trace(closed) < 0.2 * np.trace(apart)
+
+
+def test_stationary_slope_variance_of_a_ring_matches_simulation():
+    # The same check as above for a signed two-Gaussian kernel: the cross terms inside one
+    # spot are part of the stationary variance.
+    preset = preset_from_dict({
+        "frequency": 1, "impulses_per_cell": 3, "density": 1.0, "jitter": 1.0,
+        "weights": [0.5, 1.5], "seed": 7, "rotation_randomness": 1.0,
+        "kernel": [{"amplitude": 2.2, "offset": [0, 0], "scale": [0.07, 0.07], "angle": 0},
+                   {"amplitude": -2.2, "offset": [0, 0], "scale": [0.05, 0.05], "angle": 0}],
+    })
+    rng = np.random.default_rng(2)
+    cells = np.stack(np.meshgrid(np.arange(200), np.arange(200)), -1).reshape(-1, 2)
+    points = 2.0 * cells + rng.random(cells.shape)
+    slope = evaluate(preset, points)["slope"]
+    per_axis = 0.5 * np.sum(slope * slope, axis=1)
+    predicted = preset.impulses_per_cell * preset.density * stationary_slope_variance_unit(preset)
+    error = 4.0 * per_axis.std() / math.sqrt(len(per_axis)) + 0.03 * predicted
+    assert abs(per_axis.mean() - predicted) < error
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_noise_slope_covariance_with_overlapping_spots_matches_quadrature(seed):
+    # Spots overlapping on purpose (three per cell, reaching 0.5 cell), rotated and scaled at
+    # random, two Gaussians each, a footprint of random shape a few spots wide: the exact
+    # form, with the cross terms between spots, against the trapezoid rule over the float64
+    # reference's point-sampled slopes in the footprint's whitened coordinates (step a quarter
+    # of the narrowest spot's std there, ±7: the grid's own error is far below the e⁻¹⁰ the
+    # 4.5σ reach leaves out, hence rtol 10⁻³). The per-spot sum is at least 5 times farther off.
+    preset = preset_from_dict({
+        "frequency": 1, "impulses_per_cell": 3, "density": 1.0, "jitter": 1.0,
+        "weights": [0.5, 1.5], "seed": 11 + seed, "rotation_randomness": 1.0,
+        "scale_randomness": 0.3,
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.1, 0.05], "angle": 0.2},
+                   {"amplitude": -0.4, "offset": [0.04, 0], "scale": [0.04, 0.04], "angle": 0}],
+    })
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(3, 5, 2)
+    footprint = _random_covariance(rng, 0.1, 0.25)
+    lower = np.linalg.cholesky(footprint)
+    narrowest = 0.04 * 2.0 ** -0.3 / math.sqrt(np.linalg.eigvalsh(footprint).max())
+    step = narrowest / 4.0
+    z = np.arange(-7.0, 7.0 + step / 2, step)
+    zz = np.stack(np.meshgrid(z, z, indexing="ij"), -1).reshape(-1, 2)
+    weight = np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * step * step
+    slope = evaluate(preset, x + zz @ lower.T, culling=False)["slope"]
+    mean = weight @ slope
+    expected = np.einsum("i,ia,ib->ab", weight, slope, slope) - np.outer(mean, mean)
+    scale = np.abs(expected).max()
+    exact = noise_slope_covariance(preset, x, footprint)
+    np.testing.assert_allclose(exact, expected, rtol=1e-3, atol=1e-3 * scale)
+    per_spot = noise_slope_covariance(preset, x, footprint, between_spots=False)
+    assert np.abs(exact - expected).max() < 0.2 * np.abs(per_spot - expected).max()
+
+
+def test_pair_constants_are_the_product_of_two_gaussians():
+    # What lcsn_spot.glsl reads per pair: g_a g_b = λ_a λ_b c exp(-½ (y - μ_ab)ᵀ S⁻¹ (y - μ_ab))
+    # at random points, against the two Gaussians multiplied; the pairs with the far
+    # highlight (means over 4.5 standard deviations of Σ_a + Σ_b apart) are marked 0.
+    preset = preset_from_dict({
+        "frequency": 1, "impulses_per_cell": 1, "density": 1.0, "jitter": 1.0,
+        "weights": [1, 1], "seed": 1,
+        "kernel": [{"amplitude": 1.3, "offset": [0.02, 0], "scale": [0.1, 0.05], "angle": 0.4},
+                   {"amplitude": -0.7, "offset": [0.05, 0.03], "scale": [0.04, 0.07],
+                    "angle": 1.1},
+                   {"amplitude": 0.5, "offset": [-0.4, 0], "scale": [0.03, 0.03], "angle": 0}],
+    })
+    size = 16
+    product, mean = kernel_pair_constants(preset, size)
+    gaussians = [(g.amplitude, np.asarray(g.offset), g.covariance()) for g in preset.kernel]
+    y = np.random.default_rng(3).uniform(-0.2, 0.2, (200, 2))
+
+    def value(amplitude, mu, cov):
+        e = y - mu
+        return amplitude * np.exp(-0.5 * np.einsum("ni,ij,nj->n", e, np.linalg.inv(cov), e))
+
+    (la, ma, ca), (lb, mb, cb), _ = gaussians
+    s = product[1]
+    cov = np.array([[s[0], s[1]], [s[1], s[2]]])
+    expected = value(la, ma, ca) * value(lb, mb, cb)
+    np.testing.assert_allclose(value(la * lb * s[3], mean[1, :2], cov), expected, rtol=1e-10)
+    assert product[2, 3] == 0.0 and product[size + 2, 3] == 0.0
+    assert np.count_nonzero(product[:, 3]) == 1

@@ -83,6 +83,21 @@ def test_slope_variance_brings_grazing_lit_closer(grazing):
     assert modes["analytic"]["albedo_rmse"] == modes["analytic_mean_slopes"]["albedo_rmse"]
 
 
+def test_slope_variance_of_a_signed_kernel_beats_mean_slopes(meshes):
+    """Bubbles' rings, differences of two Gaussians, at their own bump (0.01): the cross terms
+    between a kernel's Gaussians cancel most of their separate slope variances. Without them
+    the widened lobe dimmed the distant glint below mean-slope and even point-sampled shading
+    (320×200: lit RMSE 0.165 against 0.060 and 0.153; with them 0.028). 64 samples per pixel
+    keep it short: the reference's noise (~0.005) stays well inside the 0.8 margin."""
+    preset = load_preset("bubbles", ["filter_reach=4"])
+    scene = load_scene("plane", "grazing")
+    shading = Shading(bump=0.01, uv_scale=4.0)
+    modes = compare(meshes, scene, preset, SIZE, 64, shading).metrics["modes"]
+    lit = {mode: entry["lit_rmse"] for mode, entry in modes.items()}
+    assert lit["analytic"] < 0.8 * lit["analytic_mean_slopes"], lit
+    assert lit["analytic"] < 0.8 * lit["none"], lit
+
+
 def test_no_dark_horizon_band(meshes, grazing):
     """Far-field handling on a mesh (paper Fig. 3): the rows nearest the horizon are the
     analytic mean, not darker. Checked with the engine's default filter_reach (1.5), where the
@@ -198,15 +213,28 @@ def test_renders_at_two_sizes_line_up(meshes):
     assert np.abs(blocks[full] - small.uv[full]).max() < 1e-5
 
 
-def test_hidden_slope_covariance_matches_the_reference_on_isolated_spots(meshes):
+ISOLATED_KERNELS = {
+    "ellipse": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.07], "angle": 0.3}],
+    # A ring, as in Bubbles: two concentric Gaussians of opposite signs and an off-centre
+    # highlight. The cross terms between one spot's Gaussians cancel most of their separate
+    # slope variances; dropping them overstated this spot's hidden variance several times.
+    "ring": [{"amplitude": 2.0, "offset": [0, 0], "scale": [0.12, 0.12], "angle": 0},
+             {"amplitude": -2.0, "offset": [0, 0], "scale": [0.085, 0.085], "angle": 0},
+             {"amplitude": 0.5, "offset": [-0.06, -0.06], "scale": [0.02, 0.02], "angle": 0}],
+}
+
+
+@pytest.mark.parametrize("kernel", ISOLATED_KERNELS)
+def test_hidden_slope_covariance_matches_the_reference_on_isolated_spots(meshes, kernel):
     """The LCSN_MOMENTS closed form on the GPU against the sample covariance of the
-    supersampled reference's point-sampled slopes. Spots here never overlap, where the
-    per-Gaussian sum is exact: a per-pixel sample covariance from 128 samples has ~12% relative
-    error, averaged over ~2000 pixels ~0.3%; 5% leaves room for the linearised footprint."""
+    supersampled reference's point-sampled slopes. Spots here never overlap, where the sum
+    over spots of each spot's covariance (its Gaussians' cross terms included) is exact: a
+    per-pixel sample covariance from 128 samples has ~12% relative error, averaged over ~2000
+    pixels ~0.3%; 5% leaves room for the linearised footprint."""
     sparse = preset_from_dict({
         "frequency": 6, "impulses_per_cell": 1, "density": 1.0, "jitter": 0.4,
         "weights": [1, 1], "seed": 3, "bump": 0.004, "color": [0.8, 0.6, 0.3],
-        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.07], "angle": 0.3}],
+        "kernel": ISOLATED_KERNELS[kernel],
     })
     scene = load_scene("plane", "grazing")
     spp = 128

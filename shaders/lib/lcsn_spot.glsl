@@ -15,13 +15,17 @@
 #include "lib/lcsn_impulses.glsl"
 
 #if LCSN_MOMENTS
-// Cov_P[∇g] = E_P[∇g∇gᵀ] - ∇(g⊛k_P)∇(g⊛k_P)ᵀ for one Gaussian (λ, Σ) at offset e from its
-// mean, footprint Σ_P: the slope variance filtering hides. stylize/mesh/moments.py derives
-// E_P[∇g∇gᵀ] = ¼λ²√(|S|/|W|) exp(-½eᵀW⁻¹e)(S⁻¹Σ_P W⁻¹ + W⁻¹eeᵀW⁻¹), S = Σ/2, W = S + Σ_P,
-// and tests/test_mesh_moments.py checks it by quadrature. `mean_gradient` is the filtered
-// gradient already computed. Float32: the rank-one parts cancel to ~1e-7 of g²|Σ⁻¹e|².
-vec3 lcsn_slope_covariance(vec2 e, float amplitude, vec3 cov, vec3 inverse_cov,
-                           float sqrt_det_cov, vec3 footprint, vec2 mean_gradient)
+// Per pair a < b of the kernel's Gaussians, at a·LCSN_MAX_GAUSSIANS + b: (S, c), (μ_ab, 0, 0).
+uniform vec4 u_pair_product[LCSN_MAX_GAUSSIANS * LCSN_MAX_GAUSSIANS];
+uniform vec4 u_pair_mean[LCSN_MAX_GAUSSIANS * LCSN_MAX_GAUSSIANS];
+
+// E_P[∇g∇gᵀ] for one Gaussian (λ, Σ) at offset e from its mean, footprint Σ_P.
+// stylize/mesh/moments.py derives E_P[∇g∇gᵀ] = ¼λ²√(|S|/|W|) exp(-½eᵀW⁻¹e)(S⁻¹Σ_P W⁻¹ +
+// W⁻¹eeᵀW⁻¹), S = Σ/2, W = S + Σ_P, and tests/test_mesh_moments.py checks it by quadrature.
+// The spot's filtered gradient is subtracted once, from the sum over its Gaussians and their
+// cross terms (lcsn_add_spot). Float32: the rank-one parts cancel to ~1e-7 of g²|Σ⁻¹e|².
+vec3 lcsn_slope_second_moment(vec2 e, float amplitude, vec3 cov, vec3 inverse_cov,
+                              float sqrt_det_cov, vec3 footprint)
 {
     vec3 widened = 0.5 * cov + footprint;
     float det = gauss_det(widened);
@@ -35,10 +39,47 @@ vec3 lcsn_slope_covariance(vec2 e, float amplitude, vec3 cov, vec3 inverse_cov,
                   * mat2(footprint.x, footprint.y, footprint.y, footprint.z)
                   * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
                          widened_inverse.z);
-    vec3 second = scale * (vec3(hidden[0][0], 0.5 * (hidden[0][1] + hidden[1][0]), hidden[1][1])
-                           + vec3(we.x * we.x, we.x * we.y, we.y * we.y));
-    return second - vec3(mean_gradient.x * mean_gradient.x, mean_gradient.x * mean_gradient.y,
-                         mean_gradient.y * mean_gradient.y);
+    return scale * (vec3(hidden[0][0], 0.5 * (hidden[0][1] + hidden[1][0]), hidden[1][1])
+                    + vec3(we.x * we.x, we.x * we.y, we.y * we.y));
+}
+
+// E_P[∇g_a∇g_bᵀ + ∇g_b∇g_aᵀ] for Gaussians a < b of the kernel at kernel-frame point q,
+// footprint Σ_P (kernel frame): moments.slope_cross_moment, checked by quadrature there.
+// g_a g_b = λ_aλ_b c exp(-½(y - μ_ab)ᵀS⁻¹(y - μ_ab)) with S⁻¹ = A + B (A = Σ_a⁻¹, B = Σ_b⁻¹),
+// μ_ab = S(Aμ_a + Bμ_b), c = exp(-½δᵀ(Σ_a + Σ_b)⁻¹δ), δ = μ_a - μ_b (per kernel, uploaded by
+// stylize/mesh/shading.py from moments.kernel_pair_constants); with W = S + Σ_P and
+// d = q - μ_ab the footprint's posterior has covariance C = S W⁻¹ Σ_P and mean
+// m = μ_ab + S W⁻¹ d, and E_P[∇g_a∇g_bᵀ] = λ_aλ_b c √(|S|/|W|) exp(-½dᵀW⁻¹d)
+// A(C + (m - μ_a)(m - μ_b)ᵀ)B. Without these a ring (a difference of Gaussians) hides
+// several times the slope variance it has.
+vec3 lcsn_slope_cross_moment(vec2 q, int a, int b, vec3 footprint)
+{
+    int pair = a * LCSN_MAX_GAUSSIANS + b;
+    vec4 product = u_pair_product[pair];
+    if (product.w == 0.0) {
+        return vec3(0.0); // the two Gaussians do not overlap
+    }
+    vec2 product_mean = u_pair_mean[pair].xy;
+    vec3 inverse_a = u_gauss_inv[a].xyz;
+    vec3 inverse_b = u_gauss_inv[b].xyz;
+    vec3 widened = product.xyz + footprint;
+    float det = gauss_det(widened);
+    vec3 widened_inverse = vec3(widened.z, -widened.y, widened.x) / det;
+    vec2 d = q - product_mean;
+    float scale = u_gauss_mean_amp[a].z * u_gauss_mean_amp[b].z * product.w
+                  * sqrt(gauss_det(product.xyz) / det)
+                  * gauss_falloff(gauss_quadratic(widened_inverse, d));
+    mat2 gain = mat2(product.x, product.y, product.y, product.z)
+                * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
+                       widened_inverse.z);
+    mat2 posterior = gain * mat2(footprint.x, footprint.y, footprint.y, footprint.z);
+    vec2 m = product_mean + gain * d;
+    mat2 ma = mat2(inverse_a.x, inverse_a.y, inverse_a.y, inverse_a.z);
+    mat2 mb = mat2(inverse_b.x, inverse_b.y, inverse_b.y, inverse_b.z);
+    mat2 inner = ma * (0.5 * (posterior + transpose(posterior))) * mb
+                 + outerProduct(ma * (m - u_gauss_mean_amp[a].xy),
+                                mb * (m - u_gauss_mean_amp[b].xy));
+    return scale * vec3(2.0 * inner[0][0], inner[0][1] + inner[1][0], 2.0 * inner[1][1]);
 }
 #endif
 
@@ -66,7 +107,8 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
     vec3 spot_albedo = vec3(0.0);
     vec2 spot_gradient = vec2(0.0);
 #if LCSN_MOMENTS
-    vec3 spot_covariance = vec3(0.0);
+    vec3 spot_second = vec3(0.0);
+    uint reached = 0u; // the Gaussians evaluated: the pairs whose cross terms can matter
 #endif
     for (int loop_j = 0; loop_j < u_gaussian_count; ++loop_j) {
         // Masking the index hides the arrays' length from Mesa's loop analysis, which
@@ -105,9 +147,10 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
         vec2 gradient = -g * gauss_apply(inverse, e);
 #endif
 #if LCSN_MOMENTS
-        spot_covariance += lcsn_slope_covariance(
+        spot_second += lcsn_slope_second_moment(
             e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
-            footprint_q, gradient);
+            footprint_q);
+        reached |= 1u << uint(j);
 #endif
 #else
         vec3 inverse = u_gauss_inv[j].xyz;
@@ -130,6 +173,24 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
                                    cs.y * spot_gradient.x + cs.x * spot_gradient.y);
 #endif
 #if LCSN_MOMENTS
+    // The cross terms of every pair of this spot's Gaussians that both reach p (a Gaussian
+    // culled above contributes under e^-10 of its peak to any product with it), then the
+    // spot's own filtered gradient: Cov_q = Σ_jk E_P[∇g_j∇g_kᵀ] - ∇k̄ ∇k̄ᵀ.
+    uint pending = reached;
+    while (pending != 0u) {
+        int a = findLSB(pending);
+        pending &= pending - 1u;
+        uint others = pending;
+        while (others != 0u) {
+            int b = findLSB(others);
+            others &= others - 1u;
+            spot_second += lcsn_slope_cross_moment(q, a, b, footprint_q);
+        }
+    }
+    vec3 spot_covariance = spot_second
+                           - vec3(spot_gradient.x * spot_gradient.x,
+                                  spot_gradient.x * spot_gradient.y,
+                                  spot_gradient.y * spot_gradient.y);
     // Spots assumed not to overlap: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i².
     near.slope_covariance += (w * w * inv_s * inv_s) * gauss_rotate(spot_covariance, cs);
 #endif

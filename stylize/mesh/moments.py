@@ -22,11 +22,14 @@ With Σ_P = 0 it is ``∇g ∇gᵀ`` again. The covariance lost by filtering is 
 ``∇(g ⊛ k_P) ∇(g ⊛ k_P)ᵀ`` (docs/MATH.md, "Slope moments"). ``S⁻¹ - W⁻¹ = S⁻¹ Σ_P W⁻¹``
 is computed in that product form, which does not cancel when Σ_P is small.
 
-For a whole noise the per-impulse covariances add when the spots do not overlap (impulse
-weights and positions are fixed inside one pixel); the cross terms between overlapping
-Gaussians are dropped: the paper's reason for calling moments unsuited to on-the-fly
-evaluation is exactly their number. Far from the camera the stationary value
-``ρ E[w²] Σ_j ∫ ∇g_j ∇g_jᵀ`` (Campbell's theorem, same approximation) takes over.
+A spot's slope is the sum over its kernel's Gaussians, so its covariance needs the cross
+terms ``E_P[∇g_a ∇g_bᵀ]`` of every pair (:func:`slope_cross_moment`): for a signed kernel
+(Bubbles' ring, a difference of Gaussians) they cancel most of the per-Gaussian terms. For a
+whole noise the per-spot covariances add when the spots do not overlap (impulse weights and
+positions are fixed inside one pixel); the cross terms between overlapping *spots* are
+dropped: the paper's reason for calling moments unsuited to on-the-fly evaluation is exactly
+their number. Far from the camera the stationary value ``ρ E[w²] ∫ ∇k ∇kᵀ`` (Campbell's
+theorem, same approximation; :func:`kernel_slope_energy`) takes over.
 """
 
 from __future__ import annotations
@@ -41,8 +44,12 @@ from ..model import Preset
 
 __all__ = [
     "slope_second_moment",
+    "slope_cross_moment",
     "filtered_slope_covariance",
+    "kernel_slope_covariance",
     "slope_energy",
+    "slope_cross_energy",
+    "kernel_slope_energy",
     "stationary_slope_variance_unit",
 ]
 
@@ -96,12 +103,224 @@ def slope_energy(amplitude: float, cov: ArrayLike) -> NDArray[np.float64]:
 def stationary_slope_variance_unit(preset: Preset) -> float:
     """Per-axis slope variance of the noise per unit impulse intensity, isotropic average.
 
-    ``E[w²] Σ_j ½ tr ∫ ∇g_j ∇g_jᵀ``: times the intensity ρ = K·d it is the variance of each
-    noise-space slope component far away (rotations averaged to an isotropic covariance, cross
-    terms between Gaussians dropped, as in the shader). ``lcsn.glsl``'s ``u_slope_moment_unit``.
+    ``E[w²] ½ tr ∫ ∇k ∇kᵀ`` with ``k = Σ_j g_j`` the whole kernel: times the intensity
+    ρ = K·d it is the variance of each noise-space slope component far away (rotations averaged
+    to an isotropic covariance, cross terms between *spots* dropped, as in the shader).
+    ``lcsn.glsl``'s ``u_slope_moment_unit``. The cross terms between one kernel's Gaussians
+    are kept (:func:`kernel_slope_energy`): a difference of Gaussians has a tenth of the slope
+    energy its two Gaussians have apart.
     """
     low, high = preset.weights
     mean_square_weight = (low * low + low * high + high * high) / 3.0
-    total = sum(0.5 * float(np.trace(slope_energy(g.amplitude, g.covariance())))
-                for g in preset.kernel)
-    return mean_square_weight * total
+    return mean_square_weight * 0.5 * float(np.trace(kernel_slope_energy(preset.kernel)))
+
+
+def _pair_product(mean_a, cov_a, mean_b, cov_b):
+    """``g_a g_b / (λ_a λ_b) = c exp(-½ (y - μ_ab)ᵀ S⁻¹ (y - μ_ab))``: (c, μ_ab, S, A, B).
+
+    ``A = Σ_a⁻¹``, ``B = Σ_b⁻¹``; completing the square gives the precision ``S⁻¹ = A + B``,
+    ``μ_ab = S (A μ_a + B μ_b)`` and ``c = exp(-½ δᵀ (Σ_a + Σ_b)⁻¹ δ)``, ``δ = μ_a - μ_b``.
+    """
+    a = _inv(_as_cov(cov_a, "cov_a"))
+    b = _inv(_as_cov(cov_b, "cov_b"))
+    mean_a = np.asarray(mean_a, dtype=np.float64)
+    mean_b = np.asarray(mean_b, dtype=np.float64)
+    product_cov = _inv(a + b)
+    product_mean = product_cov @ (a @ mean_a + b @ mean_b)
+    delta = mean_a - mean_b
+    c = math.exp(-0.5 * float(delta @ _inv(_as_cov(cov_a) + _as_cov(cov_b)) @ delta))
+    return c, product_mean, product_cov, a, b, mean_a, mean_b
+
+
+def slope_cross_moment(
+    x: ArrayLike,
+    amplitude_a: float, mean_a: ArrayLike, cov_a: ArrayLike,
+    amplitude_b: float, mean_b: ArrayLike, cov_b: ArrayLike,
+    footprint_cov: ArrayLike,
+) -> NDArray[np.float64]:
+    """``E_P[∇g_a ∇g_bᵀ](x)`` for two Gaussians, shape (..., 2, 2), points ``x`` (..., 2).
+
+    ``∇g_a ∇g_bᵀ = g_a g_b A (y - μ_a)(y - μ_b)ᵀ B`` and ``g_a g_b`` is one Gaussian
+    (:func:`_pair_product`), so the footprint mean is that of :func:`slope_second_moment`
+    with ``S`` the product's covariance: with ``W = S + Σ_P``, ``d = x - μ_ab``, the posterior
+    of ``y`` has covariance ``C = S W⁻¹ Σ_P`` and mean ``m = μ_ab + S W⁻¹ d``, and
+
+        E_P[∇g_a ∇g_bᵀ] = λ_a λ_b c √(|S|/|W|) exp(-½ dᵀ W⁻¹ d) A (C + (m - μ_a)(m - μ_b)ᵀ) B
+
+    With ``a = b`` it is :func:`slope_second_moment`. A spot's hidden covariance needs these
+    cross terms between its own Gaussians: for a difference of Gaussians (a ring) they cancel
+    most of the per-Gaussian terms.
+    """
+    c, product_mean, product_cov, a, b, mean_a, mean_b = _pair_product(
+        mean_a, cov_a, mean_b, cov_b)
+    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    widened = product_cov + footprint
+    w_inv = _inv(widened)
+    d = _offset(x, product_mean)
+    quad = np.sum(d * (d @ w_inv), axis=-1)
+    gain = product_cov @ w_inv  # S W⁻¹
+    posterior_cov = gain @ footprint  # S - S W⁻¹ S, in the form that does not cancel
+    posterior_cov = 0.5 * (posterior_cov + posterior_cov.T)
+    m = product_mean + d @ gain.T
+    ea = (m - mean_a) @ a  # A (m - μ_a), A symmetric
+    eb = (m - mean_b) @ b
+    scale = (float(amplitude_a) * float(amplitude_b) * c
+             * math.sqrt(_det(product_cov) / _det(widened)))
+    inner = a @ posterior_cov @ b + ea[..., :, None] * eb[..., None, :]
+    return (scale * np.exp(-0.5 * quad))[..., None, None] * inner
+
+
+def slope_cross_energy(
+    amplitude_a: float, mean_a: ArrayLike, cov_a: ArrayLike,
+    amplitude_b: float, mean_b: ArrayLike, cov_b: ArrayLike,
+) -> NDArray[np.float64]:
+    """``∫ ∇g_a ∇g_bᵀ dx`` over the plane, (2, 2).
+
+    ``λ_a λ_b c 2π √|S| A (S + (μ_ab - μ_a)(μ_ab - μ_b)ᵀ) B`` (notation of
+    :func:`slope_cross_moment`): the Gaussian ``g_a g_b`` integrated with the polynomial's
+    mean and covariance. With ``a = b`` it is :func:`slope_energy`.
+    """
+    c, product_mean, product_cov, a, b, mean_a, mean_b = _pair_product(
+        mean_a, cov_a, mean_b, cov_b)
+    ea = a @ (product_mean - mean_a)
+    eb = b @ (product_mean - mean_b)
+    weight = float(amplitude_a) * float(amplitude_b) * c * 2.0 * math.pi * math.sqrt(
+        _det(product_cov))
+    return weight * (a @ product_cov @ b + np.outer(ea, eb))
+
+
+def _gaussians(kernel) -> list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]:
+    """``(λ, μ, Σ)`` of each Gaussian of a preset's kernel, or of such triples."""
+    out = []
+    for g in kernel:
+        if isinstance(g, tuple):
+            amplitude, mean, cov = g
+        else:
+            amplitude, mean, cov = g.amplitude, g.offset, g.covariance()
+        out.append((float(amplitude), np.asarray(mean, np.float64), _as_cov(cov)))
+    return out
+
+
+def kernel_slope_covariance(
+    x: ArrayLike, kernel, footprint_cov: ArrayLike
+) -> NDArray[np.float64]:
+    """``Cov_P[∇k](x)`` of a whole kernel ``k = Σ_j g_j``, cross terms included, (..., 2, 2).
+
+    ``Σ_j Σ_k E_P[∇g_j ∇g_kᵀ] - ∇(k ⊛ k_P) ∇(k ⊛ k_P)ᵀ``. ``kernel`` is a preset's kernel
+    or a list of ``(λ, μ, Σ)``.
+    """
+    gaussians = _gaussians(kernel)
+    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    second = 0.0
+    gradient = 0.0
+    for j, (la, ma, ca) in enumerate(gaussians):
+        gradient = gradient + filtered_gaussian_gradient(x, la, ma, ca, footprint)
+        second = second + slope_second_moment(x, la, ma, ca, footprint)
+        for lb, mb, cb in gaussians[j + 1:]:
+            cross = slope_cross_moment(x, la, ma, ca, lb, mb, cb, footprint)
+            second = second + cross + np.swapaxes(cross, -1, -2)
+    return second - gradient[..., :, None] * gradient[..., None, :]
+
+
+def kernel_slope_energy(kernel) -> NDArray[np.float64]:
+    """``∫ ∇k ∇kᵀ dx`` of a whole kernel, cross terms between its Gaussians included, (2, 2)."""
+    gaussians = _gaussians(kernel)
+    total = np.zeros((2, 2))
+    for j, (la, ma, ca) in enumerate(gaussians):
+        total += slope_energy(la, ca)
+        for lb, mb, cb in gaussians[j + 1:]:
+            cross = slope_cross_energy(la, ma, ca, lb, mb, cb)
+            total += cross + cross.T
+    return total
+
+
+def spot_gaussians(preset: Preset, spots: dict[str, np.ndarray]) -> list[list[tuple]]:
+    """Each spot's Gaussians in noise space, ``[(w λ_j, x_i + s R μ_j, s² R Σ_j Rᵀ), …]`` per
+    spot, for :func:`stylize.reference.spots`' output (docs/MATH.md, "The kernel, rotated and
+    scaled per impulse")."""
+    out = []
+    for position, weight, angle, scale in zip(spots["position"], spots["weight"],
+                                              spots["angle"], spots["scale"], strict=True):
+        c, s = math.cos(angle), math.sin(angle)
+        rotation = np.array([[c, -s], [s, c]])
+        out.append([(weight * g.amplitude, position + scale * rotation @ np.asarray(g.offset),
+                     scale * scale * rotation @ g.covariance() @ rotation.T)
+                    for g in preset.kernel])
+    return out
+
+
+def noise_slope_covariance(
+    preset: Preset, x: ArrayLike, footprint_cov: ArrayLike, between_spots: bool = True
+) -> NDArray[np.float64]:
+    """The noise's slope covariance inside the footprint ``N(x, Σ_P)``, (2, 2), noise space.
+
+    ``between_spots`` True: exact, ``Cov_P[Σ_i ∇k_i]`` with the cross terms of every pair of
+    Gaussians of every pair of spots that reach ``x``; False: ``Σ_i Cov_P[∇k_i]``, each spot's
+    own cross terms only (what ``lcsn.glsl`` accumulates). Spots are those of the cells within
+    reach of ``x`` (no control maps); pairs of spots that do not overlap contribute under e⁻¹⁰
+    of their peak and are skipped.
+    """
+    from ..kernel_pack import pack_kernel
+    from ..model import REACH_SIGMAS
+    from ..reference import spots as reference_spots
+
+    x = np.asarray(x, dtype=np.float64)
+    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    kernel_reach = pack_kernel(preset, dtype=np.float64).kernel_reach
+    largest = preset.scale * 2.0 ** preset.scale_randomness
+    extent = largest * kernel_reach + REACH_SIGMAS * math.sqrt(np.linalg.eigvalsh(footprint)[-1])
+    first = (int(math.floor(x[0] - extent)) - 1, int(math.floor(x[1] - extent)) - 1)
+    last = (int(math.floor(x[0] + extent)) + 1, int(math.floor(x[1] + extent)) + 1)
+    found = reference_spots(preset, first, last)
+    reach = found["scale"] * kernel_reach
+    near = np.hypot(*(found["position"] - x).T) <= reach + extent - largest * kernel_reach
+    found = {key: value[near] for key, value in found.items()}
+    gaussians = spot_gaussians(preset, found)
+    positions, reach = found["position"], reach[near]
+    # Cov = Σ_ik E_P[∇k_i ∇k_kᵀ] - ḡ ḡᵀ, ḡ the filtered slope of the whole noise: the mean
+    # parts -ḡ_i ḡ_kᵀ of every pair stay, overlapping or not.
+    second = np.zeros((2, 2))
+    mean = np.zeros(2)
+    own = np.zeros((2, 2))
+    for i, spot in enumerate(gaussians):
+        gradient = sum(filtered_gaussian_gradient(x, *g, footprint) for g in spot)
+        covariance = kernel_slope_covariance(x, spot, footprint)
+        own += covariance
+        second += covariance + np.outer(gradient, gradient)
+        mean += gradient
+        if not between_spots:
+            continue
+        for k in range(i + 1, len(gaussians)):
+            if np.hypot(*(positions[i] - positions[k])) > reach[i] + reach[k]:
+                continue
+            cross = sum(slope_cross_moment(x, *a, *b, footprint)
+                        for a in spot for b in gaussians[k])
+            second += cross + cross.T
+    return second - np.outer(mean, mean) if between_spots else own
+
+
+def kernel_pair_constants(preset: Preset, size: int) -> tuple[NDArray[np.float64], ...]:
+    """Per pair a < b of the kernel's Gaussians, as ``lcsn_spot.glsl`` reads them at index
+    ``a·size + b`` (``size`` = LCSN_MAX_GAUSSIANS): ``(S xx, xy, yy, c)`` and ``(μ_ab, 0, 0)``,
+    both (size², 4), of :func:`_pair_product`, computed once in float64 rather than per
+    spot. ``c`` is 0 for pairs whose product peaks under e^(-½·4.5²) of ``λ_a λ_b`` (means
+    4.5 standard deviations of Σ_a + Σ_b apart), the reach the engine culls Gaussians at: the
+    shader skips them.
+    """
+    from ..kernel_pack import pack_kernel
+    from ..model import REACH_SIGMAS
+
+    pack = pack_kernel(preset, dtype=np.float64)
+    product = np.zeros((size * size, 4))
+    mean = np.zeros((size * size, 4))
+    for a in range(pack.count):
+        for b in range(a + 1, pack.count):
+            cov_a = np.array([[pack.cov[a, 0], pack.cov[a, 1]], [pack.cov[a, 1], pack.cov[a, 2]]])
+            cov_b = np.array([[pack.cov[b, 0], pack.cov[b, 1]], [pack.cov[b, 1], pack.cov[b, 2]]])
+            c, product_mean, product_cov, *_ = _pair_product(
+                pack.mean_amp[a, :2], cov_a, pack.mean_amp[b, :2], cov_b)
+            if c < math.exp(-0.5 * REACH_SIGMAS**2):
+                c = 0.0
+            product[a * size + b] = (product_cov[0, 0], product_cov[0, 1], product_cov[1, 1], c)
+            mean[a * size + b, :2] = product_mean
+    return product, mean
