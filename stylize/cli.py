@@ -2,6 +2,21 @@
 ``register(subparsers)``; this file finds them, parses, and maps errors to exit statuses:
 0 success, 1 partial failure (batch work), 2 bad input (one line on stderr).
 
+The process's edges are handled here too, each without a traceback:
+
+* SIGINT, SIGTERM and SIGHUP raise :class:`Stopped` in the main thread, so every ``finally``
+  of the run removes its hidden temporary file (and :func:`stylize.files.remove_temporaries`
+  whatever a signal caught between creating one and guarding it); the status is 128 + the
+  signal's number, as a shell reports a program the signal ended. A second signal during
+  that clean-up ends the process at once, the temporaries removed first.
+* Standard output that cannot be written (a full disk) is one error line and status 2.
+* A reader that closed the pipe (``stylize presets | head -1``) is no error: nothing is
+  printed, standard output is pointed at /dev/null so the interpreter's last flush cannot
+  fail again (the Python documentation's "Note on SIGPIPE"), and the status is 141, 128 +
+  SIGPIPE, what the shell reports for a C program ended by the closed pipe, rather than
+  that note's 1, which here means a batch with failures. SIGPIPE keeps Python's "ignore":
+  restoring its default would kill the process on any closed socket as well.
+
 Every command builds the whole parser, so a command module imports only argparse and light
 modules at its top, and the rest in ``run``. A sub-command whose options quote values that
 live in heavy modules (the mesh and benchmark defaults) passes
@@ -15,11 +30,18 @@ import argparse
 import importlib
 import importlib.machinery
 import os
+import signal
 import sys
+import threading
 
 from . import __version__, commands
 from .commands._common import cli_message
 from .errors import StylizeError
+from .files import remove_temporaries
+
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                     if hasattr(signal, name))
+BROKEN_PIPE_STATUS = 128 + getattr(signal, "SIGPIPE", 13)
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -76,20 +98,127 @@ def command_names() -> list[str]:
     return sorted(names)
 
 
+class Stopped(KeyboardInterrupt):
+    """A stop signal arrived: raised in the main thread wherever it was, like Ctrl-C's
+    KeyboardInterrupt (code that lets that through lets this through)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+    def __str__(self) -> str:
+        return "interrupted" if self.signum == signal.SIGINT else \
+            f"stopped by {signal.Signals(self.signum).name}"
+
+
+class StdoutError(StylizeError):
+    """Standard output refused a write (a full disk, an I/O error)."""
+
+
+class _StdoutClosed(Exception):
+    """Standard output is a pipe whose reader has gone: the run ends, and it is no error.
+    Its own class, so that a BrokenPipeError from anything else (a socket) stays a fault."""
+
+
+class _GuardedStdout:
+    """``sys.stdout`` during a run: a failed write becomes :class:`StdoutError`, which names
+    standard output, rather than an OSError from deep inside a command; a closed pipe
+    becomes :class:`_StdoutClosed`."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _guarded(self, call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise _StdoutClosed from None
+        except OSError as exc:
+            raise StdoutError(f"standard output: cannot write "
+                              f"({exc.strerror or exc})") from None
+
+    def write(self, text):
+        return self._guarded(self._stream.write, text)
+
+    def flush(self):
+        return self._guarded(self._stream.flush)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _silence(stream) -> None:
+    """Point ``stream``'s descriptor at /dev/null, so the interpreter's flush at exit finds
+    nowhere to fail (what it still buffers is dropped)."""
+    try:
+        descriptor = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (a test's capture): nothing flushes it at exit
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, descriptor)
+    os.close(null)
+
+
+def _catch_stop_signals() -> dict:
+    """Make :data:`STOP_SIGNALS` raise :class:`Stopped`; the handlers replaced, to restore.
+    Only the main thread may set handlers: called from another, nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    stopping = []
+
+    def stop(signum, frame):
+        if stopping:  # a second signal while the first one's clean-up runs: end now
+            remove_temporaries()
+            os._exit(128 + signum)
+        stopping.append(signum)
+        raise Stopped(signum)
+
+    return {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
+
+
 def main(argv: list[str] | None = None) -> int:
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)
+    handlers = _catch_stop_signals()
+    try:
+        return _main(argv)
+    except _StdoutClosed:
+        _silence(stdout)
+        return BROKEN_PIPE_STATUS
+    except StdoutError as exc:
+        print(f"stylize: error: {exc}", file=sys.stderr)
+        _silence(stdout)
+        return 2
+    except KeyboardInterrupt as exc:
+        remove_temporaries()
+        print(f"stylize: {exc if isinstance(exc, Stopped) else 'interrupted'}",
+              file=sys.stderr)
+        return 128 + getattr(exc, "signum", signal.SIGINT)
+    finally:
+        sys.stdout = stdout
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit:
+        sys.stdout.flush()  # --help and --version: a failed write is reported, not lost
+        raise
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
         return 2
     try:
-        return int(args.run(args) or 0)
+        status = int(args.run(args) or 0)
+        sys.stdout.flush()  # inside the guard: the write fails here, not at exit
+        return status
+    except StdoutError:
+        raise
     except StylizeError as exc:
         print(f"stylize: error: {cli_message(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("stylize: interrupted", file=sys.stderr)
-        return 130
 
 
 if __name__ == "__main__":

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
+from collections.abc import Callable
+
 import moderngl
 
 from .errors import GLUnavailableError
@@ -32,6 +35,26 @@ def create_context() -> moderngl.Context:
         ) from None
     ctx.gc_mode = "context_gc"
     return ctx
+
+
+def unlocked_finish(ctx: moderngl.Context) -> Callable[[], None]:
+    """A ``glFinish`` for ``ctx``'s thread that releases Python's GIL while it waits.
+
+    moderngl holds the GIL through every call, so a read-back waiting on a long draw (a
+    second or more per tile on a CPU renderer) stalls every other Python thread, an event
+    loop included. ctypes releases the GIL around foreign calls: waiting here first makes the
+    read-back that follows quick. Falls back to ``ctx.finish`` (GIL held) without libEGL.
+    """
+    try:
+        egl = ctypes.CDLL("libEGL.so.1")
+        egl.eglGetProcAddress.restype = ctypes.c_void_p
+        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+        address = egl.eglGetProcAddress(b"glFinish")
+    except (OSError, AttributeError):
+        address = None
+    if not address:
+        return ctx.finish
+    return ctypes.CFUNCTYPE(None)(address)
 
 
 def collect(ctx: moderngl.Context) -> int:

@@ -5,3 +5,6 @@ MAX_SIDE = 8192
 
 MAX_PIXELS = 8192 * 8192
 """Largest output area, in pixels (64 Mpx: 1.5 GiB of float32 channels)."""
+
+MAX_JSON_DEPTH = 64
+"""Deepest nesting of objects and lists in JSON a user gives (presets are 4 deep)."""

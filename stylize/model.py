@@ -151,12 +151,25 @@ class Preset:
         return np.array([g.color or self.color for g in self.kernel], dtype=np.float64)
 
 
+def shown(value) -> str:
+    """``value`` as an error message quotes it: JSON, cut to a line's worth; a whole number
+    too long for that is its size (printing it could pass the int/str conversion limit)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
+        return f"a number of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+    text = json.dumps(value)
+    return text if len(text) <= 60 else f"{text[:50]}... ({len(text)} characters)"
+
+
 def _number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise FieldError(where, f"expected a number, got {json.dumps(value)}")
-    if not math.isfinite(value):
+        raise FieldError(where, f"expected a number, got {shown(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # a whole number past float's range
+        raise FieldError(where, f"{shown(value)} is out of range") from None
+    if not math.isfinite(number):
         raise FieldError(where, "must be finite")
-    return float(value)
+    return number
 
 
 def ranged_number(value, where: str, low: float, high: float) -> float:
@@ -179,9 +192,9 @@ def _integer(value, where: str, low: int, high: int) -> int:
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
-            raise FieldError(where, f"expected a whole number, got {json.dumps(value)}")
+            raise FieldError(where, f"expected a whole number, got {shown(value)}")
     if not low <= value <= high:
-        raise FieldError(where, f"{value} is out of range (allowed {low} to {high})")
+        raise FieldError(where, f"{shown(value)} is out of range (allowed {low} to {high})")
     return value
 
 
@@ -212,7 +225,10 @@ def parse_size(value, where: str = "size") -> tuple[int, int]:
         text = value.lower().strip()
         parts = text.split("x") if "x" in text else [text, text]
         if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-            raise FieldError(where, f"expected N or WxH, got {value!r}")
+            raise FieldError(where, f"expected N or WxH, got {shown(value)}")
+        if any(len(p.strip()) > len(str(MAX_SIDE)) for p in parts):
+            raise FieldError(where, f"{shown(value)} is out of range (each side 1 to "
+                                    f"{MAX_SIDE})")
         size = (int(parts[0]), int(parts[1]))
     elif isinstance(value, int) and not isinstance(value, bool):
         size = (value, value)
@@ -220,10 +236,11 @@ def parse_size(value, where: str = "size") -> tuple[int, int]:
         size = (_integer(value[0], f"{where}.0", 1, MAX_SIDE),
                 _integer(value[1], f"{where}.1", 1, MAX_SIDE))
     else:
-        raise FieldError(where, f"expected N or WxH, got {json.dumps(value)}")
+        raise FieldError(where, f"expected N or WxH, got {shown(value)}")
     w, h = size
     if not (1 <= w <= MAX_SIDE and 1 <= h <= MAX_SIDE):
-        raise FieldError(where, f"{w}x{h} is out of range (each side 1 to {MAX_SIDE})")
+        label = f"{w}x{h}" if max(abs(w), abs(h)).bit_length() <= 128 else shown(max(w, h))
+        raise FieldError(where, f"{label} is out of range (each side 1 to {MAX_SIDE})")
     if w * h > MAX_PIXELS:
         raise FieldError(where, f"{w}x{h} is over the limit of {MAX_PIXELS} pixels")
     return size
@@ -235,7 +252,7 @@ def parse_uv(value, where: str = "uv") -> tuple[float, float, float, float]:
         try:
             value = [float(v) for v in value.split(",")]
         except ValueError:
-            raise FieldError(where, f"expected U0,V0,U1,V1, got {value!r}") from None
+            raise FieldError(where, f"expected U0,V0,U1,V1, got {shown(value)}") from None
     uv = ranged_vector(value, where, 4, -1e7, 1e7)
     if uv[0] == uv[2] or uv[1] == uv[3]:
         raise FieldError(where, f"the range is empty ({uv[0]:g},{uv[1]:g} to "
@@ -246,7 +263,7 @@ def parse_uv(value, where: str = "uv") -> tuple[float, float, float, float]:
 def choice(value, where: str, choices) -> str:
     """``value`` if it is one of ``choices``; the error names the field and lists them."""
     if value not in choices:
-        raise FieldError(where, f"{json.dumps(value)} is not one of {', '.join(choices)}")
+        raise FieldError(where, f"{shown(value)} is not one of {', '.join(choices)}")
     return value
 
 

@@ -11,7 +11,7 @@ or as a context manager::
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -107,6 +107,12 @@ def _padded(rows: np.ndarray, width: int) -> bytes:
     out = np.zeros((MAX_GAUSSIANS, width), dtype=np.float32)
     out[: rows.shape[0]] = rows.reshape(rows.shape[0], -1)
     return out.tobytes()
+
+
+def _read_tile(fbo: moderngl.Framebuffer, attachment: int, w: int, h: int) -> np.ndarray:
+    # A function, so the read-back bytes are freed as soon as the caller has copied them.
+    data = fbo.read(viewport=(0, 0, w, h), components=4, attachment=attachment, dtype="f4")
+    return np.frombuffer(data, np.float32).reshape(h, w, 4)
 
 
 class Renderer:
@@ -353,43 +359,86 @@ class Renderer:
         Pixel (c, r) is centred at u = U0 + (c+½)(U1-U0)/W, v = V0 + (r+½)(V1-V0)/H. Control
         maps, if any, cover the same window (row 0 at V0). ``slopes=False`` leaves dhdu and dhdv
         zero and skips their arithmetic.
+
+        Holds the whole image (56 bytes a pixel at its peak); :meth:`render_texture_bands`
+        gives the same pixels a band of rows at a time.
+        """
+        bands = self.render_texture_bands(
+            preset, size, uv, filter=filter, controls=controls,
+            parameterization=parameterization, culling=culling, count=count,
+            progress=progress, slopes=slopes, band_rows=size[1])
+        ((_, result),) = bands
+        return result
+
+    def render_texture_bands(
+        self,
+        preset: Preset,
+        size: tuple[int, int],
+        uv: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0),
+        *,
+        band_rows: int,
+        filter: str = "analytic",
+        controls: ControlMaps | None = None,
+        parameterization: str = "covariance",
+        culling: bool = True,
+        count: bool = False,
+        progress: Callable[[int, int], None] | None = None,
+        slopes: bool = True,
+    ) -> Iterator[tuple[int, TextureResult]]:
+        """The render of :meth:`render_texture`, ``band_rows`` rows at a time, top to bottom:
+        yields ``(y, band)`` with ``band`` the rows y to y + band_rows (fewer in the last).
+
+        Each pixel's value depends on its position alone, not on the band or tile it was
+        drawn in, so the bands stacked equal :meth:`render_texture` bit for bit, and only
+        one band is held at a time. The noise uniforms are bound once: draw nothing else on
+        this renderer until the iteration ends (or ``close()`` it to stop early).
         """
         width, height = size
+        if band_rows < 1:
+            raise ValueError(f"band_rows must be at least 1, not {band_rows}")
         program = self.program(
             "fullscreen.vert", "texture.frag",
             noise_defines(filter, parameterization, culling, count, slopes,
                           controls=controls is not None and bool(controls.present())),
         )
         vao = self.fullscreen(program)
-        out0 = np.empty((height, width, 4), dtype=np.float32)
-        out1 = np.empty((height, width, 4), dtype=np.float32)
-        tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
-        tile_w, tile_h = min(TILE, width), min(TILE, height)
+        bands = range(0, height, band_rows)
+        total = sum(len(range(0, min(band_rows, height - y0), TILE)) for y0 in bands) * len(
+            range(0, width, TILE))
+        tile_w, tile_h = min(TILE, width), min(TILE, band_rows, height)
+        done = 0
         with self.resources() as scope:
             self.bind_noise(program, preset, controls, control_transform(uv, preset.frequency),
                             scope=scope)
             bind_view(program, preset, size, uv)
             fbo = scope.framebuffer([scope.texture((tile_w, tile_h)) for _ in range(2)])
-            fbo.use()
-            for done, (x, y) in enumerate(tiles, start=1):
-                w, h = min(TILE, width - x), min(TILE, height - y)
-                fbo.viewport = (0, 0, w, h)
-                program["u_tile_origin"].value = (x, y)
-                vao.render(moderngl.TRIANGLES, vertices=3)
-                for index, out in enumerate((out0, out1)):
-                    data = fbo.read(viewport=(0, 0, w, h), components=4, attachment=index,
-                                    dtype="f4")
-                    out[y : y + h, x : x + w] = np.frombuffer(data, np.float32).reshape(h, w, 4)
-                if progress:
-                    progress(done, len(tiles))
-            self.check_error("render_texture")
-        return TextureResult(
-            albedo=np.ascontiguousarray(out0[..., :3]),
-            height=np.ascontiguousarray(out0[..., 3]),
-            dhdu=np.ascontiguousarray(out1[..., 0]),
-            dhdv=np.ascontiguousarray(out1[..., 1]),
-            evaluated=np.ascontiguousarray(out1[..., 2]) if count else None,
-        )
+            for y0 in bands:
+                rows = min(band_rows, height - y0)
+                out0 = np.empty((rows, width, 4), dtype=np.float32)
+                out1 = np.empty((rows, width, 4), dtype=np.float32)
+                fbo.use()
+                for y in range(0, rows, TILE):
+                    for x in range(0, width, TILE):
+                        w, h = min(TILE, width - x), min(TILE, rows - y)
+                        fbo.viewport = (0, 0, w, h)
+                        program["u_tile_origin"].value = (x, y0 + y)
+                        vao.render(moderngl.TRIANGLES, vertices=3)
+                        out0[y : y + h, x : x + w] = _read_tile(fbo, 0, w, h)
+                        out1[y : y + h, x : x + w] = _read_tile(fbo, 1, w, h)
+                        done += 1
+                        if progress:
+                            progress(done, total)
+                self.check_error("render_texture")
+                band = TextureResult(
+                    albedo=np.ascontiguousarray(out0[..., :3]),
+                    height=np.ascontiguousarray(out0[..., 3]),
+                    dhdu=np.ascontiguousarray(out1[..., 0]),
+                    dhdv=np.ascontiguousarray(out1[..., 1]),
+                    evaluated=np.ascontiguousarray(out1[..., 2]) if count else None,
+                )
+                del out0, out1  # while the caller has the band, only its copies are held
+                yield y0, band
+                del band
 
     def render_texture_reference(
         self,

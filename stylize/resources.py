@@ -110,6 +110,18 @@ class GpuResources:
         """Whether ``obj`` is one of this set's live objects."""
         return any(o is obj for o in self._objects)
 
+    def nbytes(self) -> int:
+        """About how much memory the set's textures, renderbuffers and buffers hold (mip
+        chains not counted): what a cache of such sets weighs against its budget."""
+        total = 0
+        for obj in self._objects:
+            if isinstance(obj, moderngl.Buffer):
+                total += obj.size
+            elif isinstance(obj, moderngl.Texture | moderngl.Renderbuffer):
+                item = int(str(getattr(obj, "dtype", "f4"))[1:] or 4)
+                total += obj.width * obj.height * obj.components * item
+        return total
+
     # -- release ----------------------------------------------------------------------------
     def release_object(self, obj) -> None:
         """Release one object this set made (a framebuffer unbound first)."""

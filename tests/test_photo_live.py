@@ -83,10 +83,17 @@ GL_KINDS = (moderngl.Texture, moderngl.Framebuffer, moderngl.Renderbuffer, moder
             moderngl.Scope, moderngl.Buffer, moderngl.VertexArray)
 
 
+def _is_live_gl_object(o) -> bool:
+    try:
+        return isinstance(o, GL_KINDS) and type(getattr(o, "mglo", None)).__name__ != (
+            "InvalidObject")
+    except ReferenceError:  # a weakref.proxy whose object is gone (other libraries make them)
+        return False
+
+
 def live_gl_objects() -> int:
     """moderngl objects alive and not released, in the whole process."""
-    return sum(1 for o in gc.get_objects() if isinstance(o, GL_KINDS)
-               and type(getattr(o, "mglo", None)).__name__ != "InvalidObject")
+    return sum(1 for o in gc.get_objects() if _is_live_gl_object(o))
 
 
 @pytest.fixture

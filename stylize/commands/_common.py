@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import FieldError, OverrideError, StylizeError
+from ..files import FileUse, check_file_uses
 
 if TYPE_CHECKING:
     from ..model import Preset
@@ -19,6 +22,30 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
                         metavar="KEY=VALUE",
                         help="override a preset value; dotted keys (kernel.0.angle=0.5), "
                              "JSON values; repeatable")
+
+
+def add_overwrite_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--overwrite", action="store_true",
+                        help="let an output replace a file this run reads (an input, a "
+                             "control image, a preset file) once that file has been read; "
+                             "one still to be read is never replaced. Without it such a run "
+                             "is refused; other existing files are replaced as always")
+
+
+def preset_read(spec: str | None, role: str = "the preset file") -> list[FileUse]:
+    """The preset file ``spec`` names, as a file this run reads (none for a bundled name)."""
+    from ..presets import bundled_preset_names
+
+    if not spec or spec in bundled_preset_names() or not os.path.isfile(spec):
+        return []
+    return [FileUse(Path(spec), role)]
+
+
+def check_writes(args: argparse.Namespace, reads: list[FileUse],
+                 writes: list[FileUse]) -> None:
+    """Refuse before any work a run whose outputs collide with each other or with its
+    inputs (:func:`stylize.files.check_file_uses`), as ``--overwrite`` allows."""
+    check_file_uses(reads, writes, overwrite=getattr(args, "overwrite", False))
 
 
 def cli_preset(args: argparse.Namespace, spec: str | None = None, **options) -> Preset:
@@ -68,3 +95,20 @@ def check_output(path: str) -> Path:
     if not os.access(folder, os.W_OK):
         raise StylizeError(f"{path}: the folder {folder} is not writable")
     return out
+
+
+@contextmanager
+def native_stderr_dropped():
+    """libpng and libjpeg print their own complaints on the process's stderr while a damaged
+    file is decoded; OpenImageIO hands the same error back, reported in one line, so their
+    copies are dropped (file descriptor 2 points to /dev/null meanwhile). For the command
+    line only: another thread's messages would be dropped too."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)

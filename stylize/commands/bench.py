@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import StylizeError
-from ..files import write_text_atomic
+from ..files import FileUse, write_text_atomic
 from ..progress import Progress
-from ._common import check_output
+from ._common import add_overwrite_argument, check_output, check_writes, preset_read
 
 if TYPE_CHECKING:
     from ..benchmark import BenchConfig
@@ -77,6 +77,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timer", choices=TIMERS, default=defaults.timer,
                    help="GL timer queries, or finish() and a wall clock; auto picks the clock "
                         "on software rasterizers, whose queries miss the rasterization")
+    add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
     p.set_defaults(run=run)
 
@@ -141,6 +142,10 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         plot_out = check_output(args.plot)
         check_plot_request(args.plot, config)
+    reads = [use for name in config.scenes for use in preset_read(name, "a --scenes preset")]
+    writes = [FileUse(path, flag) for path, flag in ((json_out, "--json"), (plot_out, "--plot"))
+              if path is not None]
+    check_writes(args, reads, writes)
     with Renderer() as renderer, Progress("bench", 1, quiet=args.quiet) as bar:
         report = run_bench(renderer, config, progress=None if args.quiet else bar)
     if plot_out is not None:

@@ -9,10 +9,10 @@ import sys
 from pathlib import Path
 
 from ..errors import StylizeError
-from ..files import write_text_atomic
+from ..files import FileUse, write_text_atomic
 from ..progress import Progress
-from ._common import check_output
-from .mesh import add_mesh_arguments, cli_mesh_job, load_scene_for
+from ._common import check_output, check_writes
+from .mesh import add_mesh_arguments, cli_mesh_job, load_scene_for, mesh_reads
 
 
 def register(subparsers) -> None:
@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
         raise StylizeError(f"{json_path}: the metrics file must end in .json")
     if not (json_path.parent if str(json_path.parent) else Path(".")).is_dir():
         raise StylizeError(f"{json_path}: the folder {json_path.parent} does not exist")
+    check_writes(args, mesh_reads(args),
+                 [FileUse(out, "-o"), FileUse(json_path, "--json" if args.json else
+                                              "the metrics file (OUT's name, .json)")])
     spp = args.spp
     args.spp = None  # the modes are chosen here; the reference takes `spp` below
     job = cli_mesh_job(args, COMPARE_DEFAULTS)

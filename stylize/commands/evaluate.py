@@ -15,7 +15,15 @@ import os
 import sys
 from pathlib import Path
 
-from ._common import add_set_argument, cli_message
+from ..files import FileUse, make_folder
+from ._common import (
+    add_overwrite_argument,
+    add_set_argument,
+    check_writes,
+    cli_message,
+    native_stderr_dropped,
+    preset_read,
+)
 
 _METRICS_HELP = (
     "Both pictures become 8-bit sRGB grey blurred by a Gaussian of 4 px; tone error is their "
@@ -56,6 +64,7 @@ def register(subparsers) -> None:
                    help="mark SSIM values below S with ✗")
     q.add_argument("--sheet-format", choices=("png", "jpg"), default="png",
                    help="format of the contact sheets (default png)")
+    add_overwrite_argument(q)
     q.add_argument("--quiet", action="store_true",
                    help="no progress bar and no printed table (the files are still written)")
     q.set_defaults(run=run)
@@ -106,17 +115,30 @@ def _plan(args: argparse.Namespace):
     if not photos:
         raise StylizeError(f"{args.folder}: the folder holds no image files")
 
-    out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise StylizeError(f"{args.output}: is a file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise StylizeError(f"{args.output}: cannot make the folder "
-                           f"({exc.strerror or exc})") from None
-    if not os.access(out, os.W_OK):
-        raise StylizeError(f"{args.output}: the folder is not writable")
-    return presets, _named(photos), out, Goals(args.goal_tone, args.goal_ssim)
+    out = make_folder(args.output)
+    named = _named(photos)
+    check_writes(args, _reads(specs, named), _writes(out, named, presets, args.sheet_format))
+    return presets, named, out, Goals(args.goal_tone, args.goal_ssim)
+
+
+def _reads(specs: list[str], photos: list[tuple[str, Path]]) -> list[FileUse]:
+    """The preset files, read first, then photo by photo."""
+    reads = [use for spec in specs for use in preset_read(spec, "a --preset file")]
+    return reads + [FileUse(source, "a photograph of DIR", step)
+                    for step, (_, source) in enumerate(photos)]
+
+
+def _writes(out: Path, photos: list[tuple[str, Path]], presets: dict,
+            sheet_format: str) -> list[FileUse]:
+    """Each photo's results and contact sheet once it is read; the tables at the end."""
+    writes = []
+    for step, (name, _) in enumerate(photos):
+        writes += [FileUse(out / name / f"{label}.png", f"the result of {label} on {name}", step)
+                   for label in presets]
+        writes.append(FileUse(out / f"{name}-sheet.{sheet_format}", f"the sheet of {name}",
+                              step))
+    return writes + [FileUse(out / f"results.{ext}", f"results.{ext}", len(photos))
+                     for ext in ("json", "md")]
 
 
 def _named(photos: list[Path]) -> list[tuple[str, Path]]:
@@ -185,7 +207,8 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
     from ..photo import stylize_photo
     from ..photo.analysis import resize_map
 
-    rgb = read_image(source).rgb()
+    with native_stderr_dropped():
+        rgb = read_image(source).rgb()
     size = output_size((rgb.shape[1], rgb.shape[0]), args.size, str(source))
     photo8 = ev.to_srgb8(resize_map(rgb, size))
     tile = ev.tile_size(size)
@@ -208,8 +231,7 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
         record(method, "opencv", result8, cost, None)
     bar.update()
 
-    folder = out / name
-    folder.mkdir(exist_ok=True)
+    folder = make_folder(out / name)
     for label, preset in presets.items():
         try:
             if label not in warmed:

@@ -7,7 +7,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import StylizeError
+from ..files import FileUse, make_folder
 from ..progress import Progress
+from ._common import add_overwrite_argument, check_writes
 
 if TYPE_CHECKING:
     import numpy as np
@@ -24,6 +26,7 @@ def register(subparsers) -> None:
     p.add_argument("--photo", default="chelsea.jpg",
                    help="bundled sample photograph for the photo presets (default chelsea.jpg)")
     p.add_argument("--no-photos", action="store_true", help="texture presets only")
+    add_overwrite_argument(p)
     p.set_defaults(run=run)
 
 
@@ -64,14 +67,23 @@ def contact_sheet(tiles: list[np.ndarray], columns: int = 4) -> np.ndarray:
 
 def run(args) -> int:
     from ..images import write_image
+    from ..photo import photo_preset_names
     from ..presets import load_preset
     from ..renderer import Renderer
 
     if not 16 <= args.size <= 4096:
         raise StylizeError(f"--size: {args.size} is out of range (16 to 4096)")
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    photo = None if args.no_photos else bundled_photo(args.photo)
+    out = make_folder(args.output)
     names = texture_presets()
+    # The photograph is read once the texture presets are written, before the photo presets.
+    reads = [FileUse(Path(photo), "the --photo photograph", 1)] if isinstance(photo, Path) else []
+    writes = [FileUse(out / f"{name}.png", f"the render of {name}") for name in names]
+    writes.append(FileUse(out / "gallery.png", "the contact sheet"))
+    if photo is not None:
+        writes += [FileUse(out / "photo" / f"{name}.png", f"the render of {name}", 1)
+                   for name in photo_preset_names()]
+    check_writes(args, reads, writes)
     tiles = []
     with Renderer() as renderer, Progress("gallery", len(names)) as bar:
         for index, name in enumerate(names, start=1):
@@ -86,12 +98,25 @@ def run(args) -> int:
     write_image(out / "gallery.png", contact_sheet(tiles))
     print(f"wrote {len(names)} presets and the contact sheet to {out}/ "
           f"(open {out / 'gallery.png'})", file=sys.stderr)
-    if not args.no_photos:
-        render_photo_presets(out / "photo", args.photo, args.size)
+    if photo is not None:
+        render_photo_presets(out / "photo", photo, args.size)
     return 0
 
 
-def render_photo_presets(out: Path, photo_name: str, longest: int) -> None:
+def bundled_photo(name: str):
+    """The photograph ``name`` among those the web app ships (a file of the package)."""
+    from importlib import resources
+
+    samples = resources.files("stylize.app") / "static" / "samples"
+    source = samples / name
+    if not source.is_file():
+        available = sorted(p.name for p in samples.iterdir() if p.name.endswith(".jpg"))
+        raise StylizeError(f"--photo: no bundled photograph {name!r} "
+                           f"(bundled: {', '.join(available)})")
+    return source
+
+
+def render_photo_presets(out: Path, source, longest: int) -> None:
     """Every photo preset on one of the photographs the web app ships (so a wheel has it)."""
     from importlib import resources
 
@@ -100,18 +125,12 @@ def render_photo_presets(out: Path, photo_name: str, longest: int) -> None:
     from ..presets import load_preset
     from ..renderer import Renderer
 
-    samples = resources.files("stylize.app") / "static" / "samples"
-    source = samples / photo_name
-    if not source.is_file():
-        available = sorted(p.name for p in samples.iterdir() if p.name.endswith(".jpg"))
-        raise StylizeError(f"--photo: no bundled photograph {photo_name!r} "
-                           f"(bundled: {', '.join(available)})")
     with resources.as_file(source) as path:
         rgb = read_image(path).rgb()
     height, width = rgb.shape[:2]
     factor = min(1.0, longest / max(width, height))
     size = (max(1, round(width * factor)), max(1, round(height * factor)))
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     names = photo_preset_names()
     with Renderer() as renderer, Progress("photo presets", len(names)) as bar:
         for index, name in enumerate(names, start=1):
@@ -119,4 +138,4 @@ def render_photo_presets(out: Path, photo_name: str, longest: int) -> None:
             result = stylize_photo(renderer, rgb, preset, size=size)
             write_image(out / f"{name}.png", result, params=preset.to_dict())
             bar.update(index)
-    print(f"wrote {len(names)} photo presets on {photo_name} to {out}/", file=sys.stderr)
+    print(f"wrote {len(names)} photo presets on {source.name} to {out}/", file=sys.stderr)

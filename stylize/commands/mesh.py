@@ -5,10 +5,18 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..files import FileUse
 from ..progress import Progress
-from ._common import add_set_argument, check_output
+from ._common import (
+    add_overwrite_argument,
+    add_set_argument,
+    check_output,
+    check_writes,
+    preset_read,
+)
 
 if TYPE_CHECKING:
     from ..core.mesh import MeshJob
@@ -48,6 +56,7 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"mipmap: side of the baked textures (default {BAKE_SIZE})")
     parser.add_argument("--seed", type=int, help="replace the preset's seed")
     add_set_argument(parser)
+    add_overwrite_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
 
@@ -92,6 +101,16 @@ def cli_mesh_job(args: argparse.Namespace, defaults: dict | None = None) -> Mesh
     return mesh_job(args.mesh, preset, request, defaults, args.bake_size)
 
 
+def mesh_reads(args: argparse.Namespace) -> list[FileUse]:
+    """The files a mesh run reads before it writes: the mesh file and the preset file."""
+    from ..mesh.geometry import BUILTIN_SHAPES
+
+    reads = preset_read(args.preset, "the --preset file")
+    if args.mesh not in BUILTIN_SHAPES and os.path.isfile(args.mesh):
+        reads.append(FileUse(Path(args.mesh), "the mesh"))
+    return reads
+
+
 def load_scene_for(job: MeshJob, quiet: bool):
     """The job's scene; a note on stderr when the mesh has no UVs of its own."""
     from ..mesh.scene import load_scene  # pyrender and trimesh: loaded only to render
@@ -112,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     from ..renderer import Renderer
 
     out = check_output(args.output)
+    check_writes(args, mesh_reads(args), [FileUse(out, "-o")])
     job = cli_mesh_job(args)
     scene = load_scene_for(job, args.quiet)
     settings = job.settings

@@ -10,14 +10,22 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import StylizeError
+from ..files import FileUse
 from ..progress import Progress
-from ._common import add_set_argument, check_output, cli_message
+from ._common import (
+    add_overwrite_argument,
+    add_set_argument,
+    check_output,
+    check_writes,
+    cli_message,
+    native_stderr_dropped,
+    preset_read,
+)
 
 if TYPE_CHECKING:
     from ..core.photo import ControlMapping, PhotoFile
@@ -57,6 +65,7 @@ def register(subparsers) -> None:
     p.add_argument("--bits", type=int, choices=(8, 16),
                    help="bits per channel for PNG and TIFF (default 16 for 16-bit inputs, "
                         "else 8)")
+    add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(run=run)
 
@@ -71,26 +80,10 @@ def _bits(source: Path, requested: int | None) -> int:
     return 16 if read_header(source).format.basetype == oiio.UINT16 else 8
 
 
-@contextmanager
-def _native_stderr_dropped():
-    """libpng and libjpeg print their own complaints on the process's stderr while a damaged
-    file is decoded; OpenImageIO hands the same error back, reported in one line, so their
-    copies are dropped (file descriptor 2 points to /dev/null meanwhile)."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
 def _read(path, raw: bool = False):
     from ..images import read_image
 
-    with _native_stderr_dropped():
+    with native_stderr_dropped():
         return read_image(path, raw=raw)
 
 
@@ -148,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         requested("size", parse_size, args.size)
     control = _control(args)
     jobs, batch = plan_photo_files(args.inputs, args.output, args.extension, check_output)
+    check_writes(args, _reads(args, jobs), _writes(jobs, batch))
     if "photo" not in preset.extra and not args.quiet:
         print(f"stylize: note: {args.preset} has no \"photo\" section; photo presets: "
               f"{', '.join(photo_preset_names())}", file=sys.stderr)
@@ -164,6 +158,20 @@ def run(args: argparse.Namespace) -> int:
         summary = f"wrote {len(jobs) - failed} of {len(jobs)} images to {args.output}"
         print(summary + (f"; {failed} failed" if failed else ""), file=sys.stderr)
     return 1 if failed else 0
+
+
+def _reads(args, jobs: list[PhotoFile]) -> list[FileUse]:
+    """What the run reads: the preset and control image first, then job by job its input."""
+    reads = preset_read(args.preset, "the --preset file")
+    if args.control:
+        reads.append(FileUse(Path(args.control), "the --control image"))
+    return reads + [FileUse(job.source, "the input", step) for step, job in enumerate(jobs)]
+
+
+def _writes(jobs: list[PhotoFile], batch: bool) -> list[FileUse]:
+    """What the run writes: each job's output once its input has been read."""
+    return [FileUse(job.target, f"the output of {job.source}" if batch else "-o", step)
+            for step, job in enumerate(jobs)]
 
 
 def _run_batch(renderer: Renderer, jobs: list[PhotoFile], preset: Preset, args,

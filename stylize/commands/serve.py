@@ -23,6 +23,25 @@ def register(subparsers) -> None:
                    help="largest upload in MiB (default 32)")
     p.add_argument("--max-upload-mpx", type=float, default=25.0,
                    help="largest upload in megapixels (default 25)")
+    p.add_argument("--max-queued-mpx", type=float, default=50.0,
+                   help="megapixels of work in flight at once; beyond it requests get 503 "
+                        "with Retry-After (default 50)")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="a Host name the server answers to, besides this machine's names and "
+                        "addresses (repeatable; '*' for any, which lets other sites' pages "
+                        "reach the server through DNS rebinding)")
+    p.add_argument("--bake-cache-mb", type=float, default=256.0,
+                   help="memory for the mesh tab's mipmap bakes, MiB (default 256; a bake is "
+                        "about 85)")
+    p.add_argument("--live-cache-mb", type=float, default=192.0,
+                   help="memory for the live tab's post-processors, MiB (default 192; 84 "
+                        "bytes a pixel of each frame size in use)")
+    p.add_argument("--header-timeout", type=float, default=10.0,
+                   help="seconds a client may take to send a request's headers (default 10)")
+    p.add_argument("--body-timeout", type=float, default=60.0,
+                   help="seconds a client may take to send a request's body (default 60)")
+    p.add_argument("--max-connections", type=int, default=128,
+                   help="open connections beyond which new ones get 503 (default 128)")
     p.add_argument("--open", action="store_true", help="open the page in the default browser")
     p.add_argument("--log-level", default="warning",
                    choices=("critical", "error", "warning", "info", "debug"))
@@ -38,18 +57,32 @@ def run(args) -> int:
                            "pip install -e '.[app]'") from None
     from ..server.app import create_app
     from ..server.background import bind_socket, url_of, uvicorn_server
-    from ..server.config import LOOPBACK_HOSTS, ServerConfig
+    from ..server.config import LOOPBACK_HOSTS, ServerConfig, machine_hosts
 
     if not 0 <= args.port <= 65535:
         raise StylizeError(f"--port {args.port}: expected 0 to 65535")
-    if args.max_upload_mb <= 0 or args.max_upload_mpx <= 0:
-        raise StylizeError("--max-upload-mb and --max-upload-mpx must be positive")
+    positive = {"--max-upload-mb": args.max_upload_mb, "--max-upload-mpx": args.max_upload_mpx,
+                "--max-queued-mpx": args.max_queued_mpx, "--bake-cache-mb": args.bake_cache_mb,
+                "--live-cache-mb": args.live_cache_mb, "--header-timeout": args.header_timeout,
+                "--body-timeout": args.body_timeout, "--max-connections": args.max_connections}
+    for flag, value in positive.items():
+        if not value > 0 or value == float("inf"):
+            raise StylizeError(f"{flag} {value}: expected a positive number")
     loopback = args.host in LOOPBACK_HOSTS
+    # Beyond loopback the server still checks Host (a page elsewhere could otherwise point
+    # a name of its own at this machine), against every name it can be reached by here.
+    hosts = [*(LOOPBACK_HOSTS if loopback else machine_hosts(args.host)),
+             *(name.strip().lower() for name in args.allow_host if name.strip())]
     config = ServerConfig(
         max_upload_bytes=int(args.max_upload_mb * MIB),
         max_upload_pixels=int(args.max_upload_mpx * 1e6),
-        # Bound to every interface, the server answers to whatever name reaches it.
-        allowed_hosts=LOOPBACK_HOSTS if loopback else ("*",),
+        max_queued_pixels=int(args.max_queued_mpx * 1e6),
+        allowed_hosts=("*",) if "*" in hosts else tuple(dict.fromkeys(hosts)),
+        bake_cache_bytes=int(args.bake_cache_mb * MIB),
+        live_cache_bytes=int(args.live_cache_mb * MIB),
+        header_timeout=args.header_timeout,
+        body_timeout=args.body_timeout,
+        max_connections=args.max_connections,
     )
     sock = bind_socket(args.host, args.port)
     url = url_of(sock)
@@ -59,6 +92,10 @@ def run(args) -> int:
     if not loopback:
         print("stylize: warning: listening beyond this machine; anyone who can reach "
               f"{args.host} can use the app", file=sys.stderr, flush=True)
+        answered = ("any name" if config.allowed_hosts == ("*",)
+                    else ", ".join(config.allowed_hosts))
+        print(f"stylize: answering to Host: {answered} (more with --allow-host NAME)",
+              file=sys.stderr, flush=True)
     if args.open:
         import webbrowser
 

@@ -6,8 +6,16 @@ import argparse
 import os
 import sys
 
+from ..files import FileUse
 from ..progress import Progress
-from ._common import add_set_argument, check_output, cli_preset
+from ._common import (
+    add_overwrite_argument,
+    add_set_argument,
+    check_output,
+    check_writes,
+    cli_preset,
+    preset_read,
+)
 
 
 def register(subparsers) -> None:
@@ -37,34 +45,25 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parameterization", choices=PARAMETERIZATIONS, default="covariance",
                    help="kernel form: the paper's covariance form, or Pavie et al.'s "
                         "homogeneous baseline (unfiltered only)")
+    add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..core.texture import texture_job
-    from ..images import normals_as_data, write_image
     from ..renderer import Renderer
 
     job = texture_job(cli_preset(args), size=args.size, uv=args.uv, filter=args.filter,
                       parameterization=args.parameterization)
     out = check_output(args.output)
     normal_out = check_output(args.normal) if args.normal else None
-    params = job.params()
+    check_writes(args, preset_read(args.preset),
+                 [FileUse(out, "-o"), *([FileUse(normal_out, "--normal")] if normal_out else [])])
+    # Rendered and written in bands of rows: memory stays one band's at any output size.
     with Renderer() as renderer, Progress("texture", 1, quiet=args.quiet) as bar:
-        result = job.render(renderer, progress=None if args.quiet else bar)
-    if out.suffix.lower() == ".exr":
-        pixels, names = result.channels()
-        write_image(out, pixels, names, params)
-    else:
-        write_image(out, result.albedo, ["R", "G", "B"], params, bits=args.bits)
-    if normal_out is not None:
-        normals = result.normals(job.preset.bump)
-        if normal_out.suffix.lower() == ".exr":
-            write_image(normal_out, normals, ["X", "Y", "Z"], params)
-        else:
-            write_image(normal_out, normals_as_data(normals), ["R", "G", "B"], params,
-                        bits=args.bits)
+        job.write(renderer, out, normal_out, bits=args.bits,
+                  progress=None if args.quiet else bar)
     if not args.quiet:
         print(f"wrote {os.fspath(out)} ({job.size[0]}x{job.size[1]}, {job.filter})",
               file=sys.stderr)

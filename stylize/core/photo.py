@@ -5,13 +5,13 @@ and the metadata an output stores.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import OpenImageIO as oiio
 
 from ..errors import FieldError, StylizeError
+from ..files import make_folder
 from ..images import WRITE_FORMATS
 from ..model import Preset, parse_size
 from ..photo.maps import check_mapping, parse_mapping
@@ -176,9 +176,7 @@ def plan_photo_files(inputs: list[str], output: str, extension: str | None,
     if folder.exists() and not folder.is_dir():
         raise StylizeError(f"{output}: several inputs need a folder as OUTPUT, and this is "
                            f"a file")
-    folder.mkdir(parents=True, exist_ok=True)
-    if not os.access(folder, os.W_OK):
-        raise StylizeError(f"{output}: the folder is not writable")
+    make_folder(folder)
     files: list[PhotoFile] = []
     taken: set[str] = set()
     for source in sources:

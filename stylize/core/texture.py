@@ -8,12 +8,13 @@ Size, uv window and filter come from the caller, else from the preset's own ``si
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import closing
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import FieldError
-from ..images import normals_as_data
+from ..images import ImageWriter, normals_as_data
 from ..limits import MAX_PIXELS
 from ..model import FILTERS, PARAMETERIZATIONS, Preset, parse_filter, parse_size, parse_uv
 from .fields import requested, requested_choice
@@ -24,6 +25,12 @@ DEFAULT_SIZE = (1024, 1024)
 PREVIEW_SIZE = (512, 512)
 """The app's Texture preview size when the request and the preset give none."""
 DEFAULT_UV = (0.0, 0.0, 1.0, 1.0)
+TEXTURE_CHANNELS = ("R", "G", "B", "height", "dhdu", "dhdv")
+"""The channels of an .exr texture, in the order of ``TextureResult.channels``."""
+BAND_PIXELS = 1024 * 1024
+"""Most pixels :meth:`TextureJob.write` renders and converts at once (one renderer tile's
+worth): its peak memory is a fixed number of bytes per band pixel, whatever the output size.
+Outputs of at most this many pixels are written in one band, as one image."""
 VIEWS = ("albedo", "lit", "normals")
 """What a texture job shows: the albedo, the albedo lit through the bump normals (paper
 Eq. 9) by a light from the upper left, or the tangent-space normals stored as data."""
@@ -59,6 +66,53 @@ class TextureJob:
                                        parameterization=self.parameterization,
                                        progress=progress)
 
+    def write(self, renderer, path, normal_path=None, bits: int = 8,
+              progress: Callable[[int, int], None] | None = None,
+              band_rows: int | None = None) -> None:
+        """Render this job into ``path`` and, given ``normal_path``, its normal map: what
+        ``stylize texture`` writes. An .exr gets the float32 channels of
+        :meth:`~stylize.renderer.TextureResult.channels`, other formats the sRGB albedo; an
+        .exr normal map the normals X, Y, Z, other formats 0.5 + 0.5 n as data.
+
+        Rows are rendered, converted and written ``band_rows`` at a time (default
+        :func:`default_band_rows`), each file opened once and renamed into place when
+        complete, so memory is one band's (at most about 110 bytes a band pixel, with a normal
+        map), not the image's. The files equal those of one whole-image write.
+        """
+        rows = band_rows or default_band_rows(self.size)
+        params = self.params()
+        exr = str(path).lower().endswith(".exr")
+        normal_exr = str(normal_path).lower().endswith(".exr")
+        writers: list[ImageWriter] = []
+        try:
+            writers.append(ImageWriter(path, self.size, 6 if exr else 3,
+                                       list(TEXTURE_CHANNELS) if exr else ["R", "G", "B"],
+                                       params, bits=bits))
+            if normal_path is not None:
+                writers.append(ImageWriter(normal_path, self.size, 3,
+                                           ["X", "Y", "Z"] if normal_exr else ["R", "G", "B"],
+                                           params, bits=bits))
+            bands = renderer.render_texture_bands(
+                self.preset, self.size, self.uv, band_rows=rows, filter=self.filter,
+                parameterization=self.parameterization, progress=progress)
+            with closing(bands):
+                for _, band in bands:
+                    self._write_band(band, writers, exr, normal_exr)
+                    del band  # not held while the next band renders
+            # The main output goes into place first, as when each file was written whole.
+            for writer in writers:
+                writer.close()
+        finally:
+            for writer in writers:
+                writer.abort()  # removes what a failure left; nothing once renamed
+
+    def _write_band(self, band, writers, exr: bool, normal_exr: bool) -> None:
+        # A function of its own, so the band's conversions are freed on return.
+        writers[0].write(band.channels()[0] if exr else band.albedo)
+        if len(writers) > 1:
+            normals = band.normals(self.preset.bump)
+            writers[1].write(normals if normal_exr else normals_as_data(normals))
+
     def view_pixels(self, result) -> np.ndarray:
         """(H, W, 3) linear RGB that shows :attr:`view` of ``result``."""
         if self.view == "albedo":
@@ -70,6 +124,13 @@ class TextureJob:
         shade = _AMBIENT + (1.0 - _AMBIENT) * np.clip(normals @ _LIGHT, 0.0, None)
         flat = _AMBIENT + (1.0 - _AMBIENT) * _LIGHT[2]
         return (result.albedo * (shade / flat)[..., None]).astype(np.float32)
+
+
+def default_band_rows(size: tuple[int, int], pixels: int = BAND_PIXELS) -> int:
+    """Rows per band of :meth:`TextureJob.write` at ``size``: as many whole rows as fit in
+    ``pixels`` (at least one), all of them when the image fits."""
+    width, height = size
+    return max(1, min(height, pixels // width))
 
 
 def texture_job(

@@ -20,6 +20,7 @@ is set first (unless the user set one), since Mesa removed OSMesa and there is n
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
 from dataclasses import dataclass
@@ -255,18 +256,69 @@ def _load_trimesh_scene(spec: str):
                         f"(use {', '.join(MESH_SUFFIXES)})")
     if path.stat().st_size == 0:
         raise MeshError(f"{spec}: the file is empty")
+    _check_text(path, spec)
     try:
         loaded = trimesh.load(str(path), force="scene", process=False)
+    except ImportError as exc:  # an optional module of trimesh's, not a fault of the file
+        raise MeshError(f"{spec}: reading it needs the Python module "
+                        f"{exc.name or _reason(exc)!r}, which is not installed") from None
     except Exception as exc:  # trimesh raises anything from ValueError to struct.error
         raise MeshError(f"{spec}: cannot load the mesh ({_reason(exc)})") from None
     # Point clouds and line paths have nothing to shade (and pyrender rejects them here).
     others = [name for name, geometry in loaded.geometry.items()
               if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0]
     if len(others) == len(loaded.geometry):
-        raise MeshError(f"{spec}: the mesh has no triangles")
+        raise MeshError(f"{spec}: the mesh has no triangles (not a mesh file, or one of "
+                        f"points or lines only)")
     for name in others:
         loaded.delete_geometry(name)
+    # Checked before anything computes with them: NaN and inf make NumPy warn on stderr.
+    if not all(np.all(np.isfinite(g.vertices)) for g in loaded.geometry.values()):
+        raise MeshError(f"{spec}: the mesh has vertices that are not finite numbers")
     return loaded
+
+
+_TEXT_SUFFIXES = (".obj", ".off", ".gltf")
+"""Mesh formats that are text (STL is text too when it is not binary)."""
+
+
+def _check_text(path: Path, spec: str) -> None:
+    """Refuse a text mesh format that is not UTF-8 text: trimesh would guess the encoding
+    with an optional module, whose absence would pass for a bad file, and a guess on
+    bytes that are not text gives no mesh anyway."""
+    suffix = path.suffix.lower()
+    if suffix not in _TEXT_SUFFIXES and not (suffix == ".stl" and not _binary_stl(path)):
+        return
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    offset = 0
+    with open(path, "rb") as file:
+        while chunk := file.read(1 << 20):
+            try:
+                text = decoder.decode(chunk)
+            except UnicodeDecodeError as exc:
+                offset += exc.start
+                break
+            if "\0" in text:
+                offset += text.index("\0")
+                break
+            offset += len(chunk)
+        else:
+            try:
+                decoder.decode(b"", final=True)
+                return
+            except UnicodeDecodeError:
+                pass
+    raise MeshError(f"{spec}: not a mesh file ({suffix} is a text format, and this file is "
+                    f"not UTF-8 text at byte {offset})")
+
+
+def _binary_stl(path: Path) -> bool:
+    """Whether the file has a binary STL's size: an 80-byte header, a triangle count, and
+    50 bytes per triangle."""
+    with open(path, "rb") as file:
+        head = file.read(84)
+    return len(head) == 84 and path.stat().st_size == 84 + 50 * int.from_bytes(head[80:],
+                                                                               "little")
 
 
 def mesh_arrays(scene) -> MeshArrays:
@@ -292,7 +344,15 @@ def mesh_arrays(scene) -> MeshArrays:
                    else np.asarray(primitive.indices, np.int64).reshape(-1, 3))
             if len(p) == 0 or len(idx) == 0:
                 continue
+            # Before any arithmetic: NaN and inf make NumPy warn on stderr.
+            if not (np.all(np.isfinite(p)) and np.all(np.isfinite(pose))):
+                raise MeshError("the mesh has vertices that are not finite numbers")
             n = primitive.normals
+            if n is not None and not np.all(np.isfinite(n)):
+                raise MeshError("the mesh has normals that are not finite numbers")
+            if primitive.texcoord_0 is not None and not np.all(
+                    np.isfinite(primitive.texcoord_0)):
+                raise MeshError("the mesh has texture coordinates that are not finite numbers")
             positions.append(p @ pose[:3, :3].T + pose[:3, 3])
             normals.append(None if n is None else np.asarray(n, np.float64) @ normal_matrix.T)
             uvs.append(None if primitive.texcoord_0 is None
@@ -302,8 +362,6 @@ def mesh_arrays(scene) -> MeshArrays:
     if not faces:
         raise MeshError("the mesh has no triangles")
     all_positions = np.concatenate(positions)
-    if not np.all(np.isfinite(all_positions)):
-        raise MeshError("the mesh has vertices that are not finite numbers")
     if any(n is None for n in normals):
         all_normals = None
     else:

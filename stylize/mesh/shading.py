@@ -26,6 +26,7 @@ own) and releases what it made. The plain settings (filters, shades, :class:`Sha
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from statistics import NormalDist
@@ -34,11 +35,11 @@ import moderngl
 import numpy as np
 
 from ..errors import FieldError, StylizeError
-from ..model import Preset
+from ..model import MAX_GAUSSIANS, Preset
 from ..renderer import TILE, Renderer, noise_defines
 from ..resources import set_uniforms
 from .geometry import MeshArrays
-from .moments import stationary_slope_variance_unit
+from .moments import kernel_pair_constants, stationary_slope_variance_unit
 from .scene import MeshScene
 from .settings import ANISOTROPY, BAKE_SIZE, MAX_SPP, MESH_FILTERS, PIXEL_SIGMA, Shading
 
@@ -112,13 +113,20 @@ class MeshRenderer:
     every mode from one upload and one bake.
     """
 
-    def __init__(self, renderer: Renderer, bake_size: int = BAKE_SIZE):
+    def __init__(self, renderer: Renderer, bake_size: int = BAKE_SIZE,
+                 bake_budget: int | None = None):
         self.renderer = renderer
         self.bake_size = bake_size
+        self.bake_budget = bake_budget
+        """Bytes of bakes kept (None: every bake, as one command needs). Each new uv window
+        or preset is a new bake, so a long-lived caller (the server) bounds them: the least
+        recently used are released beyond the budget, the newest is always kept."""
         self._gpu = renderer.resources()
         self._geometry: dict[int, tuple[MeshArrays, moderngl.Buffer, moderngl.Buffer]] = {}
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
-        self._bakes: dict[tuple, tuple[Preset, moderngl.Texture, moderngl.Texture]] = {}
+        self._bakes: OrderedDict[tuple, tuple[Preset, moderngl.Texture, moderngl.Texture]] = (
+            OrderedDict())
+        self.bake_evictions = 0
 
     def __enter__(self) -> MeshRenderer:
         return self
@@ -140,6 +148,39 @@ class MeshRenderer:
             self._gpu.release_object(albedo)
             self._gpu.release_object(normal)
         self._bakes.clear()
+
+    @property
+    def bake_bytes(self) -> int:
+        """Bytes the kept bakes hold: two RGBA half-float textures each, with mip chains."""
+        return len(self._bakes) * self.bytes_per_bake
+
+    @property
+    def bake_count(self) -> int:
+        return len(self._bakes)
+
+    @property
+    def bytes_per_bake(self) -> int:
+        return 2 * (self.bake_size * self.bake_size * 4 * 2) * 4 // 3
+
+    def forget_mesh(self, mesh: MeshArrays) -> None:
+        """Release the buffers and vertex arrays made for ``mesh`` (a caller that drops a
+        scene, so that a reloaded one does not pile up beside it)."""
+        entry = self._geometry.pop(id(mesh), None)
+        if entry is None:
+            return
+        for vao_key in [k for k in self._vaos if k[1] == id(mesh)]:
+            self._gpu.release_object(self._vaos.pop(vao_key))
+        for buffer in entry[1:]:
+            self._gpu.release_object(buffer)
+
+    def _trim_bakes(self) -> None:
+        if self.bake_budget is None:
+            return
+        while len(self._bakes) > 1 and self.bake_bytes > self.bake_budget:
+            _, (_, albedo, normal) = self._bakes.popitem(last=False)
+            self._gpu.release_object(albedo)
+            self._gpu.release_object(normal)
+            self.bake_evictions += 1
 
     # -- resources ------------------------------------------------------------------------
     def _program(self, mode: str, slope_variance: bool) -> moderngl.Program:
@@ -187,6 +228,8 @@ class MeshRenderer:
                 textures.append(texture)
             # The preset stays referenced so its id cannot be reused by another one.
             self._bakes[key] = (preset, *textures)
+            self._trim_bakes()
+        self._bakes.move_to_end(key)
         _, albedo, normal = self._bakes[key]
         return albedo, normal
 
@@ -224,6 +267,9 @@ class MeshRenderer:
         sums = _Accumulator(width, height)
         tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
         total = len(tiles) * len(offsets)
+        # A renderer shared with an event loop (the server's) waits for each tile with
+        # Python's GIL released (stylize.server.rendering).
+        wait = getattr(self.renderer, "wait_for_gpu", None)
         with self.renderer.resources() as scope, self.renderer.depth_test():
             fbo = scope.framebuffer([scope.texture(size) for _ in _TARGETS],
                                     scope.depth_renderbuffer(size))
@@ -241,6 +287,8 @@ class MeshRenderer:
                     # derivatives, hence every value, are those of one full-frame draw.
                     fbo.scissor = (x, y, min(TILE, width - x), min(TILE, height - y))
                     vao.render(moderngl.TRIANGLES)
+                    if wait is not None:
+                        wait()
                     if progress:
                         progress(index * len(tiles) + done, total)
                 sums.add([_read(fbo, i, size) for i in range(len(_TARGETS))])
@@ -270,6 +318,9 @@ class MeshRenderer:
             "u_slope_variance": int(shading.slope_variance),
             "u_slope_moment_unit": stationary_slope_variance_unit(preset),
         }
+        if mode == "analytic" and shading.slope_variance:
+            pair_product, pair_mean = kernel_pair_constants(preset, MAX_GAUSSIANS)
+            values.update(u_pair_product=pair_product, u_pair_mean=pair_mean)
         if mode == "mipmap":
             u0, v0, u1, v1 = scene.mesh.uv_bounds(shading.uv_scale)
             albedo, normal = self.bake(preset, (u0, v0, u1, v1), shading.bump)

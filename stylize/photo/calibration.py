@@ -53,6 +53,9 @@ RESOLVED_PIXELS = 6.0
 scale: strokes are then several pixels wide and the footprint no longer changes coverage."""
 
 _MEMORY: dict[str, ToneCurve] = {}
+_MEMORY_ENTRIES = 256
+"""Curves kept in memory, oldest dropped first: a long-lived caller (the server) measures
+one for every distinct preset its clients send."""
 
 
 def calibration_scale(output_height: int, style: PhotoStyle) -> float:
@@ -154,5 +157,7 @@ def tone_curve(renderer: Renderer, style: PhotoStyle, output_height: int) -> Ton
         curve = measure_response(renderer, style, pixels)
         if path is not None:
             _write(path, curve)
+    while len(_MEMORY) >= _MEMORY_ENTRIES:
+        _MEMORY.pop(next(iter(_MEMORY)))
     _MEMORY[key] = curve
     return curve

@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import NotFound, OverrideError, PresetError
+from ..jsontext import JSONTextError, MalformedJSON, parse_json
 from ..model import Preset, preset_from_dict
 
 Override = tuple[str, object]
@@ -31,10 +32,9 @@ def bundled_preset_names() -> list[str]:
 
 def _parse_json(text: str, where: str) -> dict:
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise PresetError(f"{where}: malformed JSON at line {exc.lineno} column {exc.colno}: "
-                          f"{exc.msg}") from None
+        return parse_json(text)
+    except JSONTextError as exc:
+        raise PresetError(f"{where}: {exc}") from None
 
 
 def bundled_preset_data(name: str) -> dict:
@@ -59,6 +59,10 @@ def load_preset_data(spec: str) -> dict:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise PresetError(f"cannot read preset {spec!r}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise PresetError(f"preset file {spec!r}: not UTF-8 text (byte "
+                          f"0x{exc.object[exc.start]:02x} at offset {exc.start}); save it as "
+                          f"UTF-8") from None
     return _parse_json(text, f"preset file {spec!r}")
 
 
@@ -148,11 +152,13 @@ def parse_assignment(text: str) -> Override:
     JSON): ``kernel.0.angle=0.5``, ``weights=[0.5,1]``, ``photo.density=darkness``."""
     key, sep, value = text.partition("=")
     if not sep or not key:
-        raise OverrideError(text, "expected KEY=VALUE")
+        raise OverrideError(text[:80], "expected KEY=VALUE")
     try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
+        return key, parse_json(value)
+    except MalformedJSON:
         return key, value
+    except JSONTextError as exc:
+        raise OverrideError(key, str(exc)) from None
 
 
 def load_preset(spec: str, overrides: Sequence[Override | str] = ()) -> Preset:

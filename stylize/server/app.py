@@ -4,14 +4,18 @@
 
 HTTP contract (extend, never change: other checks rely on it):
 
-* ``GET /healthz`` -> 200, JSON (version, GL renderer, features, limits, queue length).
+* ``GET /healthz`` -> 200, JSON (version, GL renderer, features, limits, queue length;
+  ``jobs``: counts of jobs submitted, started, done, cancelled, refused and the pixels
+  reserved; ``caches``: bytes, budget and entries of every cache).
 * ``GET /api/presets`` -> JSON list of objects, each with ``name`` (plus ``description``,
   ``kind`` "photo" or "texture", ``data``: the preset JSON).
 * ``POST /api/stylize``, multipart: ``image`` (the file), optional ``params`` (JSON text
   ``{"preset": NAME, ...overrides}``), optional ``format`` (``png``, default, or ``exr``)
   -> ``image/png`` of the input's size, the parameters in its metadata.
 * Every error -> 4xx with JSON ``{"error": "..."}``; an upload over the byte limit -> 413
-  before anything decodes it (and over the pixel limit -> 413 from the header alone).
+  before anything decodes it (and over the pixel limit -> 413 from the header alone); a body
+  slower than the body timeout -> 408; more work queued than ``max_queued_pixels`` -> 503
+  with ``Retry-After`` (seconds); a feature or OpenGL missing -> 503.
 
 Also: ``GET /api/presets/{name}`` (the JSON), ``GET /api/presets/{name}/thumbnail.png``,
 ``POST /api/presets/validate``, ``POST /api/texture`` (JSON in, PNG or EXR out),
@@ -47,7 +51,7 @@ def create_app(config: ServerConfig | None = None, worker: RenderWorker | None =
     with ``warm`` it compiles the texture program at start-up, so the first preview is fast."""
     config = config or ServerConfig()
     owns = worker is None
-    worker = worker or RenderWorker()
+    worker = worker or RenderWorker(max_queued_pixels=config.max_queued_pixels)
     server = StylizeServer(config, worker, owns)
 
     @contextlib.asynccontextmanager
@@ -80,4 +84,6 @@ def create_app(config: ServerConfig | None = None, worker: RenderWorker | None =
     )
     app.add_middleware(GuardMiddleware, allowed_hosts=config.allowed_hosts)
     app.state.server = server
+    # Called by the uvicorn server of stylize.server.background on Ctrl+C.
+    app.state.begin_shutdown = server.begin_shutdown
     return app

@@ -10,20 +10,25 @@ from __future__ import annotations
 import logging
 
 from starlette.exceptions import HTTPException
-from starlette.requests import Request
+from starlette.requests import ClientDisconnect, Request
 from starlette.responses import JSONResponse
 
 from ..errors import GLUnavailableError, NotFound, OverrideError, StylizeError
 from .imaging import UploadTooLarge
 from .jobs import PhotoUnavailable
+from .request_bodies import BodyTimeout
 from .scenes import SceneUnavailable
-from .worker import Superseded, WorkerStopped
+from .worker import Busy, Superseded, WorkerStopped
 
 log = logging.getLogger("stylize.server")
 
 
-def error_response(status: int, message: str) -> JSONResponse:
-    return JSONResponse({"error": message}, status_code=status)
+def error_response(status: int, message: str, headers: dict | None = None) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status, headers=headers)
+
+
+class ClientGone(Exception):
+    """The client disconnected while its request waited; its job was cancelled."""
 
 
 # -- errors -> JSON ----------------------------------------------------------------------
@@ -32,7 +37,10 @@ def status_for(exc: Exception) -> int:
         return 413
     if isinstance(exc, NotFound):
         return 404
-    if isinstance(exc, PhotoUnavailable | SceneUnavailable | GLUnavailableError | WorkerStopped):
+    if isinstance(exc, BodyTimeout):
+        return 408
+    if isinstance(exc, PhotoUnavailable | SceneUnavailable | GLUnavailableError | WorkerStopped
+                  | Busy):
         return 503
     return 400
 
@@ -46,7 +54,13 @@ def http_message(exc: StylizeError) -> str:
 
 
 async def _stylize_error(request: Request, exc: StylizeError) -> JSONResponse:
-    return error_response(status_for(exc), http_message(exc))
+    headers = {"Retry-After": str(exc.retry_after)} if isinstance(exc, Busy) else None
+    return error_response(status_for(exc), http_message(exc), headers)
+
+
+async def _client_gone(request: Request, exc: Exception) -> JSONResponse:
+    # Nobody reads this answer; it only ends the request without logging a failure.
+    return error_response(400, "the client went away")
 
 
 async def _http_error(request: Request, exc: HTTPException) -> JSONResponse:
@@ -68,6 +82,8 @@ def exception_handlers() -> dict:
     return {
         StylizeError: _stylize_error,
         HTTPException: _http_error,
+        ClientDisconnect: _client_gone,
+        ClientGone: _client_gone,
         Superseded: _superseded,
         Exception: _internal_error,
     }

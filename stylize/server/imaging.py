@@ -8,6 +8,7 @@ and the pixel count is checked from the header alone.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import tempfile
 from pathlib import Path
@@ -53,11 +54,10 @@ def display_name(filename: str | None) -> str:
     return name or "upload"
 
 
-def decode_upload(data: bytes, filename: str | None, max_pixels: int, raw: bool = False
-                  ) -> np.ndarray:
-    """(H, W, 3) linear float32 RGB of an uploaded image, or with ``raw`` every channel as
-    stored (control images hold data, not colour); errors name the upload, not the temporary
-    file. The pixel limit is checked from the header, before decoding."""
+@contextlib.contextmanager
+def _upload_file(data: bytes, filename: str | None):
+    """(path, display name) of ``data`` written to a private temporary file, once its first
+    bytes say it is one of the formats uploads may use."""
     name = display_name(filename)
     if not data:
         raise ImageError(f"{name}: the file is empty")
@@ -68,16 +68,42 @@ def decode_upload(data: bytes, filename: str | None, max_pixels: int, raw: bool 
         path = Path(folder) / f"upload{suffix}"
         path.write_bytes(data)
         try:
-            spec = read_header(path, max_pixels=2**62)
-            if spec.width * spec.height > max_pixels:
-                raise UploadTooLarge(f"{name}: {spec.width}x{spec.height} is over this server's "
-                                     f"limit of {max_pixels} pixels")
-            image = read_image(path, max_pixels=max_pixels, raw=raw)
-            return image.pixels if raw else image.rgb()
+            yield path, name
         except UploadTooLarge:
             raise
-        except ImageError as exc:
+        except ImageError as exc:  # errors name the upload, not the temporary file
             raise ImageError(str(exc).replace(str(path), name)) from None
+        except MemoryError:
+            raise
+        except Exception as exc:  # a decoder's own error on malformed bytes: the client's
+            raise ImageError(f"{name}: not a readable image ({type(exc).__name__})") from None
+
+
+def _checked_pixels(path: Path, name: str, max_pixels: int) -> int:
+    spec = read_header(path, max_pixels=2**62)
+    if spec.width * spec.height > max_pixels:
+        raise UploadTooLarge(f"{name}: {spec.width}x{spec.height} is over this server's "
+                             f"limit of {max_pixels} pixels")
+    return spec.width * spec.height
+
+
+def upload_pixels(data: bytes, filename: str | None, max_pixels: int) -> int:
+    """The pixel count of an upload, from its header alone (milliseconds, nothing decoded):
+    what its work will cost, for the queue's bound. Errors as :func:`decode_upload`."""
+    with _upload_file(data, filename) as (path, name):
+        return _checked_pixels(path, name, max_pixels)
+
+
+def decode_upload(data: bytes, filename: str | None, max_pixels: int, raw: bool = False
+                  ) -> np.ndarray:
+    """(H, W, 3) linear float32 RGB of an uploaded image, or with ``raw`` every channel as
+    stored (control images hold data, not colour); errors name the upload, not the temporary
+    file. The pixel limit is checked from the header, before decoding. Any failure to decode
+    is an :class:`ImageError` (a 4xx): the bytes are a client's."""
+    with _upload_file(data, filename) as (path, name):
+        _checked_pixels(path, name, max_pixels)
+        image = read_image(path, max_pixels=max_pixels, raw=raw)
+        return image.pixels if raw else image.rgb()
 
 
 def encode_image(pixels: np.ndarray, suffix: str, params: dict | None = None,

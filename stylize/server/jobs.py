@@ -6,6 +6,7 @@ it, on the render thread. Encoding (PNG, JPEG) happens afterwards, off that thre
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,12 +28,17 @@ class Rendered:
     channels: tuple[np.ndarray, list[str]] | None = None  # every texture channel, for EXR
 
 
-def texture_job(job: TextureJob, channels: bool = False) -> Callable:
+Checkpoint = Callable[[int, int], None]
+"""A progress callback that raises to stop a job (:meth:`RenderWorker.checkpoint`)."""
+
+
+def texture_job(job: TextureJob, channels: bool = False, checkpoint: Checkpoint | None = None
+                ) -> Callable:
     """Render ``job``; with ``channels``, also keep the EXR channels of ``stylize texture``
-    (R, G, B, height, dhdu, dhdv)."""
+    (R, G, B, height, dhdu, dhdv). ``checkpoint`` is called between tiles."""
     def run(renderer) -> Rendered:
         started = time.perf_counter()
-        result = job.render(renderer)
+        result = job.render(renderer, progress=checkpoint)
         return Rendered(job.view_pixels(result), (time.perf_counter() - started) * 1000.0,
                         result.channels() if channels else None)
 
@@ -61,11 +67,23 @@ def photo_mapping(value) -> dict[str, str] | None:
     return control_mapping(value).mapping
 
 
-def photo_job(stylize: Callable, rgb: np.ndarray, preset, control=None, mapping=None
-              ) -> Callable:
+def takes_progress(stylize: Callable) -> bool:
+    """Whether a stylizer accepts ``progress=`` (the real one does; stand-ins may not)."""
+    try:
+        parameters = inspect.signature(stylize).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == "progress" or p.kind is p.VAR_KEYWORD for p in parameters)
+
+
+def photo_job(stylize: Callable, rgb: np.ndarray, preset, control=None, mapping=None,
+              checkpoint: Checkpoint | None = None) -> Callable:
+    """Stylize ``rgb``; ``checkpoint`` is called between the tiles of every layer."""
+    extra = {"progress": checkpoint} if checkpoint is not None and takes_progress(stylize) else {}
+
     def run(renderer) -> Rendered:
         started = time.perf_counter()
-        out = stylize(renderer, rgb, preset, control=control, mapping=mapping)
+        out = stylize(renderer, rgb, preset, control=control, mapping=mapping, **extra)
         out = np.asarray(out, dtype=np.float32)
         if out.shape != rgb.shape:
             raise RuntimeError(f"the photo stylizer returned shape {out.shape} for an input "

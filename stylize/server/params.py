@@ -9,11 +9,11 @@ errors name the JSON key.
 
 from __future__ import annotations
 
-import json
-
 from ..core.mesh import LiveViewJob, MeshViewJob, live_view_job, mesh_preset, mesh_view_job
 from ..core.texture import DEFAULT_TEXTURE_PRESET, TextureJob, texture_job
 from ..errors import StylizeError
+from ..jsontext import JSONTextError, MalformedJSON
+from ..jsontext import parse_json as parse_json_text
 from ..model import Preset
 from ..presets import Override
 from ..presets import resolve_preset as resolve_source
@@ -35,14 +35,28 @@ def resolve_preset(spec, overrides: dict | None = None, default: str = DEFAULT_T
                           files=False)
 
 
+def parse_json(text: str | bytes, what: str = "the body") -> object:
+    """JSON from a client through :func:`stylize.jsontext.parse_json` (the CLI's rules:
+    bounded nesting, numbers the interpreter can convert), every failure a one-line
+    :class:`StylizeError` naming ``what`` (a 400), never the RecursionError or ValueError
+    that 10⁵ brackets or a 5000-digit integer raise in :func:`json.loads`."""
+    try:
+        if isinstance(text, bytes):
+            text = text.decode("utf-8")
+        return parse_json_text(text)
+    except UnicodeDecodeError as exc:
+        raise StylizeError(f"{what} is not JSON (not UTF-8 text: {exc.reason})") from None
+    except MalformedJSON as exc:
+        raise StylizeError(f"{what} is not JSON ({exc})") from None
+    except JSONTextError as exc:
+        raise StylizeError(f"{what}: {exc}") from None
+
+
 def parse_params_text(text: str | None) -> dict:
     """The ``params`` form field: JSON object text (empty or absent means ``{}``)."""
     if text is None or not text.strip():
         return {}
-    try:
-        params = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise StylizeError(f"params: malformed JSON at column {exc.colno}: {exc.msg}") from None
+    params = parse_json(text, "params")
     if not isinstance(params, dict):
         raise StylizeError("params: expected a JSON object such as {\"preset\": \"hive\"}")
     return params

@@ -7,6 +7,7 @@ keep (statuses, JSON shapes, the ``X-Stylize-Preview`` header), is in
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
 
@@ -23,8 +24,10 @@ from ..errors import PresetError, StylizeError
 from ..images import read_image
 from ..model import preset_from_dict
 from ..presets import bundled_preset_data, bundled_preset_names
+from .caches import ByteLRU
 from .config import ServerConfig
-from .imaging import decode_upload, encode_image
+from .http_errors import ClientGone
+from .imaging import decode_upload, encode_image, upload_pixels
 from .jobs import (
     PhotoUnavailable,
     Rendered,
@@ -59,7 +62,10 @@ class StylizeServer:
         self.owns_worker = owns_worker
         self.files = static_files(app_root())
         self.samples = sample_photos(self.files)
-        self.thumbnails: dict[tuple[str, str], bytes] = {}
+        self.thumbnails = ByteLRU("thumbnails", config.thumbnail_cache_bytes)
+        # One upload decodes at a time: a decode peaks at about 51 bytes a pixel (1.3 GB for
+        # 25 Mpx) against the 12 of the decoded result that waits for the renderer.
+        self._decoding = asyncio.Semaphore(1)
         self._thumbnail_source: np.ndarray | None = None
 
     # feature probes
@@ -96,6 +102,37 @@ class StylizeServer:
         client = request.headers.get(PREVIEW_HEADER)
         return None if not client else (route, client[:64])
 
+    def begin_shutdown(self) -> None:
+        """Ctrl+C: fail queued jobs and stop the running one at its next checkpoint, so the
+        requests waiting on them are answered while the HTTP side winds down."""
+        if self.owns_worker:
+            self.worker.begin_stop()
+
+    def cache_stats(self) -> dict:
+        stats = {"thumbnails": self.thumbnails.stats()}
+        for key in ("scenes", "live"):
+            resource = self.worker.peek_resource(key)
+            if resource is not None:
+                stats.update({key: resource.stats()} if key == "live" else resource.stats())
+        return stats
+
+    async def run_job(self, request: Request, job, latest_key=None, pixels: int = 0):
+        """``worker.run`` that gives up (and cancels the job) as soon as the client
+        disconnects: a closed tab or a dropped upload must not keep the renderer busy."""
+        work = asyncio.ensure_future(self.worker.run(job, latest_key, pixels=pixels))
+        gone = asyncio.ensure_future(_disconnected(request))
+        try:
+            await asyncio.wait({work, gone}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            if not work.done():
+                work.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await work
+            gone.cancel()
+        if work.cancelled():
+            raise ClientGone()
+        return work.result()
+
     # routes
     async def healthz(self, request: Request) -> JSONResponse:
         worker = self.worker
@@ -107,11 +144,17 @@ class StylizeServer:
             "features": self.features(),
             "queue": worker.waiting,
             "jobs_done": worker.jobs_done,
+            "jobs": worker.stats(),
+            "caches": self.cache_stats(),
             "limits": {
                 "max_upload_bytes": self.config.max_upload_bytes,
                 "max_upload_pixels": self.config.max_upload_pixels,
                 "max_texture_pixels": self.config.max_texture_pixels,
                 "max_stream_pixels": self.config.max_stream_pixels,
+                "max_queued_pixels": self.config.max_queued_pixels,
+                "header_timeout_s": self.config.header_timeout,
+                "body_timeout_s": self.config.body_timeout,
+                "max_connections": self.config.max_connections,
             },
         })
 
@@ -139,7 +182,8 @@ class StylizeServer:
         name = request.path_params["name"]
         data = bundled_preset_data(name)
         key = (name, json.dumps(data, sort_keys=True))
-        if key not in self.thumbnails:
+        png = self.thumbnails.get(key)
+        if png is None:
             preset = resolve_preset(data)
             try:
                 stylize_photo = self.photo() if "photo" in data and self.samples else None
@@ -153,8 +197,9 @@ class StylizeServer:
                                       self.config.max_texture_pixels, THUMBNAIL_SIZE)
                 job = texture_job(req)
             rendered = await self.worker.run(job, background=True)
-            self.thumbnails[key] = await asyncio.to_thread(encode_image, rendered.pixels, ".png")
-        return Response(self.thumbnails[key], media_type="image/png",
+            png = await asyncio.to_thread(encode_image, rendered.pixels, ".png")
+            self.thumbnails.put(key, png, len(png) + len(key[1]))
+        return Response(png, media_type="image/png",
                         headers={"Cache-Control": "max-age=60"})
 
     def warm_up(self) -> None:
@@ -184,14 +229,14 @@ class StylizeServer:
         return self._thumbnail_source
 
     async def validate(self, request: Request) -> JSONResponse:
-        body = await read_json(request)
+        body = await read_json(request, self.config.body_timeout)
         if not isinstance(body, dict):
             raise PresetError("preset: expected a JSON object")
         preset = resolve_preset(body)
         return JSONResponse({"ok": True, "preset": preset.to_dict()})
 
     async def texture(self, request: Request) -> Response:
-        body = await read_json(request)
+        body = await read_json(request, self.config.body_timeout)
         if not isinstance(body, dict):
             raise StylizeError("expected a JSON object such as {\"preset\": \"hive\"}")
         fmt = body.get("format", "png")
@@ -200,13 +245,16 @@ class StylizeServer:
         body = {k: v for k, v in body.items() if k != "format"}
         req = texture_request(body, self.config.max_texture_pixels,
                               self.config.default_texture_size)
-        rendered: Rendered = await self.worker.run(texture_job(req, channels=fmt == "exr"),
-                                                   self.preview_key(request, "texture"))
-        return await self._image_response(rendered, req.params(), fmt, req.preset.name)
+        key = self.preview_key(request, "texture")
+        pixels = req.size[0] * req.size[1]
+        with self.worker.reserve(pixels, key):
+            job = texture_job(req, channels=fmt == "exr", checkpoint=self.worker.checkpoint)
+            rendered: Rendered = await self.run_job(request, job, key, pixels)
+            return await self._image_response(rendered, req.params(), fmt, req.preset.name)
 
     async def stylize(self, request: Request) -> Response:
         stylize_photo = self.photo()
-        form = await read_form(request, self.config.max_upload_bytes)
+        form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout)
         upload = form.get("image")
         if upload is None or isinstance(upload, str):
             raise StylizeError("the form has no file field 'image'")
@@ -218,26 +266,42 @@ class StylizeServer:
         mapping = params.pop("mapping", None)
         preset = resolve_preset(spec, params, default=self._default_photo_preset())
         mapping = photo_mapping(mapping)
-        limit = self.config.max_upload_pixels
-        rgb = await asyncio.to_thread(decode_upload, await upload.read(), upload.filename, limit)
-        control = None
         control_upload = form.get("control")
         if isinstance(control_upload, str):
             raise StylizeError("the form field 'control' must be an image file")
-        if control_upload is not None:
-            control = await asyncio.to_thread(decode_upload, await control_upload.read(),
-                                              control_upload.filename, limit, True)
-        if mapping and control is None:
+        if mapping and control_upload is None:
             raise StylizeError("a mapping needs a control image (form field 'control')")
-        job = photo_job(stylize_photo, rgb, preset, control=control, mapping=mapping)
-        rendered = await self.worker.run(job, self.preview_key(request, "stylize"))
-        meta = preset.to_dict()
-        if mapping:
-            meta["mapping"] = mapping
-        return await self._image_response(rendered, meta, fmt, preset.name)
+        limit = self.config.max_upload_pixels
+        key = self.preview_key(request, "stylize")
+        files = [(await upload.read(), upload.filename)]
+        if control_upload is not None:
+            files.append((await control_upload.read(), control_upload.filename))
+        with contextlib.ExitStack() as reserved:
+            # The uploads' pixels are reserved from their headers, before anything decodes:
+            # a full queue refuses the request (503) before it costs memory or waits.
+            for data, filename in files:
+                pixels = await asyncio.to_thread(upload_pixels, data, filename, limit)
+                reserved.enter_context(self.worker.reserve(pixels, key))
+            async with self._decoding:
+                rgb = await asyncio.to_thread(decode_upload, *files[0], limit)
+                control = None
+                if control_upload is not None:
+                    control = await asyncio.to_thread(decode_upload, *files[1], limit, True)
+            del files, data
+            job = photo_job(stylize_photo, rgb, preset, control=control, mapping=mapping,
+                            checkpoint=self.worker.checkpoint)
+            pixels = rgb.shape[0] * rgb.shape[1]
+            del rgb, control  # the job holds them; nothing else should once it is done
+            rendered = await self.run_job(request, job, key, pixels)
+            del job
+            meta = preset.to_dict()
+            if mapping:
+                meta["mapping"] = mapping
+            return await self._image_response(rendered, meta, fmt, preset.name)
 
     def _default_photo_preset(self) -> str:
         return default_photo_preset()
+
 
     async def _image_response(self, rendered: Rendered, params: dict, fmt: str, name: str
                               ) -> Response:
@@ -262,3 +326,10 @@ class StylizeServer:
         if file is None:
             raise HTTPException(404, f"not found: /{path[:80]}")
         return page_file_response(file)
+
+
+async def _disconnected(request: Request) -> None:
+    """Returns once the client has gone (its body is already read: ``receive`` then reports
+    only the disconnect)."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass

@@ -28,10 +28,9 @@ from ..core.mesh import (
 )
 from ..errors import StylizeError
 from ..model import Preset
-from .jobs import Rendered
-
-MESH_PRESET_CACHE = 8
-"""Distinct presets whose mipmap bakes are kept (each bake is two 2048² textures)."""
+from .caches import ByteLRU, release_value
+from .config import ServerConfig
+from .jobs import Checkpoint, Rendered
 
 
 class SceneUnavailable(StylizeError):
@@ -48,28 +47,57 @@ def mesh_modules():
     return scene, shading, settings, live
 
 
+def _scene_bytes(loaded) -> int:
+    """A loaded scene's weight: its arrays, held about three times (trimesh, pyrender, the
+    interleaved copy uploaded to the GPU)."""
+    mesh = loaded.mesh
+    arrays = (mesh.positions, mesh.normals, mesh.tangents, mesh.uvs, mesh.indices)
+    return 3 * sum(int(a.nbytes) for a in arrays)
+
+
 class SceneCache:
     """Loaded built-in scenes, kept because building one costs up to a second (the sphere);
-    a request only moves its camera and light. Render thread only."""
+    a request only moves its camera and light. Also the mesh renderer (whose mipmap bakes
+    are bounded by ``budgets["bakes"]``) and one Preset object per distinct preset. Render
+    thread only."""
 
-    def __init__(self):
-        self._scenes: dict[str, object] = {}
+    def __init__(self, budgets: dict[str, int] | None = None, bake_size: int | None = None):
+        self.budgets = {**ServerConfig().caches(), **(budgets or {})}
+        self.bake_size = bake_size  # None: the mesh pass's own (tests bake smaller)
+        self._scenes = ByteLRU("scenes", self.budgets["scenes"], self._forget_scene)
         self.meshes = None  # MeshRenderer, made on first use
-        self._presets: dict[str, Preset] = {}
+        self._presets = ByteLRU("presets", self.budgets["presets"])
 
     def release(self) -> None:
         if self.meshes is not None:
             self.meshes.release()
             self.meshes = None
         self._scenes.clear()
+        self._presets.clear()
+
+    def stats(self) -> dict:
+        bakes = {"bytes": 0, "budget": self.budgets["bakes"], "entries": 0, "evictions": 0}
+        if self.meshes is not None:
+            bakes.update(bytes=self.meshes.bake_bytes, entries=self.meshes.bake_count,
+                         evictions=self.meshes.bake_evictions)
+        return {"scenes": self._scenes.stats(), "presets": self._presets.stats(),
+                "bakes": bakes}
+
+    def _forget_scene(self, loaded) -> None:
+        # The renderer keeps the scene's vertex buffers by its arrays: drop them with it.
+        if self.meshes is not None:
+            self.meshes.forget_mesh(loaded.mesh)
 
     def scene(self, name: str, camera):
         """The MeshScene of built-in ``name`` seen from ``camera``, with the mesh pass's
         default light for that camera kind (as :func:`stylize.mesh.scene.load_scene`)."""
         scene_module, _, _, _ = mesh_modules()
-        if name not in self._scenes:
-            self._scenes[name] = scene_module.load_scene(name, "front")
-        loaded = self._scenes[name]
+
+        def load():
+            loaded = scene_module.load_scene(name, "front")
+            return loaded, _scene_bytes(loaded)
+
+        loaded = self._scenes.get_or_make(name, load)
         light = scene_module.DEFAULT_LIGHTS[camera.kind]
         pose, far = scene_module.camera_pose(camera, *loaded.mesh.bounds())
         pyscene = loaded.scene
@@ -84,28 +112,24 @@ class SceneCache:
 
     def same_preset(self, preset: Preset) -> Preset:
         """One Preset object per distinct preset: the mesh renderer keys its mipmap bakes
-        by the object, so an orbit with an unchanged preset reuses the bake."""
+        by the object, so an orbit with an unchanged preset reuses the bake. (A preset
+        dropped here leaves its bakes to age out of the renderer's own budget.)"""
         key = json.dumps(preset.to_dict(), sort_keys=True)
-        if key not in self._presets:
-            if len(self._presets) >= MESH_PRESET_CACHE:
-                # Bakes are 2048² textures: start afresh rather than keep one per preset
-                # ever edited.
-                self._presets.clear()
-                if self.meshes is not None:
-                    self.meshes.release_bakes()
-            self._presets[key] = preset
-        return self._presets[key]
+        return self._presets.get_or_make(key, lambda: (preset, 2 * len(key) + 2048))
 
     def mesh_renderer(self, renderer):
         if self.meshes is None:
             _, shading, _, _ = mesh_modules()
-            self.meshes = shading.MeshRenderer(renderer)
+            size = {} if self.bake_size is None else {"bake_size": self.bake_size}
+            self.meshes = shading.MeshRenderer(renderer, bake_budget=self.budgets["bakes"],
+                                               **size)
         return self.meshes
 
 
-def mesh_job(worker, job: MeshViewJob) -> Callable:
+def mesh_job(worker, job: MeshViewJob, budgets: dict[str, int] | None = None,
+             checkpoint: Checkpoint | None = None) -> Callable:
     def run(renderer) -> Rendered:
-        cache: SceneCache = worker.resource("scenes", SceneCache)
+        cache: SceneCache = worker.resource("scenes", lambda: SceneCache(budgets))
         scene = cache.scene(job.mesh, job.camera)
         preset = cache.same_preset(job.preset)
         width, height = job.size
@@ -113,9 +137,11 @@ def mesh_job(worker, job: MeshViewJob) -> Callable:
         started = time.perf_counter()
         panels = []
         for filter_ in job.filters:
+            if checkpoint is not None:
+                checkpoint(len(panels), len(job.filters))
             result = cache.mesh_renderer(renderer).render(
                 scene, preset, panel, filter=filter_,
-                shading=job.panel_settings(filter_).shading)
+                shading=job.panel_settings(filter_).shading, progress=checkpoint)
             panels.append(shaded_image(result, job.shade, coverage_weighted=True))
         return Rendered(np.hstack(panels).astype(np.float32),
                         (time.perf_counter() - started) * 1000.0)
@@ -123,44 +149,65 @@ def mesh_job(worker, job: MeshViewJob) -> Callable:
     return run
 
 
-class LiveFrames:
-    """The GPU objects of the Live tab: one post-processor (for the newest preset and size)
-    and the texture the scene's frame is uploaded into. Render thread only."""
+class _LiveEntry:
+    """One post-processor and the texture a scene frame is uploaded into."""
 
-    def __init__(self):
-        self.key = None
-        self.post = None
-        self.frame: moderngl.Texture | None = None
-        self._gpu = None
-        self.material = live_material()
+    def __init__(self, renderer, live, preset: Preset, size: tuple[int, int]):
+        self.post = live.FramePostProcessor(renderer, preset, size)
+        try:
+            self._gpu = renderer.resources()
+            self.frame: moderngl.Texture = self._gpu.texture(size)
+        except BaseException:
+            self.post.release()
+            raise
+
+    def nbytes(self) -> int:
+        # The processor's float32 RGBA targets: two canvases at the frame's size and nine
+        # analysis textures at its control size (stylize.live.FramePostProcessor._build).
+        width, height = self.post.size
+        control_w, control_h = self.post.control_size
+        return 16 * (2 * width * height + 9 * control_w * control_h) + self._gpu.nbytes()
 
     def release(self) -> None:
-        if self.post is not None:
-            self.post.release()
-            self.post = None
-        if self._gpu is not None:
-            self._gpu.release()
-            self._gpu = None
-        self.frame = None
-        self.key = None
+        self.post.release()
+        self._gpu.release()
+
+
+class LiveFrames:
+    """The GPU objects of the Live tab: post-processors by preset and frame size, least
+    recently used dropped beyond ``budget`` bytes. Render thread only."""
+
+    def __init__(self, budget: int | None = None):
+        self.material = live_material()
+        budget = ServerConfig().live_cache_bytes if budget is None else budget
+        self._entries = ByteLRU("live", budget, release_value)
+
+    def release(self) -> None:
+        self._entries.clear()
+
+    def stats(self) -> dict:
+        return self._entries.stats()
 
     def prepare(self, renderer, preset: Preset, size: tuple[int, int]):
         _, _, _, live = mesh_modules()
-        key = (json.dumps(preset.to_dict(), sort_keys=True), size)
-        if key != self.key:
-            self.release()
-            self.post = live.FramePostProcessor(renderer, preset, size)
-            self._gpu = renderer.resources()
-            self.frame = self._gpu.texture(size)
-            self.key = key
-        return self.post, self.frame
+        key = (json.dumps(preset.to_dict(), sort_keys=True), tuple(size))
+
+        def make():
+            entry = _LiveEntry(renderer, live, preset, size)
+            return entry, entry.nbytes()
+
+        entry = self._entries.get_or_make(key, make)
+        return entry.post, entry.frame
 
 
-def live_job(worker, job: LiveViewJob) -> Callable:
+def live_job(worker, job: LiveViewJob, budgets: dict[str, int] | None = None,
+             checkpoint: Checkpoint | None = None) -> Callable:
+    budgets = {**ServerConfig().caches(), **(budgets or {})}
+
     def run(renderer) -> Rendered:
         _, _, settings_module, _ = mesh_modules()
-        scenes: SceneCache = worker.resource("scenes", SceneCache)
-        frames: LiveFrames = worker.resource("live", LiveFrames)
+        scenes: SceneCache = worker.resource("scenes", lambda: SceneCache(budgets))
+        frames: LiveFrames = worker.resource("live", lambda: LiveFrames(budgets["live"]))
         started = time.perf_counter()
         camera = job.camera()
         scene = scenes.scene(job.mesh, camera)
@@ -169,7 +216,8 @@ def live_job(worker, job: LiveViewJob) -> Callable:
         # The caller's side of the framebuffer API: a frame drawn by another program (here
         # the mesh pass with a plain material), handed over as a colour texture.
         shaded = scenes.mesh_renderer(renderer).render(scene, material, job.size,
-                                                       shading=settings.shading)
+                                                       shading=settings.shading,
+                                                       progress=checkpoint)
         colour = shaded.image("lit", background=LIVE_BACKGROUND)
         post, frame = frames.prepare(renderer, job.preset, job.size)
         rgba = np.dstack([colour, np.ones(colour.shape[:2], np.float32)])

@@ -29,8 +29,10 @@ Server -> client:
   ``{"type": "frame", "kind": "texture"|"mesh"|"live", "id", "width", "height",
   "render_ms", "encode_ms", ...}`` (texture: "filter", "view", "uv"; mesh: "mesh",
   "filters", "shade", "camera"; live: "mesh", "azimuth", "preset"), then the JPEG (sRGB).
-* text: ``{"type": "error", "id": N, "error": "..."}`` for a request that failed; the
-  connection stays open.
+* text: ``{"type": "error", "id": N, "error": "..."}`` for a request that failed (``id``
+  null when the message itself could not be read: not JSON, too large, nested too deeply,
+  an id that is not a number or short text); ``"retry_after": S`` too when the server is
+  busy. The connection stays open whatever a message holds.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import math
 import struct
 import time
 
@@ -48,9 +51,9 @@ from ..errors import StylizeError
 from .http_errors import http_message
 from .imaging import encode_jpeg
 from .jobs import texture_job
-from .params import live_request, mesh_request, texture_request
+from .params import live_request, mesh_request, parse_json, texture_request
 from .scenes import live_job, mesh_job
-from .worker import Superseded
+from .worker import Busy, Superseded
 
 log = logging.getLogger("stylize.server")
 
@@ -76,22 +79,41 @@ FRAME_KINDS = ("texture", "mesh", "live")
 
 
 def frame_job(server, message: dict):
-    """(render job, header fields describing the frame) for a frame request."""
+    """(render job, header fields describing the frame, pixels) for a frame request."""
     limit = server.config.max_stream_pixels
+    checkpoint = server.worker.checkpoint
     if message["type"] == "texture":
         request = texture_request(message, limit, server.config.default_texture_size)
-        return texture_job(request), {"filter": request.filter, "view": request.view,
-                                      "uv": list(request.uv)}
+        return texture_job(request, checkpoint=checkpoint), {
+            "filter": request.filter, "view": request.view, "uv": list(request.uv)
+        }, _pixels(request.size)
     server.require_meshes()
+    budgets = server.config.caches()
     if message["type"] == "mesh":
         request = mesh_request(message, limit)
-        return mesh_job(server.worker, request), {
+        return mesh_job(server.worker, request, budgets, checkpoint), {
             "mesh": request.mesh, "filters": list(request.filters), "shade": request.shade,
-            "camera": str(request.camera), "uv_scale": request.uv_scale}
+            "camera": str(request.camera), "uv_scale": request.uv_scale}, _pixels(request.size)
     request = live_request(message, limit, server.default_live_preset())
-    return live_job(server.worker, request), {"mesh": request.mesh,
-                                              "azimuth": request.azimuth,
-                                              "preset": request.preset.name}
+    return live_job(server.worker, request, budgets, checkpoint), {
+        "mesh": request.mesh, "azimuth": request.azimuth, "preset": request.preset.name
+    }, _pixels(request.size)
+
+
+def _pixels(size) -> int:
+    width, height = size
+    return int(width) * int(height)
+
+
+def message_id(message: dict):
+    """The request id to echo: a number, short text or null (anything else is refused, so a
+    reply can always be written)."""
+    value = message.get("id")
+    if value is None or isinstance(value, bool | int) or (
+            isinstance(value, float) and math.isfinite(value)) or (
+            isinstance(value, str) and len(value) <= 64):
+        return value
+    raise StylizeError("id: expected a number or text of at most 64 characters")
 
 
 def _quality(value) -> int:
@@ -114,16 +136,17 @@ async def stream_endpoint(websocket: WebSocket, server) -> None:
             async with send_lock:
                 await websocket.send_text(json.dumps(payload))
 
-    async def render(message: dict) -> None:
-        request_id = message.get("id")
+    async def render(message: dict, request_id) -> None:
         try:
-            job, about = frame_job(server, message)
+            job, about, pixels = frame_job(server, message)
             quality = _quality(message.get("quality"))
             # One latest-wins key per connection and kind: a tab's texture and live frames
             # do not replace each other.
-            rendered = await server.worker.run(job, latest_key=(key, message["type"]))
-            started = time.perf_counter()
-            jpeg = await asyncio.to_thread(encode_jpeg, rendered.pixels, quality)
+            latest = (key, message["type"])
+            with server.worker.reserve(pixels, latest):
+                rendered = await server.worker.run(job, latest_key=latest, pixels=pixels)
+                started = time.perf_counter()
+                jpeg = await asyncio.to_thread(encode_jpeg, rendered.pixels, quality)
             height, width = rendered.pixels.shape[:2]
             header = {
                 "type": "frame", "kind": message["type"], "id": request_id, "width": width,
@@ -135,6 +158,9 @@ async def stream_endpoint(websocket: WebSocket, server) -> None:
                     await websocket.send_bytes(pack_frame(header, jpeg))
         except Superseded:
             return  # a newer request from this tab took its place
+        except Busy as exc:
+            await send_text({"type": "error", "id": request_id, "error": str(exc),
+                             "retry_after": exc.retry_after})
         except StylizeError as exc:
             await send_text({"type": "error", "id": request_id, "error": http_message(exc)})
         except Exception as exc:  # a bug: report it to the tab and keep the stream open
@@ -142,35 +168,41 @@ async def stream_endpoint(websocket: WebSocket, server) -> None:
             await send_text({"type": "error", "id": request_id,
                              "error": f"internal error ({type(exc).__name__})"})
 
+    async def handle(text: str) -> None:
+        """One text message: answered, or its frame's render started."""
+        if len(text) > MESSAGE_LIMIT:
+            raise StylizeError(f"message over {MESSAGE_LIMIT} bytes")
+        message = parse_json(text, "message")
+        if not isinstance(message, dict):
+            raise StylizeError("message: expected a JSON object with a \"type\"")
+        request_id = message_id(message)
+        kind = message.get("type")
+        if kind == "ping":
+            await send_text({"type": "pong", "id": request_id})
+        elif kind in FRAME_KINDS:
+            task = asyncio.create_task(render(message, request_id))
+            tasks.add(task)
+            task.add_done_callback(tasks.discard)
+        else:
+            shown = kind if isinstance(kind, str | None) else type(kind).__name__
+            raise StylizeError(f"unknown message type {json.dumps(shown)[:40]}")
+
     try:
         while True:
             event = await websocket.receive()
             if event["type"] == "websocket.disconnect":
                 break
             text = event.get("text")
-            if text is None:
-                await send_text({"type": "error", "id": None,
-                                 "error": "send JSON text messages, not binary"})
-                continue
-            if len(text) > MESSAGE_LIMIT:
-                await send_text({"type": "error", "id": None,
-                                 "error": f"message over {MESSAGE_LIMIT} bytes"})
-                continue
             try:
-                message = json.loads(text)
-            except json.JSONDecodeError as exc:
-                await send_text({"type": "error", "id": None, "error": f"not JSON ({exc})"})
-                continue
-            kind = message.get("type") if isinstance(message, dict) else None
-            if kind == "ping":
-                await send_text({"type": "pong", "id": message.get("id")})
-            elif kind in FRAME_KINDS:
-                task = asyncio.create_task(render(message))
-                tasks.add(task)
-                task.add_done_callback(tasks.discard)
-            else:
+                if text is None:
+                    raise StylizeError("send JSON text messages, not binary")
+                await handle(text)
+            except StylizeError as exc:
+                await send_text({"type": "error", "id": None, "error": http_message(exc)})
+            except Exception as exc:  # a bug: say so, and keep reading the next message
+                log.exception("stream message failed")
                 await send_text({"type": "error", "id": None,
-                                 "error": f"unknown message type {json.dumps(kind)[:40]}"})
+                                 "error": f"internal error ({type(exc).__name__})"})
     except WebSocketDisconnect:
         pass
     finally:
