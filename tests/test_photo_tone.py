@@ -249,3 +249,24 @@ def test_stipple_dots_are_evenly_spaced_on_flat_grey(renderer):
     distance[distance == 0] = np.inf
     nearest = distance.min(axis=1)
     assert nearest.std() / nearest.mean() <= 0.35
+
+
+def test_progress_between_stages_lets_a_caller_stop_before_any_render(renderer):
+    # The server cancels a job by raising from its progress callback; a photo reports
+    # progress before measuring its tone curve and before each layer's analysis, so a job
+    # whose client has gone stops before the long work instead of after it.
+    class Stop(Exception):
+        pass
+
+    calls = []
+
+    def stop_at_first(done, total):
+        calls.append((done, total))
+        raise Stop
+
+    calibration._MEMORY.clear()
+    photo = wedge_and_ramp(60, 48)
+    with pytest.raises(Stop):
+        stylize_photo(renderer, photo, load_preset("hatching"), progress=stop_at_first)
+    assert calls == [(0, 2)]  # two layers of one tile each, nothing done yet
+    assert not calibration._MEMORY  # stopped before the tone curve was measured

@@ -12,11 +12,12 @@ small output) turn into their mean colour instead of aliasing.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 
-from ..renderer import Renderer
+from ..renderer import TILE, Renderer
 from . import analysis, tone
 from .compose import base_canvas, composite_layer, residual
 from .maps import PhotoAnalysis, layer_controls, target_tone
@@ -37,6 +38,13 @@ def output_photo(rgb: np.ndarray, work: PhotoAnalysis,
     return tone.with_tone(photo, drive), target
 
 
+def progress_steps(size: tuple[int, int], layers: int) -> int:
+    """Steps the progress of a photo counts: one per tile of every layer (as
+    ``Renderer.render_texture`` reports its tiles)."""
+    width, height = size
+    return layers * math.ceil(width / TILE) * math.ceil(height / TILE)
+
+
 def render_layers(
     renderer: Renderer,
     work: PhotoAnalysis,
@@ -52,10 +60,17 @@ def render_layers(
     uv = photo_uv(width, height)
     canvas = base_canvas(photo, style, height / style.noise[0].frequency)
     layers = len(style.layers)
+    steps = progress_steps((width, height), 1)
     for index, (layer, noise) in enumerate(zip(style.layers, style.noise, strict=True)):
+        if progress is not None:
+            # Also a point where a caller may stop the job (the server's cancellation): the
+            # analysis below (structure, lines) runs long on a large photo before any tile.
+            progress(index * steps, layers * steps)
         missed = (residual(photo, canvas, height / noise.frequency)
                   if layer.density == "residual" else None)
         maps = layer_controls(work, layer, noise, index, control, mapping, missed)
+        if progress is not None:
+            progress(index * steps, layers * steps)
 
         def report(done: int, total: int, index: int = index) -> None:
             if progress is not None:

@@ -16,7 +16,7 @@ from ..model import Preset
 from ..renderer import Renderer
 from .calibration import tone_curve
 from .compose import ink_fill, ink_lines
-from .layers import output_photo, render_layers
+from .layers import output_photo, progress_steps, render_layers
 from .maps import PhotoAnalysis, check_mapping, checked_photo
 from .style import photo_style
 
@@ -54,12 +54,22 @@ def stylize_photo(
     width, height = (int(v) for v in size) if size else (rgb.shape[1], rgb.shape[0])
     if width < 1 or height < 1:
         raise StylizeError(f"size: {width}x{height} has no pixels")
+    steps = progress_steps((width, height), len(style.layers))
+
+    def stage(done: int) -> None:
+        # Progress between stages is also where a caller may stop the job.
+        if progress is not None:
+            progress(done, steps)
+
+    stage(0)
     curve = tone_curve(renderer, style, height) if style.tone == "calibrated" else None
+    stage(0)
     work = PhotoAnalysis(rgb, style, curve=curve)
     photo, target = output_photo(rgb, work, (width, height))
     canvas = render_layers(renderer, work, photo, control, mapping, progress)
     if style.fill > 0 and curve is not None:
         canvas = ink_fill(canvas, photo, target, style, curve.darkest, height)
     if style.lines is not None and style.lines.strength > 0:
+        stage(steps)
         canvas = ink_lines(canvas, work.contours, style.lines)
     return canvas
