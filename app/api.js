@@ -5,14 +5,12 @@ export const clientId = (crypto.randomUUID ? crypto.randomUUID()
 
 const errorBox = document.getElementById("error");
 const errorText = document.getElementById("error-text");
-let errorTimer = null;
 
-// Every failure ends up here: the page shows it and stays usable.
+// Every failure ends up here: the page shows it and stays usable. The message stays until
+// dismissed: one that vanished by itself could go unread.
 export function showError(message) {
   errorText.textContent = String(message);
   errorBox.hidden = false;
-  clearTimeout(errorTimer);
-  errorTimer = setTimeout(clearError, 12000);
 }
 
 export function clearError() {
@@ -20,6 +18,35 @@ export function clearError() {
 }
 
 document.getElementById("error-close").addEventListener("click", clearError);
+
+// A readout of a number: a few significant digits, and no rounding noise (-1.11e-16 is 0).
+export function readout(value, digits = 3) {
+  if (!isFinite(value)) return String(value);
+  if (Math.abs(value) < 1e-9) return "0";
+  return String(+value.toPrecision(digits));
+}
+
+// Actions that may take long say so, but only past BUSY_MS: a flash on every quick one
+// would be noise. ``busy(element)`` returns the function that ends the busy state.
+export const BUSY_MS = 300;
+
+export function busy(element) {
+  const timer = setTimeout(() => {
+    element.hidden = false;
+    element.setAttribute("aria-busy", "true");
+    element.dataset.busy = "true";
+  }, BUSY_MS);
+  return () => {
+    clearTimeout(timer);
+    element.removeAttribute("aria-busy");
+    delete element.dataset.busy;
+  };
+}
+
+// A render time: tenths only where they are a visible share of it.
+export function msText(ms) {
+  return `${ms >= 100 ? ms.toFixed(0) : ms.toFixed(1)} ms`;
+}
 
 export function setStatus(id, text, cls) {
   const el = document.getElementById(id);

@@ -11,6 +11,11 @@ const DEFAULT_TEXTURE = "hive";
 const DEFAULT_PHOTO = "painterly";
 const DEFAULT_LIVE = "stipple";
 
+// File pickers are buttons (keyboard and screen readers reach them) that open a hidden input.
+for (const button of document.querySelectorAll("button[data-opens]")) {
+  button.addEventListener("click", () => document.getElementById(button.dataset.opens).click());
+}
+
 async function start() {
   const [health, presets, samples] = await Promise.all([
     getJSON("/healthz"), getJSON("/api/presets"), getJSON("/api/samples"),
@@ -34,6 +39,7 @@ async function start() {
     onError: (message) => {
       showError(message.error);
       if (tabs.live) tabs.live.view.onError();
+      if (tabs.mesh) tabs.mesh.view.idle();
     },
   });
   const texturePreset = byName(DEFAULT_TEXTURE) || presets[0];
@@ -87,8 +93,13 @@ async function start() {
     if (current) tabs[current].view.deactivate();
     current = name;
     for (const button of document.querySelectorAll("#tabs button")) {
-      button.setAttribute("aria-selected", String(button.dataset.tab === name));
+      const selected = button.dataset.tab === name;
+      button.setAttribute("aria-selected", String(selected));
+      // Roving tabindex: Tab reaches the selected tab only, the arrow keys the others.
+      button.tabIndex = selected ? 0 : -1;
     }
+    // A frame rate means something only where frames stream: not for single photo results.
+    document.getElementById("status-fps").hidden = name === "photo";
     for (const view of document.querySelectorAll(".view")) view.hidden = view.dataset.view !== name;
     editor.setDocument(tabs[name].doc, tabs[name].filter);
     tabs[name].view.activate();
@@ -98,9 +109,28 @@ async function start() {
   editor.onChange((doc, final) => {
     if (current && tabs[current].doc === doc) tabs[current].view.presetChanged(final);
   });
+  const tabButtons = () => [...document.querySelectorAll("#tabs button")].filter((b) => !b.hidden);
   for (const button of document.querySelectorAll("#tabs button")) {
     button.addEventListener("click", () => select(button.dataset.tab));
+    // The tab list's keys (WAI-ARIA tabs pattern, automatic activation).
+    button.addEventListener("keydown", (e) => {
+      const list = tabButtons();
+      const i = list.indexOf(button);
+      const next = { ArrowRight: i + 1, ArrowDown: i + 1, ArrowLeft: i - 1, ArrowUp: i - 1,
+        Home: 0, End: list.length - 1 }[e.key];
+      if (next === undefined) return;
+      e.preventDefault();
+      const target = list[(next + list.length) % list.length];
+      select(target.dataset.tab);
+      target.focus();
+    });
   }
+  // The skip link moves the focus to the preview of the tab on show (the editor panel comes
+  // first in the page's order); the address keeps naming the tab.
+  document.getElementById("skip-link").addEventListener("click", (e) => {
+    e.preventDefault();
+    if (current) document.getElementById("view-" + current).focus();
+  });
   window.addEventListener("hashchange", () => select(location.hash.slice(1).split("/")[0]));
   select(tabs[wantedTab] ? wantedTab : (tabs.photo ? "photo" : "texture"));
   document.body.dataset.ready = "true";

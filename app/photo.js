@@ -4,13 +4,17 @@
 // X-Stylize-Preview, so the server also keeps only this tab's newest. Downloads send the
 // original file and get the full-size result.
 
-import { clientId, download, HttpError, postForm, setStatus, showError } from "./api.js";
+import { busy, clientId, download, HttpError, postForm, setStatus, showError } from "./api.js";
+import { arrowSteps } from "./sliders.js";
 
 // Preview size: the first preview of a photo is FIRST_SIDE pixels long, later ones as long as
 // lets one render take about PREVIEW_MS (from the measured cost per pixel), within
 // [MIN_SIDE, MAX_SIDE]. Photo presets keep their look at any size (frequency counts cells per
 // image height), so a small preview shows the same strokes, only softer.
 const FIRST_SIDE = 320, MIN_SIDE = 256, MAX_SIDE = 1024, PREVIEW_MS = 1500;
+// Formats the server reads and browsers do not show: a file the browser cannot decode is
+// sent to the server only when it has one of these names.
+const SERVER_ONLY = /\.(exr|hdr|tiff?)$/i;
 
 async function decode(file) {
   try {
@@ -40,7 +44,11 @@ export class PhotoTab {
     this.stage = document.getElementById("photo-stage");
     this.split = document.getElementById("photo-split");
     this.busy = document.getElementById("photo-busy");
-    this.photo = null; // {file, name, before: ImageBitmap|null, previews: {side: Blob}}
+    // The photo on show, {file, name, before: ImageBitmap|null, previews: {side: Blob}, side},
+    // and one just opened: it replaces the one on show only once the server has stylized it,
+    // so a file that turns out bad costs an error message, not the work on screen.
+    this.photo = null;
+    this.pending = null;
     this.after = null;
     this.control = null;
     this.inFlight = false;
@@ -82,14 +90,32 @@ export class PhotoTab {
       return;
     }
     const bitmap = await decode(file);
-    if (this.photo && this.photo.before) this.photo.before.close();
-    this.photo = { file, name: file.name.replace(/\.[^.]*$/, ""), before: bitmap, previews: {} };
-    this.side = FIRST_SIDE;
-    this.after = null;
-    document.getElementById("drop-hint").hidden = true;
-    document.getElementById("photo-info").textContent = bitmap ? `${file.name} ${bitmap.width}×${bitmap.height}` : file.name;
-    this.paint();
+    if (!bitmap && !SERVER_ONLY.test(file.name)) {
+      showError(`${file.name}: not a picture this browser can read${this.keeping()}`);
+      return;
+    }
+    this.dropPending();
+    this.pending = { file, name: file.name.replace(/\.[^.]*$/, ""), before: bitmap, previews: {}, side: FIRST_SIDE };
     this.refresh();
+  }
+
+  keeping() {
+    return this.photo ? `; still showing ${this.photo.file.name}` : "";
+  }
+
+  dropPending() {
+    if (this.pending && this.pending.before) this.pending.before.close();
+    this.pending = null;
+  }
+
+  // The opened photo's first result arrived: it becomes the photo on show.
+  promote(photo) {
+    if (this.photo && this.photo.before) this.photo.before.close();
+    this.photo = photo;
+    this.pending = null;
+    document.getElementById("drop-hint").hidden = true;
+    const bitmap = photo.before;
+    document.getElementById("photo-info").textContent = bitmap ? `${photo.file.name} ${bitmap.width}×${bitmap.height}` : photo.file.name;
   }
 
   params() {
@@ -101,9 +127,9 @@ export class PhotoTab {
     return params;
   }
 
-  form(image, extra = {}) {
+  form(photo, image, extra = {}) {
     const form = new FormData();
-    form.append("image", image, this.photo.file.name);
+    form.append("image", image, photo.file.name);
     form.append("params", JSON.stringify(this.params()));
     if (this.control && document.getElementById("mapping").value.trim()) form.append("control", this.control, this.control.name);
     for (const [key, value] of Object.entries(extra)) form.append(key, value);
@@ -111,57 +137,65 @@ export class PhotoTab {
   }
 
   async refresh() {
-    if (!this.photo || !this.active) return;
+    const photo = this.pending || this.photo;
+    if (!photo || !this.active) return;
     if (this.inFlight) { this.dirty = true; return; }
     this.inFlight = true;
     this.dirty = false;
-    this.busy.hidden = false;
-    const photo = this.photo;
+    const done = busy(this.busy);
     try {
-      const [image, pixels] = await this.previewImage();
-      const response = await postForm("/api/stylize", this.form(image), { "X-Stylize-Preview": clientId });
+      const [image, pixels] = await this.previewImage(photo);
+      this.canvas.dataset.sentFor = photo.file.name; // for people and tests, as resultFor
+      const response = await postForm("/api/stylize", this.form(photo, image), { "X-Stylize-Preview": clientId });
       const bitmap = await createImageBitmap(await response.blob());
-      if (photo !== this.photo) { bitmap.close(); return; } // another photo was opened meanwhile
+      if (photo !== (this.pending || this.photo)) { bitmap.close(); return; } // another photo was opened meanwhile
+      if (photo === this.pending) this.promote(photo);
       if (this.after) this.after.close();
       this.after = bitmap;
       const ms = +response.headers.get("X-Render-Ms") || 0;
       setStatus("status-render", `${ms.toFixed(0)} ms`);
-      this.adapt(ms, pixels);
+      this.adapt(photo, ms, pixels);
       // For people and tests: how many results were shown, and of which file.
       this.canvas.dataset.results = String(+(this.canvas.dataset.results || 0) + 1);
       this.canvas.dataset.resultFor = photo.file.name;
       this.paint();
     } catch (err) {
-      if (!(err instanceof HttpError && err.status === 409)) showError(`stylize: ${err.message}`);
+      if (err instanceof HttpError && err.status === 409) return; // superseded: dirty re-sends
+      if (photo === this.pending) {
+        // The file just opened is no good: forget it, never send it again, keep what was on show.
+        this.dropPending();
+        showError(`${photo.file.name}: ${err.message}${this.keeping()}`);
+      } else showError(`stylize: ${err.message}`);
     } finally {
       this.inFlight = false;
+      done();
       this.busy.hidden = true;
       if (this.dirty) this.refresh();
     }
   }
 
   // The photo at the current preview side (cached per side), and its pixel count.
-  async previewImage() {
-    const before = this.photo.before;
-    if (!before) return [this.photo.file, 0]; // not decodable here: the server gets the file
+  async previewImage(photo) {
+    const before = photo.before;
+    if (!before) return [photo.file, 0]; // not decodable here: the server gets the file
     const longest = Math.max(before.width, before.height);
-    const side = Math.min(this.side, longest);
-    if (!this.photo.previews[side]) {
-      this.photo.previews[side] = side === longest ? this.photo.file : await scaled(before, side);
+    const side = Math.min(photo.side, longest);
+    if (!photo.previews[side]) {
+      photo.previews[side] = side === longest ? photo.file : await scaled(before, side);
     }
     const k = side / longest;
-    return [this.photo.previews[side], Math.round(before.width * k) * Math.round(before.height * k)];
+    return [photo.previews[side], Math.round(before.width * k) * Math.round(before.height * k)];
   }
 
   // Pick the next preview side from this one's cost; refine once when it is worth it.
-  adapt(ms, pixels) {
-    if (!pixels || !ms || !this.photo.before) return;
-    const before = this.photo.before;
+  adapt(photo, ms, pixels) {
+    if (!pixels || !ms || !photo.before) return;
+    const before = photo.before;
     const aspect = Math.min(before.width, before.height) / Math.max(before.width, before.height);
     const affordable = Math.sqrt((PREVIEW_MS / (ms / pixels)) / aspect);
     const side = Math.round(Math.min(MAX_SIDE, Math.max(MIN_SIDE, affordable)) / 32) * 32;
-    const grow = side > this.side * 1.25;
-    this.side = side;
+    const grow = side > photo.side * 1.25;
+    photo.side = side;
     if (grow) this.dirty = true;
   }
 
@@ -193,14 +227,15 @@ export class PhotoTab {
 
   async save(format) {
     if (!this.photo) { showError("open a photo first"); return; }
-    this.busy.hidden = false;
+    const done = busy(this.busy);
     try {
-      const response = await postForm("/api/stylize", this.form(this.photo.file, { format }));
+      const response = await postForm("/api/stylize", this.form(this.photo, this.photo.file, { format }));
       const preset = (this.editor.preset.name || "stylized").replace(/[^\w-]+/g, "_");
       download(await response.blob(), `${this.photo.name}-${preset}.${format}`);
     } catch (err) {
       showError(`download: ${err.message}`);
     } finally {
+      done();
       this.busy.hidden = true;
     }
   }
@@ -208,7 +243,7 @@ export class PhotoTab {
   activate() {
     this.active = true;
     this.paint();
-    if (!this.photo && this.samples.length) this.openSample(this.samples[0]);
+    if (!this.photo && !this.pending && this.samples.length) this.openSample(this.samples[0]);
     else this.refresh();
   }
 
@@ -219,6 +254,7 @@ export class PhotoTab {
   bind() {
     new ResizeObserver(() => { if (this.active) this.paint(); }).observe(this.stage);
     this.split.addEventListener("input", () => this.paint());
+    arrowSteps(this.split);
     let dragging = false;
     const setSplit = (e) => {
       const rect = this.canvas.getBoundingClientRect();

@@ -54,7 +54,7 @@ export class PresetLibrary {
       button.dataset.preset = p.name;
       const img = document.createElement("img");
       img.src = p.thumbnail;
-      img.alt = p.name;
+      img.alt = ""; // the label below names the tile
       img.loading = "lazy";
       const label = document.createElement("span");
       label.textContent = p.name;

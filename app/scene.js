@@ -2,7 +2,7 @@
 // on the surface, one panel per filter mode, orbited by dragging. Live: the mesh turning,
 // each frame post-processed through the framebuffer API, as fast as frames come back.
 
-import { fitPixels, setStatus } from "./api.js";
+import { busy, fitPixels, msText, setStatus } from "./api.js";
 
 const ORBIT = { azimuth: 30, elevation: 20, distance: 2.8 };
 
@@ -30,7 +30,8 @@ class FrameView {
     if (this.bitmap) this.bitmap.close();
     this.bitmap = bitmap;
     this.header = header;
-    setStatus("status-render", `${header.render_ms.toFixed(1)} ms`);
+    this.idle();
+    setStatus("status-render", msText(header.render_ms));
     this.canvas.dataset.frameId = String(header.id);
     this.paint();
     return true;
@@ -48,6 +49,18 @@ class FrameView {
     ctx.drawImage(this.bitmap, x, y, w, h);
     return { ctx, x, y, w, h };
   }
+
+  // A frame asked for and not back within BUSY_MS shows the stage's busy sign, if it has one.
+  waiting(text) {
+    const sign = this.stage.querySelector(".busy");
+    if (!sign) return;
+    this.idle();
+    sign.textContent = text;
+    const done = busy(sign);
+    this.idle = () => { done(); sign.hidden = true; this.idle = () => {}; };
+  }
+
+  idle() {}
 
   activate() { this.active = true; this.fit(); this.paint(); this.request(); }
   deactivate() { this.active = false; }
@@ -88,6 +101,8 @@ export class MeshTab extends FrameView {
     const [w, h] = fitPixels(Math.round(this.canvas.width * scale), Math.round(height * scale), this.maxPixels);
     const grazing = document.getElementById("mesh-camera").value === "grazing";
     const o = this.orbit;
+    // The first mipmap frame of a preset waits for its bake (seconds on a CPU renderer).
+    this.waiting(filters.includes("mipmap") ? "rendering (a mipmap bake may take seconds)…" : "rendering…");
     this.stream.send({
       type: "mesh", id: this.nextId++, preset: this.editor.preset,
       mesh: grazing ? "plane" : document.getElementById("mesh-shape").value,

@@ -18,7 +18,25 @@ export function setPath(obj, path, value) {
 }
 
 export function round(value) {
+  if (Math.abs(value) < 1e-9) return 0; // rounding noise, e.g. 1 - 0.9 - 0.1, shows as 0
   return Math.abs(value) >= 100 ? Math.round(value * 10) / 10 : +value.toPrecision(4);
+}
+
+// Arrow keys move a range input by 1 % of its travel, with Shift by 0.1 % (the browser's own
+// step is 0.1 % of these sliders: too fine to get anywhere by keyboard). Each press is one
+// input and one change, as the browser's own keys fire.
+export function arrowSteps(range) {
+  range.addEventListener("keydown", (e) => {
+    const sign = { ArrowRight: 1, ArrowUp: 1, ArrowLeft: -1, ArrowDown: -1 }[e.key];
+    if (!sign || e.ctrlKey || e.metaKey || e.altKey) return;
+    e.preventDefault();
+    const min = +range.min, max = +range.max;
+    const value = Math.min(max, Math.max(min, +range.value + sign * (max - min) * (e.shiftKey ? 0.001 : 0.01)));
+    if (value === +range.value) return;
+    range.value = String(value);
+    range.dispatchEvent(new Event("input", { bubbles: true }));
+    range.dispatchEvent(new Event("change", { bubbles: true }));
+  });
 }
 
 // A slider with a number box; log sliders map [0, STEPS] to [min, max] geometrically.
@@ -33,6 +51,7 @@ export function slider(spec, value, onInput, onCommit) {
   range.max = STEPS;
   range.dataset.key = spec.key;
   range.setAttribute("aria-label", spec.label);
+  arrowSteps(range);
   const box = document.createElement("input");
   box.type = "number";
   box.step = "any";
@@ -46,11 +65,13 @@ export function slider(spec, value, onInput, onCommit) {
     if (spec.step === 1) v = Math.round(v);
     return round(v);
   };
-  const show = (v) => { range.value = toRange(v); box.value = round(v); };
+  // Screen readers say the value, not the slider's position in [0, STEPS].
+  const tell = (v) => range.setAttribute("aria-valuetext", String(round(v)));
+  const show = (v) => { range.value = toRange(v); box.value = round(v); tell(v); };
   show(value);
   range.show = show; // lets a linked slider (weight min/max) be moved from outside
   const clampHard = (v) => (spec.hard ? Math.min(spec.hard[1], Math.max(spec.hard[0], v)) : v);
-  range.addEventListener("input", () => { const v = fromRange(+range.value); box.value = v; onInput(v); });
+  range.addEventListener("input", () => { const v = fromRange(+range.value); box.value = v; tell(v); onInput(v); });
   range.addEventListener("change", () => onCommit());
   box.addEventListener("change", () => {
     if (box.value === "" || !isFinite(+box.value)) { show(value); return; }

@@ -67,13 +67,13 @@ export class Stream {
     this.showFps();
   }
 
-  // Frames per second over the last two seconds of arrivals (0 once frames stop).
+  // Frames per second over the last two seconds of arrivals; a dash when frames are not
+  // streaming (one frame per edit is not a rate: "0.0 fps" would read as something stuck).
   showFps() {
     const now = performance.now();
     while (this.arrivals.length && now - this.arrivals[0] > 2000) this.arrivals.shift();
     const n = this.arrivals.length;
     const span = n > 1 ? (this.arrivals[n - 1] - this.arrivals[0]) / 1000 : 0;
-    const fps = span > 0 ? (n - 1) / span : 0;
-    setStatus("status-fps", `${fps.toFixed(1)} fps`);
+    setStatus("status-fps", span > 0 ? `${((n - 1) / span).toFixed(1)} fps` : "– fps");
   }
 }

@@ -2,7 +2,7 @@
 // Pan and zoom move the window (so the analytic filter's work shows when zoomed out); the last
 // frame is redrawn at once where the new window puts it, and a fresh one replaces it.
 
-import { download, fitPixels, postJSON, setStatus, showError } from "./api.js";
+import { busy, download, fitPixels, msText, postJSON, readout, setStatus, showError } from "./api.js";
 
 // While dragging or animating, frames are rendered at a lower resolution chosen so that one
 // takes about INTERACTIVE_MS (from the measured cost per pixel), between 1/5 and full size.
@@ -124,7 +124,7 @@ export class TextureTab {
     if (this.frame) this.frame.bitmap.close();
     this.frame = { bitmap, uv: header.uv, id: header.id, size: `${header.width}x${header.height}`,
       filter: header.filter, view: header.view };
-    setStatus("status-render", `${header.render_ms.toFixed(1)} ms`);
+    setStatus("status-render", msText(header.render_ms));
     const cost = header.render_ms / (header.width * header.height);
     this.msPerPixel = this.msPerPixel ? 0.5 * (this.msPerPixel + cost) : cost;
     // For people and tests: what the frame on screen is.
@@ -160,7 +160,7 @@ export class TextureTab {
       ctx.drawImage(this.frame.bitmap, toX(fu0), toY(fv0), toX(fu1) - toX(fu0), toY(fv1) - toY(fv0));
     }
     document.getElementById("tex-uv").textContent =
-      `uv ${u0.toPrecision(3)}, ${v0.toPrecision(3)} → ${u1.toPrecision(3)}, ${v1.toPrecision(3)}`;
+      `uv ${readout(u0)}, ${readout(v0)} → ${readout(u1)}, ${readout(v1)}`;
     this.paintGrid(u0, v0, u1, v1, toX, toY);
     this.canvas.dataset.frameCurrent = String(this.frameIsCurrent());
   }
@@ -253,8 +253,15 @@ export class TextureTab {
   }
 
   async save(format) {
-    const width = +document.getElementById("tex-size").value;
-    const height = Math.max(1, Math.round(width * this.canvas.height / this.canvas.width));
+    // The size menu names the long side; the other follows the preview's shape.
+    const side = +document.getElementById("tex-size").value;
+    const wide = this.canvas.width >= this.canvas.height;
+    const ratio = wide ? this.canvas.height / this.canvas.width : this.canvas.width / this.canvas.height;
+    const other = Math.max(1, Math.round(side * ratio));
+    const [width, height] = wide ? [side, other] : [other, side];
+    const button = document.getElementById(`tex-${format}`);
+    const done = busy(button);
+    button.disabled = true;
     try {
       const response = await postJSON("/api/texture", {
         preset: this.editor.preset, size: [width, height], uv: this.uvWindow(),
@@ -264,6 +271,9 @@ export class TextureTab {
       download(await response.blob(), `${name}.${format}`);
     } catch (err) {
       showError(`download: ${err.message}`);
+    } finally {
+      done();
+      button.disabled = false;
     }
   }
 }
