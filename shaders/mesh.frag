@@ -10,6 +10,11 @@
 // paper Eq. 9 in the (T, B, N) frame. With LCSN_MOMENTS the slope covariance the footprint
 // hides widens the specular lobe (lib/brdf.glsl); MESH_BAKED replaces the noise by a baked,
 // mip-mapped albedo and normal map sampled by the hardware (the `mipmap` mode).
+//
+// Lights are a short list (MESH_MAX_LIGHTS) in pyrender's units, all through the same BRDF:
+// directional lights give their irradiance at normal incidence (lux), point and spot lights
+// their intensity (candela) over the squared distance, spots times pyrender's smooth cone
+// falloff, and a light with a range fades to zero there as glTF's KHR_lights_punctual says.
 #include "lib/lcsn.glsl"
 #include "lib/tangent.glsl"
 #include "lib/brdf.glsl"
@@ -17,6 +22,9 @@
 
 #ifndef MESH_BAKED
 #define MESH_BAKED 0
+#endif
+#ifndef MESH_MAX_LIGHTS
+#define MESH_MAX_LIGHTS 8
 #endif
 
 in vec3 v_position;
@@ -31,11 +39,19 @@ uniform vec3 u_eye;                // world position of the camera
 uniform vec3 u_forward;            // world, unit, the camera's viewing axis
 uniform vec3 u_ray_step_x;         // world image-plane step per pixel at unit distance, +x
 uniform vec3 u_ray_step_y;         // same, +y (gl_FragCoord.y, upward)
-uniform vec3 u_light_direction;    // world, unit, toward the light
-uniform vec3 u_light_irradiance;   // rgb at normal incidence
+uniform int u_orthographic;        // 1: parallel rays along u_forward, steps in world units
+uniform int u_light_count;
+uniform vec4 u_light_position[MESH_MAX_LIGHTS]; // w = 0: xyz toward the light (unit); 1: point
+uniform vec3 u_light_color[MESH_MAX_LIGHTS];    // rgb irradiance (w = 0) or intensity (w = 1)
+uniform vec3 u_light_axis[MESH_MAX_LIGHTS];     // spot: unit direction it shines along
+uniform vec3 u_light_cone[MESH_MAX_LIGHTS];     // spot scale, offset (0, 1: none); range (0: ∞)
 uniform vec3 u_ambient;            // rgb radiance per unit albedo
+uniform vec3 u_albedo_tint;        // the material's base colour factor times the noise albedo
+uniform int u_base_texture;        // 1: the albedo is also tinted by t_base_color at the mesh uv
+uniform sampler2D t_base_color;    // the material's base colour texture, sRGB-encoded
 uniform float u_roughness;         // Beckmann α of the base material
-uniform float u_specular;          // Fresnel reflectance at normal incidence
+uniform float u_specular;          // Fresnel reflectance at normal incidence (a dielectric's)
+uniform float u_metallic;          // glTF's metallic factor: 1 reflects the albedo, no diffuse
 uniform int u_slope_variance;      // 1: add the hidden slope covariance to the lobe
 #if MESH_BAKED
 uniform sampler2D t_albedo;        // linear rgb, mip-mapped, anisotropic
@@ -44,7 +60,7 @@ uniform vec4 u_texture_from_uv;    // st = uv · xy + zw (the bake's uv window t
 #endif
 
 layout(location = 0) out vec4 out_lit;              // linear rgb radiance, coverage 1
-layout(location = 1) out vec4 out_albedo;           // linear rgb, 1
+layout(location = 1) out vec4 out_albedo;           // linear rgb, eye depth along u_forward
 layout(location = 2) out vec4 out_normal;           // world-space shading normal, 1
 layout(location = 3) out vec4 out_surface;          // uv, surface slope α ∂h/∂u, α ∂h/∂v
 layout(location = 4) out vec4 out_slope_covariance; // its hidden covariance (uu, uv, vv), 1
@@ -75,12 +91,14 @@ void main()
         plane = normalize(plane);
         bool ok_x;
         bool ok_y;
-        vec2 exact_x = footprint_uv_step(
-            footprint_surface_step(v_position, u_eye, u_forward, u_ray_step_x, plane),
-            chord_x, chord_y, uv_chord_x, uv_chord_y, ok_x);
-        vec2 exact_y = footprint_uv_step(
-            footprint_surface_step(v_position, u_eye, u_forward, u_ray_step_y, plane),
-            chord_x, chord_y, uv_chord_x, uv_chord_y, ok_y);
+        vec3 step_x = u_orthographic != 0
+            ? footprint_surface_step_parallel(u_forward, u_ray_step_x, plane)
+            : footprint_surface_step(v_position, u_eye, u_forward, u_ray_step_x, plane);
+        vec3 step_y = u_orthographic != 0
+            ? footprint_surface_step_parallel(u_forward, u_ray_step_y, plane)
+            : footprint_surface_step(v_position, u_eye, u_forward, u_ray_step_y, plane);
+        vec2 exact_x = footprint_uv_step(step_x, chord_x, chord_y, uv_chord_x, uv_chord_y, ok_x);
+        vec2 exact_y = footprint_uv_step(step_y, chord_x, chord_y, uv_chord_x, uv_chord_y, ok_y);
         if (ok_x && ok_y) {
             dpdx = exact_x;
             dpdy = exact_y;
@@ -96,26 +114,58 @@ void main()
 #endif
 #endif
 
+    albedo *= u_albedo_tint;
+    if (u_base_texture != 0) {
+        // glTF's base colour texture, at the mesh's own uv (not scaled: it belongs to the mesh).
+        vec3 encoded = texture(t_base_color, v_uv).rgb;
+        albedo *= mix(encoded / 12.92, pow((encoded + 0.055) / 1.055, vec3(2.4)),
+                      step(vec3(0.04045), encoded));
+    }
+
     TangentFrame frame = tangent_frame(v_normal, v_tangent);
     if (!gl_FrontFacing) {
         frame.n = -frame.n; // two-sided: the back of a sheet is lit as its own surface
     }
     vec3 normal = tangent_to_world(frame, tangent_bumped_normal(slope));
-    vec3 view = tangent_from_world(frame, normalize(u_eye - v_position));
-    vec3 light = tangent_from_world(frame, u_light_direction);
+    // An orthographic camera's rays are parallel: every fragment is seen along -u_forward.
+    vec3 toward_eye = u_orthographic != 0 ? -u_forward : normalize(u_eye - v_position);
+    vec3 view = tangent_from_world(frame, toward_eye);
     float base = 0.5 * u_roughness * u_roughness;
     // Clamp to positive semi-definite: float32 cancellation can leave tiny negative variances.
     vec3 extra = u_slope_variance != 0 ? hidden : vec3(0.0);
     extra.xz = max(extra.xz, 0.0);
     extra.y = clamp(extra.y, -sqrt(extra.x * extra.z), sqrt(extra.x * extra.z));
     vec3 base_covariance = vec3(base, 0.0, base);
-    vec3 lit = u_light_irradiance * brdf_radiance(albedo, view, light, slope,
-                                                  base_covariance + extra, base_covariance,
-                                                  u_specular)
-               + u_ambient * albedo;
+    vec3 lit = u_ambient * albedo;
+    // glTF's metallic-roughness model: metals trade their diffuse term for coloured Fresnel.
+    vec3 diffuse_albedo = albedo * (1.0 - u_metallic);
+    vec3 f0 = mix(vec3(u_specular), albedo, u_metallic);
+    for (int i = 0; i < min(u_light_count, MESH_MAX_LIGHTS); ++i) {
+        vec3 toward = u_light_position[i].xyz;
+        vec3 irradiance = u_light_color[i];
+        if (u_light_position[i].w != 0.0) {
+            vec3 offset = u_light_position[i].xyz - v_position;
+            float distance2 = max(dot(offset, offset), 1e-12);
+            toward = offset * inversesqrt(distance2);
+            float cone = clamp(dot(u_light_axis[i], -toward) * u_light_cone[i].x
+                               + u_light_cone[i].y, 0.0, 1.0);
+            float range = u_light_cone[i].z;
+            float window = 1.0;
+            if (range > 0.0) {
+                float r2 = distance2 / (range * range);
+                window = clamp(1.0 - r2 * r2, 0.0, 1.0);
+                window *= window;
+            }
+            irradiance *= cone * cone * window / distance2;
+        }
+        lit += irradiance * brdf_radiance(diffuse_albedo, view, tangent_from_world(frame, toward),
+                                          slope, base_covariance + extra, base_covariance, f0);
+    }
 
     out_lit = vec4(lit, 1.0);
-    out_albedo = vec4(albedo, 1.0);
+    // Depth rides in the albedo's spare alpha: pyrender's convention, the eye-space distance
+    // along the viewing axis (a 24-bit depth buffer read back would quantise it).
+    out_albedo = vec4(albedo, dot(v_position - u_eye, u_forward));
     out_normal = vec4(normal, 1.0);
     out_surface = vec4(uv, slope);
     out_slope_covariance = vec4(hidden, 1.0);

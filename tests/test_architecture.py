@@ -45,7 +45,7 @@ def test_only_the_renderer_creates_gpu_objects():
 
 
 @pytest.mark.parametrize("module", [
-    "stylize.model", "stylize.presets", "stylize.kernel_pack", "stylize.gaussmath",
+    "stylize.model", "stylize.presets", "stylize.kernel_pack", "stylize.gaussmath", "stylize.mesh",
     "stylize.control_maps", "stylize.mesh.settings", "stylize.photo.style",
     "stylize.core.texture", "stylize.core.mesh", "stylize.core.photo",
 ])

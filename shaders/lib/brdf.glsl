@@ -41,12 +41,13 @@ float brdf_smith_lambda(vec3 w, vec3 covariance)
     return (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a);
 }
 
-// Schlick's approximation of the Fresnel reflectance for normal-incidence reflectance f0.
-float brdf_fresnel_schlick(float cos_theta, float f0)
+// Schlick's approximation of the Fresnel reflectance for normal-incidence reflectance f0
+// (rgb: a metal's reflectance is its base colour).
+vec3 brdf_fresnel_schlick(float cos_theta, vec3 f0)
 {
     float m = clamp(1.0 - cos_theta, 0.0, 1.0);
     float m2 = m * m;
-    return f0 + (1.0 - f0) * m2 * m2 * m;
+    return f0 + (1.0 - f0) * (m2 * m2 * m);
 }
 
 // Outgoing radiance per unit light irradiance (at normal incidence) toward `view` for light
@@ -57,7 +58,7 @@ float brdf_fresnel_schlick(float cos_theta, float f0)
 // lobe's centre, never its masking, so widening G too would darken filtered pixels. Zero when
 // the light or the viewer is below the geometric surface.
 vec3 brdf_radiance(vec3 albedo, vec3 view, vec3 light, vec2 mean_slope, vec3 lobe, vec3 base,
-                   float f0)
+                   vec3 f0)
 {
     if (light.z <= 0.0 || view.z <= 0.0) {
         return vec3(0.0);
@@ -67,6 +68,6 @@ vec3 brdf_radiance(vec3 albedo, vec3 view, vec3 light, vec2 mean_slope, vec3 lob
     vec3 h = normalize(view + light);
     float d = brdf_beckmann(h, mean_slope, lobe);
     float g = 1.0 / (1.0 + brdf_smith_lambda(view, base) + brdf_smith_lambda(light, base));
-    float f = brdf_fresnel_schlick(dot(view, h), f0);
-    return diffuse + vec3(d * g * f / (4.0 * view.z));
+    vec3 f = brdf_fresnel_schlick(dot(view, h), f0);
+    return diffuse + f * (d * g / (4.0 * view.z));
 }

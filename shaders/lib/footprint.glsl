@@ -43,3 +43,11 @@ vec3 footprint_covariance(vec2 jx, vec2 jy)
     return 0.25 * vec3(jx.x * jx.x + jy.x * jy.x, jx.x * jx.y + jy.x * jy.y,
                        jx.y * jx.y + jy.y * jy.y);
 }
+
+// footprint_surface_step for parallel rays (an orthographic camera): P = origin + t forward
+// with the origin moving by `ray_step` (world units per pixel), so
+// ∂P/∂s = ray_step - forward (ray_step·n)/(forward·n).
+vec3 footprint_surface_step_parallel(vec3 forward, vec3 ray_step, vec3 n)
+{
+    return ray_step - forward * (dot(ray_step, n) / dot(forward, n));
+}

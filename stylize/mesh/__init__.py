@@ -4,10 +4,24 @@ pass of ``stylize mesh`` and ``stylize compare``.
 - :mod:`.geometry`: built-in shapes with UVs, tangent frames, the box-projection UV fallback;
 - :mod:`.scene`: loading files and built-ins into a pyrender scene with a camera and a light;
 - :mod:`.shading`: :class:`~.shading.MeshRenderer`, the filter modes and the reference;
+- :mod:`.offscreen`: :class:`~.offscreen.SpotNoiseRenderer`, a drop-in for pyrender's
+  ``OffscreenRenderer`` (``stylize.mesh.SpotNoiseRenderer``);
 - :mod:`.moments`: closed forms of the slope variance a pixel footprint hides;
 - :mod:`.settings`: a preset's ``mesh`` section plus the caller's values, the shading
   constants and :class:`~.settings.Shading` (plain values, no GPU);
 - :mod:`.comparison`: every mode against the reference, metrics and the figure.
 
-Importing this package imports neither pyrender nor trimesh; :mod:`.scene` does, when used.
+Importing this package imports neither pyrender nor trimesh nor moderngl; :mod:`.scene` does,
+when used, and ``SpotNoiseRenderer`` loads :mod:`.offscreen` on first access.
 """
+
+
+def __getattr__(name: str):
+    if name == "SpotNoiseRenderer":
+        from .offscreen import SpotNoiseRenderer
+
+        return SpotNoiseRenderer
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["SpotNoiseRenderer"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import codecs
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -191,16 +191,97 @@ def light_pose(light: LightSpec, world_from_camera: np.ndarray, up: np.ndarray) 
     return _look_at(np.zeros(3), -toward, other)
 
 
+MAX_LIGHTS = 8
+"""Lights one draw shades with (``MESH_MAX_LIGHTS`` of ``shaders/mesh.frag``)."""
+
+
+@dataclass(frozen=True)
+class SceneLight:
+    """One light in world space, in pyrender's units, as ``shaders/mesh.frag`` takes it.
+
+    ``directional``: ``vector`` is the unit direction toward the light and ``color`` the rgb
+    irradiance at normal incidence (colour × intensity, lux). ``point`` and ``spot``:
+    ``vector`` is the light's position and ``color`` its rgb intensity (candela), divided by
+    the squared distance; a spot shines along ``axis`` with pyrender's cone falloff
+    clamp(cos θ · scale + offset, 0, 1)², where scale = 1 / (cos inner - cos outer) and
+    offset = -cos outer · scale. ``range`` (0: none) fades the light to zero there with glTF's
+    window (pyrender itself ignores it).
+    """
+
+    kind: str  # "directional" | "point" | "spot"
+    vector: np.ndarray
+    color: np.ndarray
+    axis: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    cone: tuple[float, float] = (0.0, 1.0)
+    range: float = 0.0
+
+
+def scene_lights(scene) -> list[SceneLight]:
+    """Every light node of a pyrender scene, in world space (a light shines along its
+    node's local -z, as in pyrender and glTF)."""
+    lights = []
+    kinds = (("directional", scene.directional_light_nodes), ("point", scene.point_light_nodes),
+             ("spot", scene.spot_light_nodes))
+    for kind, nodes in kinds:
+        for node in sorted(nodes, key=lambda n: str(n.name)):
+            pose = scene.get_pose(node)
+            light = node.light
+            color = np.asarray(light.color[:3], float) * float(light.intensity)
+            axis = -pose[:3, 2] / np.linalg.norm(pose[:3, 2])
+            range_ = float(getattr(light, "range", None) or 0.0)
+            if kind == "directional":
+                lights.append(SceneLight(kind, -axis, color))
+                continue
+            cone = (0.0, 1.0)
+            if kind == "spot":
+                scale = 1.0 / max(0.001, math.cos(light.innerConeAngle)
+                                  - math.cos(light.outerConeAngle))
+                cone = (scale, -math.cos(light.outerConeAngle) * scale)
+            lights.append(SceneLight(kind, pose[:3, 3].astype(float), color, axis, cone,
+                                     range_))
+    return lights
+
+
+@dataclass
+class MeshDraw:
+    """One draw of the mesh pass: model-space triangles placed by ``pose`` (world_from_model),
+    with their own preset (None: the render's) and material factors."""
+
+    mesh: MeshArrays
+    pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    preset: object = None  # Preset | None
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)  # baseColorFactor rgb
+    roughness: float | None = None  # Beckmann α; None: the render's Shading
+    metallic: float = 0.0  # glTF's metallicFactor
+    base_color_texture: np.ndarray | None = None  # (H, W, 4) uint8 sRGB, tints the albedo
+
+
 @dataclass
 class MeshScene:
-    """A pyrender scene (mesh nodes, one camera node, one directional light node) and the
-    world-space triangles read from it."""
+    """A pyrender scene (mesh nodes, a camera node, light nodes) and the triangles read
+    from it.
+
+    ``stylize mesh`` keeps every node merged in world space in ``mesh`` and one directional
+    light described by ``light``; :class:`stylize.mesh.pyrender.SpotNoiseRenderer` gives one
+    :class:`MeshDraw` per node and primitive in ``draws`` instead, and the scene's ambient
+    light in ``ambient``.
+    """
 
     scene: object  # pyrender.Scene
-    mesh: MeshArrays
+    mesh: MeshArrays | None
     name: str
-    camera: CameraSpec
-    light: LightSpec
+    camera: CameraSpec | None = None
+    light: LightSpec | None = None
+    draws: list[MeshDraw] | None = None
+    ambient: tuple[float, float, float] | None = None  # rgb; None: the Shading's grey
+
+    def mesh_draws(self) -> list[MeshDraw]:
+        return self.draws if self.draws is not None else [MeshDraw(self.mesh)]
+
+    def orthographic(self, size: tuple[int, int]) -> bool:
+        """Whether the camera's rays are parallel (a projection with no perspective row)."""
+        node = self.scene.main_camera_node
+        return bool(node.camera.get_projection_matrix(*size)[3, 3] == 1.0)
 
     def view(self, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """(clip_from_world 4×4, eye position) for an image of ``size`` = (W, H)."""
@@ -211,23 +292,27 @@ class MeshScene:
 
     def rays(self, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(forward, step_x, step_y): the unit viewing axis and the world image-plane steps of
-        one pixel along +x and +y (GL's, upward) at unit distance along it."""
+        one pixel along +x and +y (GL's, upward) at unit distance along it (an orthographic
+        camera: in world units, its rays being parallel)."""
         node = self.scene.main_camera_node
         world_from_camera = self.scene.get_pose(node)
         projection = node.camera.get_projection_matrix(*size)
         width, height = size
-        right, up, back = (world_from_camera[:3, i] for i in range(3))
-        # NDC spans 2 over the image; at unit depth x = ndc_x / P[0, 0], y = ndc_y / P[1, 1].
+        right, up, back = (world_from_camera[:3, i] / np.linalg.norm(world_from_camera[:3, i])
+                           for i in range(3))
+        # NDC spans 2 over the image; at unit depth (perspective) or anywhere (orthographic)
+        # x = ndc_x / P[0, 0], y = ndc_y / P[1, 1].
         return (-back, right * (2.0 / (width * projection[0, 0])),
                 up * (2.0 / (height * projection[1, 1])))
 
+    def lights(self) -> list[SceneLight]:
+        return scene_lights(self.scene)
+
     def light_direction(self) -> tuple[np.ndarray, np.ndarray]:
-        """(unit direction toward the light, irradiance rgb at normal incidence)."""
-        node = next(iter(self.scene.directional_light_nodes))
-        pose = self.scene.get_pose(node)
-        toward = pose[:3, 2] / np.linalg.norm(pose[:3, 2])
-        light = node.light
-        return toward, np.asarray(light.color[:3], float) * float(light.intensity)
+        """(unit direction toward the first directional light, irradiance rgb at normal
+        incidence)."""
+        light = next(light for light in self.lights() if light.kind == "directional")
+        return light.vector, light.color
 
 
 def _reason(exc: Exception) -> str:

@@ -35,12 +35,13 @@ import moderngl
 import numpy as np
 
 from ..errors import FieldError, StylizeError
+from ..kernel_pack import KernelPack, pack_kernel
 from ..model import MAX_GAUSSIANS, Preset
 from ..renderer import TILE, Renderer, noise_defines
 from ..resources import set_uniforms
 from .geometry import MeshArrays
 from .moments import kernel_pair_constants, stationary_slope_variance_unit
-from .scene import MeshScene
+from .scene import MAX_LIGHTS, MeshDraw, MeshScene
 from .settings import ANISOTROPY, BAKE_SIZE, MAX_SPP, MESH_FILTERS, PIXEL_SIGMA, Shading
 
 _TARGETS = ("lit", "albedo", "normal", "surface", "slope_covariance")
@@ -64,6 +65,7 @@ class MeshResult:
     mode: str
     spp: int
     seconds: float
+    depth: np.ndarray | None = None  # (H, W) eye-space distance along the view axis, 0: none
 
     def image(self, shade: str, background=(0.0, 0.0, 0.0)) -> np.ndarray:
         """(H, W, 3) ``lit`` or ``albedo`` over ``background``, or ``normals`` (world xyz)."""
@@ -127,6 +129,7 @@ class MeshRenderer:
         self._bakes: OrderedDict[tuple, tuple[Preset, moderngl.Texture, moderngl.Texture]] = (
             OrderedDict())
         self.bake_evictions = 0
+        self._textures: dict[int, tuple[np.ndarray, moderngl.Texture]] = {}
 
     def __enter__(self) -> MeshRenderer:
         return self
@@ -137,6 +140,7 @@ class MeshRenderer:
     def release(self) -> None:
         """Release the geometry, vertex arrays and bakes; idempotent."""
         self._gpu.release()
+        self._textures.clear()
         self._vaos.clear()
         self._geometry.clear()
         self._bakes.clear()
@@ -172,6 +176,25 @@ class MeshRenderer:
             self._gpu.release_object(self._vaos.pop(vao_key))
         for buffer in entry[1:]:
             self._gpu.release_object(buffer)
+
+    def material_texture(self, image: np.ndarray) -> moderngl.Texture:
+        """A mesh's own (H, W, 4) uint8 texture, made once per array: mipmapped, trilinear,
+        anisotropic, repeating (as glTF's default sampler)."""
+        key = id(image)
+        if key not in self._textures:
+            height, width = image.shape[:2]
+            texture = self._gpu.texture((width, height), 4, image, dtype="f1")
+            texture.build_mipmaps()
+            texture.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            texture.anisotropy = min(ANISOTROPY, self.renderer.max_anisotropy)
+            # The array stays referenced so its id cannot be reused by another one.
+            self._textures[key] = (image, texture)
+        return self._textures[key][1]
+
+    def forget_texture(self, image: np.ndarray) -> None:
+        entry = self._textures.pop(id(image), None)
+        if entry is not None:
+            self._gpu.release_object(entry[1])
 
     def _trim_bakes(self) -> None:
         if self.bake_budget is None:
@@ -244,12 +267,15 @@ class MeshRenderer:
         shading: Shading | None = None,
         progress: Callable[[int, int], None] | None = None,
         offsets: np.ndarray | None = None,
+        pixel_offset: tuple[float, float] | None = None,
     ) -> MeshResult:
         """Render ``scene`` at ``size`` = (W, H); ``spp`` renders the reference instead.
 
         ``filter`` is ignored by the reference (it point-samples by definition). ``offsets``
         ((N, 2) pixels) renders the reference with those sub-pixel samples instead of
         :func:`pixel_filter_offsets` (``compare`` renders one sample set in two halves).
+        ``pixel_offset`` (pixels, GL's +y up) moves the one sample of a filtered render off
+        the pixel centre, the footprint with it (to sample where another renderer does).
         """
         shading = shading or Shading(bump=preset.bump)
         shading.validate()
@@ -257,11 +283,15 @@ class MeshRenderer:
             raise StylizeError(f"filter: {filter!r} is not one of {', '.join(MESH_FILTERS)}")
         mode = "reference" if spp is not None or offsets is not None else filter
         if offsets is None:
-            offsets = pixel_filter_offsets(spp) if spp is not None else np.zeros((1, 2))
+            offsets = (pixel_filter_offsets(spp) if spp is not None
+                       else np.array([pixel_offset or (0.0, 0.0)], float))
         start = time.perf_counter()
         program = self._program(mode, shading.slope_variance)
-        vao = self._vao(program, scene.mesh)
-        self._bind(program, scene, preset, size, mode, shading)
+        draws = [(self._vao(program, draw.mesh), self._draw_values(draw, preset, mode, shading))
+                 for draw in scene.mesh_draws()]
+        self._bind(program, scene, size, shading)
+        if len(draws) == 1:
+            self._bind_draw(program, draws[0][1])
         width, height = size
         clip_from_world, _ = scene.view(size)
         sums = _Accumulator(width, height)
@@ -286,7 +316,10 @@ class MeshRenderer:
                     # Scissored tiles bound one draw's duration (GPU watchdogs); the
                     # derivatives, hence every value, are those of one full-frame draw.
                     fbo.scissor = (x, y, min(TILE, width - x), min(TILE, height - y))
-                    vao.render(moderngl.TRIANGLES)
+                    for vao, values in draws:
+                        if len(draws) > 1:
+                            self._bind_draw(program, values)
+                        vao.render(moderngl.TRIANGLES)
                     if wait is not None:
                         wait()
                     if progress:
@@ -296,38 +329,87 @@ class MeshRenderer:
             self.renderer.check_error("mesh render")
         return sums.result(mode, len(offsets), time.perf_counter() - start)
 
-    def _bind(self, program, scene: MeshScene, preset: Preset, size, mode: str,
-              shading: Shading) -> None:
-        self.renderer.bind_noise(program, preset)
+    def _bind(self, program, scene: MeshScene, size, shading: Shading) -> None:
+        """The uniforms every draw of a render shares: the view, the lights, the material."""
         _, eye = scene.view(size)
         forward, step_x, step_y = scene.rays(size)
-        toward, irradiance = scene.light_direction()
-        values = {
+        lights = scene.lights()
+        if len(lights) > MAX_LIGHTS:
+            raise StylizeError(f"the scene has {len(lights)} lights; the mesh pass shades "
+                               f"with {MAX_LIGHTS} at most")
+        position = np.zeros((MAX_LIGHTS, 4))
+        color = np.zeros((MAX_LIGHTS, 3))
+        axis = np.zeros((MAX_LIGHTS, 3))
+        cone = np.zeros((MAX_LIGHTS, 3))
+        for i, light in enumerate(lights):
+            position[i] = (*light.vector, 0.0 if light.kind == "directional" else 1.0)
+            color[i], axis[i] = light.color, light.axis
+            cone[i] = (*light.cone, light.range)
+        ambient = scene.ambient if scene.ambient is not None else (shading.ambient,) * 3
+        set_uniforms(program, {
             "u_forward": tuple(forward),
             "u_ray_step_x": tuple(step_x),
             "u_ray_step_y": tuple(step_y),
+            "u_orthographic": int(scene.orthographic(size)),
             "u_uv_scale": shading.uv_scale,
-            "u_frequency": preset.frequency,
-            "u_bump": shading.bump,
             "u_eye": tuple(eye),
-            "u_light_direction": tuple(toward),
-            "u_light_irradiance": tuple(irradiance),
-            "u_ambient": (shading.ambient,) * 3,
-            "u_roughness": shading.roughness,
+            "u_light_count": len(lights),
+            "u_light_position": position.astype(np.float32).tobytes(),
+            "u_light_color": color.astype(np.float32).tobytes(),
+            "u_light_axis": axis.astype(np.float32).tobytes(),
+            "u_light_cone": cone.astype(np.float32).tobytes(),
+            "u_ambient": tuple(float(a) for a in ambient),
             "u_specular": shading.specular,
             "u_slope_variance": int(shading.slope_variance),
+        })
+
+    def _draw_values(self, draw: MeshDraw, preset: Preset, mode: str, shading: Shading
+                     ) -> tuple[Preset, KernelPack, dict]:
+        """(preset, its kernel pack, uniforms) of one draw: its pose, material and noise."""
+        # A draw's own preset brings its own bump; the render's comes through ``shading``.
+        bump = shading.bump if draw.preset is None else draw.preset.bump
+        preset = draw.preset if draw.preset is not None else preset
+        pose = np.asarray(draw.pose, np.float64)
+        linear = pose[:3, :3]
+        values = {
+            "u_world_from_model": pose,
+            "u_normal_from_model": np.linalg.inv(linear).T,
+            "u_handedness": 1.0 if np.linalg.det(linear) >= 0.0 else -1.0,
+            "u_albedo_tint": tuple(float(t) for t in draw.tint),
+            "u_roughness": draw.roughness if draw.roughness is not None else shading.roughness,
+            "u_metallic": float(draw.metallic),
+            "u_base_texture": int(draw.base_color_texture is not None),
+            "t_base_color": 4,
+            "u_frequency": preset.frequency,
+            "u_bump": bump,
             "u_slope_moment_unit": stationary_slope_variance_unit(preset),
         }
         if mode == "analytic" and shading.slope_variance:
             pair_product, pair_mean = kernel_pair_constants(preset, MAX_GAUSSIANS)
             values.update(u_pair_product=pair_product, u_pair_mean=pair_mean)
         if mode == "mipmap":
-            u0, v0, u1, v1 = scene.mesh.uv_bounds(shading.uv_scale)
-            albedo, normal = self.bake(preset, (u0, v0, u1, v1), shading.bump)
+            u0, v0, u1, v1 = draw.mesh.uv_bounds(shading.uv_scale)
+            # Baked here, before the render's framebuffer is bound (a bake draws too).
+            values.update(bake=self.bake(preset, (u0, v0, u1, v1), bump),
+                          u_texture_from_uv=(
+                1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
+        if draw.base_color_texture is not None:
+            values["base_color"] = self.material_texture(draw.base_color_texture)
+        return preset, pack_kernel(preset), values
+
+    def _bind_draw(self, program, draw_values: tuple[Preset, KernelPack, dict]) -> None:
+        preset, pack, values = draw_values
+        values = dict(values)
+        self.renderer.bind_noise(program, preset, pack=pack)
+        bake = values.pop("bake", None)
+        if bake is not None:
+            albedo, normal = bake
             albedo.use(2)
             normal.use(3)
-            values.update(t_albedo=2, t_normal=3, u_texture_from_uv=(
-                1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
+            values.update(t_albedo=2, t_normal=3)
+        base_color = values.pop("base_color", None)
+        if base_color is not None:
+            base_color.use(4)
         set_uniforms(program, values)
 
 
@@ -352,12 +434,14 @@ class _Accumulator:
         self.slope = np.zeros((*shape, 2))
         self.slope_outer = np.zeros((*shape, 3))
         self.hidden = np.zeros((*shape, 3))
+        self.depth = np.zeros(shape)
         self.passes = 0
 
     def add(self, layers: list[np.ndarray]) -> None:
         lit, albedo, normal, surface, hidden = layers
         self.lit += lit[..., :3]
         self.albedo += albedo[..., :3]
+        self.depth += albedo[..., 3]  # zero where no surface was drawn
         self.normal += normal[..., :3]
         self.hits += lit[..., 3]
         self.uv += surface[..., :2]
@@ -388,6 +472,7 @@ class _Accumulator:
             mode=mode,
             spp=int(n),
             seconds=seconds,
+            depth=(self.depth / hits[..., 0]).astype(np.float32),
         )
 
 
