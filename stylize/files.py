@@ -81,6 +81,22 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     return path
 
 
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    temp = reserve_temporary(path.parent if str(path.parent) else Path("."), path.stem,
+                             path.suffix)
+    try:
+        temp.write_bytes(data)
+        os.replace(temp, path)
+    except OSError as exc:
+        raise StylizeError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        if temp.exists():
+            temp.unlink()
+    return path
+
+
 def make_folder(path: str | os.PathLike) -> Path:
     """``path`` as a writable folder, made (with its parents) if missing; the error names
     it and says why (a file in the way, no permission)."""

@@ -116,18 +116,19 @@ def _read_tile(fbo: moderngl.Framebuffer, attachment: int, w: int, h: int) -> np
 
 
 class Renderer:
-    """Owns a GL context (its own EGL one, or ``ctx`` borrowed from the caller), every
-    program, and through :class:`~stylize.resources.GpuResources` every texture,
-    framebuffer, buffer and vertex array made on it. Use from the thread that made it.
+    """Owns a GL context (its own EGL one, on EGL device number ``device`` when given, or
+    ``ctx`` borrowed from the caller), every program, and through
+    :class:`~stylize.resources.GpuResources` every texture, framebuffer, buffer and vertex
+    array made on it. Use from the thread that made it.
 
     Passes that keep GPU objects between draws (meshes, live frames, the benchmark, the
     server's caches) ask :meth:`resources` for a set of their own and never call the
     context's factories themselves.
     """
 
-    def __init__(self, ctx: moderngl.Context | None = None):
+    def __init__(self, ctx: moderngl.Context | None = None, device: int | None = None):
         self._owns_context = ctx is None
-        self.ctx = ctx if ctx is not None else gl.create_context()
+        self.ctx = ctx if ctx is not None else gl.create_context(device)
         self._programs: dict[tuple, moderngl.Program] = {}
         self._released = False
         self._sets: list[GpuResources] = []

@@ -67,7 +67,45 @@ def register(subparsers) -> None:
                         "else 8)")
     add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    cluster = p.add_argument_group(
+        "on a Ray cluster", "needs the cluster extra: pip install 'stylize[cluster]'")
+    cluster.add_argument("--ray", nargs="?", const="auto", metavar="ADDRESS",
+                         help="spread the batch over a Ray cluster's workers: auto (the "
+                              "default) joins RAY_ADDRESS's cluster or starts one on this "
+                              "machine; an address joins that cluster")
+    cluster.add_argument("--workers", type=_positive, metavar="N",
+                         help="workers, each with its own renderer (default one per GPU, "
+                              "else one per two CPU cores)")
+    cluster.add_argument("--gather", action="store_true",
+                         help="workers send results back and this process writes them "
+                              "(default: workers write into OUTPUT, which they must share)")
+    cluster.add_argument("--resume", action="store_true",
+                         help="skip the files OUTPUT's manifest (.stylize-manifest.jsonl) "
+                              "records done with the same parameters")
     p.set_defaults(run=run)
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected 1 or more, not {value}")
+    return value
+
+
+def _check_cluster_options(args) -> None:
+    """The cluster options need --ray, and --ray needs Ray: one line and status 2 before
+    any work otherwise."""
+    if getattr(args, "ray", None) is None:
+        for flag in ("workers", "gather", "resume"):
+            if getattr(args, flag, None):
+                raise StylizeError(f"--{flag} needs --ray")
+        return
+    from ..cluster import import_ray
+
+    import_ray()
 
 
 def _bits(source: Path, requested: int | None) -> int:
@@ -133,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
     from ..presets import parse_assignment
     from ..renderer import Renderer
 
+    _check_cluster_options(args)
     if args.preset is None:
         args.preset = default_photo_preset()
     preset = photo_preset(args.preset, [parse_assignment(t) for t in args.overrides],
@@ -145,6 +184,10 @@ def run(args: argparse.Namespace) -> int:
     if "photo" not in preset.extra and not args.quiet:
         print(f"stylize: note: {args.preset} has no \"photo\" section; photo presets: "
               f"{', '.join(photo_preset_names())}", file=sys.stderr)
+    if args.ray is not None:
+        from ..cluster import run_photo_cluster
+
+        return run_photo_cluster(args, jobs, batch, preset, control)
     with Renderer() as renderer:
         if not batch:
             with Progress("photo", 1, quiet=args.quiet) as bar:
