@@ -67,18 +67,7 @@ def remove_temporaries() -> None:
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    temp = reserve_temporary(path.parent if str(path.parent) else Path("."), path.stem,
-                             path.suffix)
-    try:
-        temp.write_text(text, encoding="utf-8")
-        os.replace(temp, path)
-    except OSError as exc:
-        raise StylizeError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    finally:
-        if temp.exists():
-            temp.unlink()
-    return path
+    return write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:

@@ -99,13 +99,20 @@ def test_batch_matches_the_local_one_and_reports_the_bad_file(tmp_path, cluster_
         assert {r["worker"] for r in records.values()} <= {0, 1}
 
 
-def test_a_killed_worker_is_restarted_and_nothing_is_lost(tmp_path, cluster_env):
+def start_slow_run(tmp_path, cluster_env):
+    """(inputs, output folder, process) of a background `--ray` run over ten photos on two
+    workers, each photo delayed 0.4 s so that a test can act in the middle of it."""
     inputs = photos(tmp_path / "in", 10)
     out = tmp_path / "out"
     env = dict(cluster_env, **{TEST_DELAY_VARIABLE: "0.4"})
     process = subprocess.Popen(command(inputs, "-o", out, *FAST, "--ray", "--workers", "2"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env=env, cwd=ROOT)
+    return inputs, out, process
+
+
+def test_a_killed_worker_is_restarted_and_nothing_is_lost(tmp_path, cluster_env):
+    inputs, out, process = start_slow_run(tmp_path, cluster_env)
     try:
         victim = wait_for_done(out, 2, process)[0]["pid"]
         os.kill(victim, signal.SIGKILL)
@@ -124,12 +131,7 @@ def test_a_killed_worker_is_restarted_and_nothing_is_lost(tmp_path, cluster_env)
 
 
 def test_resume_finishes_only_what_an_interrupted_run_left(tmp_path, cluster_env):
-    inputs = photos(tmp_path / "in", 10)
-    out = tmp_path / "out"
-    env = dict(cluster_env, **{TEST_DELAY_VARIABLE: "0.4"})
-    process = subprocess.Popen(command(inputs, "-o", out, *FAST, "--ray", "--workers", "2"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env=env, cwd=ROOT)
+    inputs, out, process = start_slow_run(tmp_path, cluster_env)
     try:
         wait_for_done(out, 3, process)
         process.send_signal(signal.SIGINT)

@@ -130,13 +130,11 @@ def test_slope_energy_matches_quadrature(cov, amplitude):
                                atol=1e-9 * np.abs(energy).max())
 
 
-def test_stationary_slope_variance_matches_simulation():
-    preset = preset_from_dict({
-        "frequency": 1, "impulses_per_cell": 3, "density": 1.0, "jitter": 1.0,
-        "weights": [0.5, 1.5], "seed": 7, "rotation_randomness": 1.0,
-        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.08, 0.048], "angle": 0.4}],
-    })
-    rng = np.random.default_rng(1)
+def assert_stationary_variance_matches_simulation(preset, seed: int) -> None:
+    """Mean per-axis slope energy of the float64 reference at 40 000 random points, one per
+    2 x 2 cells, against the stationary closed form: within four standard errors of the mean
+    plus the 3 % the jittered grid's departure from a Poisson process allows."""
+    rng = np.random.default_rng(seed)
     cells = np.stack(np.meshgrid(np.arange(200), np.arange(200)), -1).reshape(-1, 2)
     points = 2.0 * cells + rng.random(cells.shape)
     slope = evaluate(preset, points)["slope"]
@@ -144,6 +142,15 @@ def test_stationary_slope_variance_matches_simulation():
     predicted = preset.impulses_per_cell * preset.density * stationary_slope_variance_unit(preset)
     error = 4.0 * per_axis.std() / math.sqrt(len(per_axis)) + 0.03 * predicted
     assert abs(per_axis.mean() - predicted) < error
+
+
+def test_stationary_slope_variance_matches_simulation():
+    preset = preset_from_dict({
+        "frequency": 1, "impulses_per_cell": 3, "density": 1.0, "jitter": 1.0,
+        "weights": [0.5, 1.5], "seed": 7, "rotation_randomness": 1.0,
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.08, 0.048], "angle": 0.4}],
+    })
+    assert_stationary_variance_matches_simulation(preset, seed=1)
 
 
 def _random_covariance(rng, low=0.03, high=0.2):
@@ -232,14 +239,7 @@ def test_stationary_slope_variance_of_a_ring_matches_simulation():
         "kernel": [{"amplitude": 2.2, "offset": [0, 0], "scale": [0.07, 0.07], "angle": 0},
                    {"amplitude": -2.2, "offset": [0, 0], "scale": [0.05, 0.05], "angle": 0}],
     })
-    rng = np.random.default_rng(2)
-    cells = np.stack(np.meshgrid(np.arange(200), np.arange(200)), -1).reshape(-1, 2)
-    points = 2.0 * cells + rng.random(cells.shape)
-    slope = evaluate(preset, points)["slope"]
-    per_axis = 0.5 * np.sum(slope * slope, axis=1)
-    predicted = preset.impulses_per_cell * preset.density * stationary_slope_variance_unit(preset)
-    error = 4.0 * per_axis.std() / math.sqrt(len(per_axis)) + 0.03 * predicted
-    assert abs(per_axis.mean() - predicted) < error
+    assert_stationary_variance_matches_simulation(preset, seed=2)
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from stylize.images import srgb_decode, srgb_encode
-from stylize.photo import analysis, calibration, photo_style, stylize_photo
+from stylize.images import srgb_decode
+from stylize.photo import analysis, calibration, evaluation, photo_style, stylize_photo
 from stylize.photo.tone import ToneCurve, contrast, fill_weight, tone_of, with_tone
 from stylize.presets import load_preset
 
@@ -21,10 +21,9 @@ TONE_BOUND = 15.0
 
 
 def grey8(rgb: np.ndarray) -> np.ndarray:
-    """8-bit display grey of a linear-RGB image, blurred with σ = 4 px (float64)."""
-    encoded = np.round(255.0 * srgb_encode(np.clip(rgb, 0.0, 1.0))).astype(np.uint8)
-    grey = cv2.cvtColor(encoded, cv2.COLOR_RGB2GRAY).astype(np.float64)
-    return cv2.GaussianBlur(grey, (0, 0), 4.0)
+    """8-bit display grey of a linear-RGB image, blurred with σ = 4 px: the tone the
+    evaluation (stylize.photo.evaluation) compares."""
+    return evaluation.blurred(evaluation.grey8(evaluation.to_srgb8(np.clip(rgb, 0.0, 1.0))))
 
 
 def wedge_and_ramp(width: int = 240, height: int = 160) -> np.ndarray:
