@@ -1,9 +1,10 @@
 // Start-up: ask the server what it offers, build the tabs it supports, open on a result.
 
 import { getJSON, setStatus, showError } from "./api.js";
-import { Editor, newDocument } from "./editor.js";
+import { Editor } from "./editor.js";
 import { PhotoTab } from "./photo.js";
 import { LiveTab, MeshTab } from "./scene.js";
+import { SharedPreset } from "./shared-preset.js";
 import { Stream } from "./stream.js";
 import { TextureTab } from "./texture.js";
 
@@ -45,7 +46,7 @@ async function start() {
   const texturePreset = byName(DEFAULT_TEXTURE) || presets[0];
   tabs.texture = {
     view: new TextureTab({ editor, stream, limits: health.limits }),
-    doc: newDocument(texturePreset.data, texturePreset.name),
+    preset: texturePreset,
     // Photo presets render as textures too, but their gallery pictures are photos: listed
     // in the photo tab only, unless there is no photo tab.
     filter: health.features.photo ? (p) => p.kind !== "photo" : () => true,
@@ -56,7 +57,7 @@ async function start() {
     const photoPreset = byName(DEFAULT_PHOTO) || photoPresets[0] || texturePreset;
     tabs.photo = {
       view: new PhotoTab({ editor, samples, limits: health.limits }),
-      doc: newDocument(photoPreset.data, photoPreset.name),
+      preset: photoPreset,
       filter: photoPresets.length ? (p) => p.kind === "photo" : () => true,
     };
     document.getElementById("tab-photo").hidden = false;
@@ -65,7 +66,7 @@ async function start() {
   if (health.features.mesh) {
     tabs.mesh = {
       view: new MeshTab({ editor, stream, limits: health.limits }),
-      doc: newDocument(texturePreset.data, texturePreset.name),
+      preset: texturePreset,
       filter: tabs.texture.filter,
     };
     document.getElementById("tab-mesh").hidden = false;
@@ -74,7 +75,7 @@ async function start() {
     const livePreset = byName(DEFAULT_LIVE) || photoPresets[0] || texturePreset;
     tabs.live = {
       view: new LiveTab({ editor, stream, limits: health.limits }),
-      doc: newDocument(livePreset.data, livePreset.name),
+      preset: livePreset,
       filter: photoPresets.length ? (p) => p.kind === "photo" : () => true,
     };
     document.getElementById("tab-live").hidden = false;
@@ -83,9 +84,12 @@ async function start() {
   // The address names the tab and optionally a bundled preset: #texture, #photo/stipple.
   const [wantedTab, wantedPreset] = location.hash.slice(1).split("/");
   const linked = wantedPreset && byName(decodeURIComponent(wantedPreset));
-  if (tabs[wantedTab] && linked && tabs[wantedTab].filter(linked)) {
-    tabs[wantedTab].doc = newDocument(linked.data, linked.name);
-  }
+  const first = tabs[wantedTab] ? wantedTab : (tabs.photo ? "photo" : "texture");
+  // One working preset for every tab: it starts as the opening tab's (or the linked one).
+  const start = first === wantedTab && linked && tabs[first].filter(linked) ? linked : tabs[first].preset;
+  const labels = {};
+  for (const name of Object.keys(tabs)) labels[name] = document.getElementById("tab-" + name).textContent.trim();
+  editor.useStore(new SharedPreset(Object.keys(tabs), start.data, start.name), labels);
 
   let current = null;
   const select = (name) => {
@@ -101,13 +105,13 @@ async function start() {
     // A frame rate means something only where frames stream: not for single photo results.
     document.getElementById("status-fps").hidden = name === "photo";
     for (const view of document.querySelectorAll(".view")) view.hidden = view.dataset.view !== name;
-    editor.setDocument(tabs[name].doc, tabs[name].filter);
+    editor.show(name, tabs[name].filter);
     tabs[name].view.activate();
     document.body.dataset.tab = name;
     if (location.hash.split("/")[0] !== "#" + name) history.replaceState(null, "", "#" + name);
   };
   editor.onChange((doc, final) => {
-    if (current && tabs[current].doc === doc) tabs[current].view.presetChanged(final);
+    if (current && doc.tab === current) tabs[current].view.presetChanged(final);
   });
   const tabButtons = () => [...document.querySelectorAll("#tabs button")].filter((b) => !b.hidden);
   for (const button of document.querySelectorAll("#tabs button")) {
@@ -132,7 +136,7 @@ async function start() {
     if (current) document.getElementById("view-" + current).focus();
   });
   window.addEventListener("hashchange", () => select(location.hash.slice(1).split("/")[0]));
-  select(tabs[wantedTab] ? wantedTab : (tabs.photo ? "photo" : "texture"));
+  select(first);
   document.body.dataset.ready = "true";
 }
 

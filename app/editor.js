@@ -1,5 +1,6 @@
-// The preset editor: one editor, one "document" per tab (the preset being edited and its
-// undo/redo history). Its widgets: the preset list, gallery, save/load/import/export
+// The preset editor: one editor over the working preset the tabs share (shared-preset.js);
+// its "document" is the current tab's view of it (the shared preset with the tab's overrides)
+// and the one undo/redo history. Its widgets: the preset list, gallery, save/load/import/export
 // (preset-library.js), the distribution sliders (distribution-panel.js), the Gaussians and
 // the kernel drawing (gaussian-panel.js, kernel.js); here are undo/redo and the photo
 // settings JSON.
@@ -10,14 +11,12 @@ import { GaussianPanel } from "./gaussian-panel.js";
 import { drawKernel } from "./kernel.js";
 import { PresetLibrary } from "./preset-library.js";
 
-export function newDocument(data, base) {
-  const preset = clone(data);
-  return { preset, base, committed: JSON.stringify(preset), undo: [], redo: [], selected: 0 };
-}
-
 export class Editor {
   constructor(presets) {
     this.presets = presets; // [{name, kind, data, thumbnail, description}]
+    this.store = null; // SharedPreset, given by useStore before the first tab is shown
+    this.tab = null;
+    this.tabLabels = {};
     this.doc = null;
     this.filter = () => true;
     this.listeners = [];
@@ -36,25 +35,34 @@ export class Editor {
     for (const listener of this.listeners) listener(this.doc, final);
   }
 
-  setDocument(doc, filter) {
-    this.doc = doc;
+  // tabLabels: tab name -> what to call it ("Mesh").
+  useStore(store, tabLabels) {
+    this.store = store;
+    this.tabLabels = tabLabels;
+  }
+
+  // Show a tab's view of the working preset; filter picks the presets its gallery lists.
+  show(tab, filter) {
+    this.tab = tab;
     this.filter = filter || (() => true);
+    this.doc = this.store.document(tab, this.doc ? this.doc.selected : 0);
+    this.el("edit-local").checked = !!this.store.local[tab];
     this.library.refresh();
     this.build();
+  }
+
+  // The store changed: the document again from it (the selected Gaussian kept).
+  reload() {
+    const { savedName } = this.doc;
+    this.doc = this.store.document(this.tab, this.doc.selected);
+    if (this.doc.savedName == null) this.doc.savedName = savedName;
   }
 
   get preset() { return this.doc.preset; }
 
   // Start a new undo step if the preset changed since the last one.
   commit() {
-    const doc = this.doc;
-    const now = JSON.stringify(doc.preset);
-    if (now !== doc.committed) {
-      doc.undo.push(doc.committed);
-      if (doc.undo.length > 200) doc.undo.shift();
-      doc.committed = now;
-      doc.redo = [];
-    }
+    if (this.store.commit(this.doc)) this.reload();
     this.updateButtons();
     this.notify(true);
   }
@@ -67,36 +75,64 @@ export class Editor {
   }
 
   replace(data, base) {
-    this.doc.preset = clone(data);
-    if (base !== undefined) this.doc.base = base;
+    this.store.replace(this.doc, clone(data), base === undefined ? this.doc.base : base,
+      this.doc.savedName || null);
     this.doc.selected = 0;
-    this.build();
-    this.commit();
-  }
-
-  step(from, to) {
-    const doc = this.doc;
-    if (!from.length) return;
-    to.push(JSON.stringify(doc.preset));
-    doc.preset = JSON.parse(from.pop());
-    doc.committed = JSON.stringify(doc.preset);
-    doc.selected = Math.min(doc.selected, doc.preset.kernel.length - 1);
+    this.reload();
     this.build();
     this.notify(true);
   }
 
-  undo() { this.step(this.doc.undo, this.doc.redo); }
-  redo() { this.step(this.doc.redo, this.doc.undo); }
+  // Undo and redo walk the one history of every tab.
+  step(forward) {
+    if (!(forward ? this.store.stepForward() : this.store.stepBack())) return;
+    this.reload();
+    this.build();
+    this.notify(true);
+  }
+
+  undo() { this.step(false); }
+  redo() { this.step(true); }
+
+  // Back to the shared preset in this tab (its overrides dropped: one undo step).
+  useShared() {
+    if (!this.store.clearOverride(this.tab)) return;
+    this.reload();
+    this.build();
+    this.notify(true);
+  }
 
   updateButtons() {
     this.el("undo").disabled = !this.doc.undo.length;
     this.el("redo").disabled = !this.doc.redo.length;
+    this.showOverrides();
+  }
+
+  // What each tab overrides, said in the panel for this one and marked on the tab buttons.
+  showOverrides() {
+    const store = this.store;
+    const label = this.tabLabels[this.tab] || this.tab;
+    const keys = store.overridden(this.tab);
+    this.el("override-list").textContent = keys.length
+      ? `${label} overrides ${keys.join(", ")}; the other tabs keep the shared value.`
+      : `${label} uses the shared preset.`;
+    this.el("override-clear").hidden = !keys.length;
+    for (const tab of store.tabs) {
+      const button = document.getElementById("tab-" + tab);
+      if (!button) continue;
+      const own = store.overridden(tab);
+      button.dataset.overrides = String(own.length > 0);
+      if (own.length) button.title = `overrides ${own.join(", ")}`;
+      else button.removeAttribute("title");
+    }
   }
 
   // Undo/redo buttons and keys, the photo settings JSON (the widgets bind their own).
   bindStatic() {
     this.el("undo").addEventListener("click", () => this.undo());
     this.el("redo").addEventListener("click", () => this.redo());
+    this.el("override-clear").addEventListener("click", () => this.useShared());
+    this.el("edit-local").addEventListener("change", (e) => { this.store.local[this.tab] = e.target.checked; });
     document.addEventListener("keydown", (e) => {
       const typing = ["INPUT", "TEXTAREA", "SELECT"].includes(document.activeElement.tagName)
         && document.activeElement.type !== "range";

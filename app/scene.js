@@ -2,7 +2,7 @@
 // on the surface, one panel per filter mode, orbited by dragging. Live: the mesh turning,
 // each frame post-processed through the framebuffer API, as fast as frames come back.
 
-import { busy, fitPixels, msText, setStatus } from "./api.js";
+import { busy, fitPixels, HttpError, msText, postForm, setStatus, showError } from "./api.js";
 
 const ORBIT = { azimuth: 30, elevation: 20, distance: 2.8 };
 
@@ -73,9 +73,59 @@ export class MeshTab extends FrameView {
     this.editor = editor;
     this.stream = stream;
     this.maxPixels = limits.max_stream_pixels;
+    this.maxUpload = limits.max_upload_bytes;
     this.orbit = { ...ORBIT };
     this.scheduled = false;
+    this.uploads = {}; // mesh name ("upload:…") -> what the server said the file holds
     this.bind();
+  }
+
+  // A .glb of the user's: checked and kept by the server, then offered as a mesh. A refused
+  // file leaves the current mesh and frame as they are.
+  async open(file) {
+    if (file.size > this.maxUpload) {
+      showError(`${file.name}: ${(file.size / 2 ** 20).toFixed(1)} MiB is over this server's limit of ${(this.maxUpload / 2 ** 20).toFixed(0)} MiB`);
+      return;
+    }
+    const form = new FormData();
+    form.append("mesh", file, file.name);
+    this.waiting("checking the file…");
+    let info;
+    try {
+      info = await (await postForm("/api/mesh", form)).json();
+    } catch (err) {
+      this.idle();
+      showError(err instanceof HttpError ? err.message : `${file.name}: ${err.message}`);
+      return;
+    }
+    this.idle();
+    this.uploads[info.mesh] = info;
+    const shape = document.getElementById("mesh-shape");
+    let option = [...shape.options].find((o) => o.value === info.mesh);
+    if (!option) {
+      option = new Option(info.name, info.mesh);
+      shape.append(option);
+    }
+    shape.value = info.mesh;
+    const camera = document.getElementById("mesh-camera");
+    camera.value = info.camera ? "file" : "orbit";
+    this.syncControls();
+    this.request();
+  }
+
+  // The file's camera is offered while an upload with one is shown; grazing needs the plane.
+  syncControls() {
+    const shape = document.getElementById("mesh-shape");
+    const camera = document.getElementById("mesh-camera");
+    const info = this.uploads[shape.value];
+    const fileCamera = camera.querySelector('option[value="file"]');
+    fileCamera.disabled = fileCamera.hidden = !(info && info.camera);
+    if (fileCamera.disabled && camera.value === "file") camera.value = "orbit";
+    shape.disabled = camera.value === "grazing";
+    const lights = info ? info.lights.length : 0;
+    document.getElementById("mesh-file-info").textContent = info
+      ? `${info.name}: ${info.triangles} triangles, ${info.camera ? `its ${info.camera} camera` : "no camera"}, ${lights ? `${lights} light${lights === 1 ? "" : "s"} of its own` : "no lights (the default light)"}.`
+      : "";
   }
 
   filters() {
@@ -96,17 +146,23 @@ export class MeshTab extends FrameView {
   send(scale) {
     const filters = this.filters();
     if (!filters.length) return;
-    // Panels in 4:3 (the mesh pass's camera frames a 40° vertical view), as wide as fits.
-    const height = Math.min(this.canvas.height, Math.round(this.canvas.width / filters.length * 0.75));
-    const [w, h] = fitPixels(Math.round(this.canvas.width * scale), Math.round(height * scale), this.maxPixels);
-    const grazing = document.getElementById("mesh-camera").value === "grazing";
+    // Panels in 4:3 (the mesh pass's camera frames a 40° vertical view), as large as fits:
+    // side by side, or one above another on a stage taller than wide (a phone held upright;
+    // the server still sends them side by side, paint() stacks them).
+    const n = filters.length;
+    const stacked = this.stacked(n);
+    const panelWidth = stacked ? this.canvas.width : this.canvas.width / n;
+    const panelHeight = Math.min(stacked ? this.canvas.height / n : this.canvas.height, panelWidth * 0.75);
+    const [w, h] = fitPixels(Math.round(panelWidth * n * scale), Math.round(panelHeight * scale), this.maxPixels);
+    const view = document.getElementById("mesh-camera").value;
+    const grazing = view === "grazing";
     const o = this.orbit;
     // The first mipmap frame of a preset waits for its bake (seconds on a CPU renderer).
     this.waiting(filters.includes("mipmap") ? "rendering (a mipmap bake may take seconds)…" : "rendering…");
     this.stream.send({
       type: "mesh", id: this.nextId++, preset: this.editor.preset,
       mesh: grazing ? "plane" : document.getElementById("mesh-shape").value,
-      camera: grazing ? "grazing" : [o.azimuth, o.elevation, o.distance],
+      camera: grazing ? "grazing" : view === "file" ? "file" : [o.azimuth, o.elevation, o.distance],
       filters, shade: document.getElementById("mesh-shade").value, size: [w, h],
       uv_scale: +document.getElementById("mesh-uv").value,
     });
@@ -119,21 +175,43 @@ export class MeshTab extends FrameView {
     });
   }
 
+  stacked(panels) { return panels > 1 && this.canvas.height > this.canvas.width; }
+
   paint() {
-    const drawn = super.paint();
-    if (!drawn || !this.header) return drawn;
-    // Label each panel with its filter mode.
-    const { ctx, x, y, w } = drawn;
+    if (!this.bitmap || !this.header) return super.paint();
     const panels = this.header.filters;
+    const n = panels.length;
+    const stacked = this.stacked(n);
+    this.canvas.dataset.layout = stacked ? "rows" : "columns";
+    let corners;
+    const ctx = this.canvas.getContext("2d");
+    if (stacked) {
+      // The frame's n panels (each a whole n-th of its width) drawn one above another.
+      const bw = this.bitmap.width / n, bh = this.bitmap.height;
+      const k = Math.min(this.canvas.width / bw, this.canvas.height / (n * bh));
+      const pw = bw * k, ph = bh * k;
+      const x = (this.canvas.width - pw) / 2, y = (this.canvas.height - n * ph) / 2;
+      ctx.fillStyle = "#000";
+      ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
+      ctx.imageSmoothingEnabled = true;
+      corners = panels.map((_, i) => {
+        ctx.drawImage(this.bitmap, i * bw, 0, bw, bh, x, y + i * ph, pw, ph);
+        return [x, y + i * ph];
+      });
+    } else {
+      const { x, y, w } = super.paint();
+      corners = panels.map((_, i) => [x + (i * w) / n, y]);
+    }
+    // Label each panel with its filter mode.
     ctx.font = `${Math.round(12 * Math.min(2, window.devicePixelRatio || 1))}px sans-serif`;
     panels.forEach((name, i) => {
-      const px = x + (i * w) / panels.length;
+      const [px, py] = corners[i];
       ctx.fillStyle = "rgba(0,0,0,0.6)";
-      ctx.fillRect(px + 6, y + 6, ctx.measureText(name).width + 12, 20);
+      ctx.fillRect(px + 6, py + 6, ctx.measureText(name).width + 12, 20);
       ctx.fillStyle = "#e0a040";
-      ctx.fillText(name, px + 12, y + 21);
+      ctx.fillText(name, px + 12, py + 21);
     });
-    return drawn;
+    return { ctx };
   }
 
   bind() {
@@ -159,9 +237,13 @@ export class MeshTab extends FrameView {
       el.addEventListener("change", () => this.request());
     }
     // The grazing camera looks along the built-in plane: no other mesh to choose then.
-    const camera = document.getElementById("mesh-camera");
-    camera.addEventListener("change", () => {
-      document.getElementById("mesh-shape").disabled = camera.value === "grazing";
+    for (const id of ["mesh-camera", "mesh-shape"]) {
+      document.getElementById(id).addEventListener("change", () => this.syncControls());
+    }
+    document.getElementById("mesh-file").addEventListener("change", (e) => {
+      const file = e.target.files[0];
+      e.target.value = "";
+      if (file) this.open(file);
     });
     document.getElementById("mesh-reset").addEventListener("click", () => { this.orbit = { ...ORBIT }; this.request(); });
   }

@@ -291,9 +291,9 @@ def test_tabs_switch_and_two_pages_get_their_own_results(browser, server):
         first.locator("#tab-photo").click()
         wait_attr(first, "body", "data-tab", lambda v: v == "photo")
         assert first.locator("#view-photo").is_visible()
-        assert first.locator("#preset-select").input_value() == "b:mosaic"
+        # One working preset for every tab: the photo tab has the edit made in Texture.
+        assert first.get_by_label("density value", exact=True).input_value() == "0"
         first.locator("#tab-texture").click()
-        # Each tab keeps its own preset: the texture tab still has the edited one.
         assert first.get_by_label("density value", exact=True).input_value() == "0"
     for page in (first, second):
         assert page.problems == []

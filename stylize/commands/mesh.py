@@ -63,7 +63,9 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
 def register(subparsers) -> None:
     subparsers.add_parser(
         "mesh", help="shade a mesh with filtered spot-noise albedo and normals",
-        description="Render a mesh with the spot noise mapped by its UVs. .png/.tif/.jpg hold "
+        description="Render a mesh with the spot noise mapped by its UVs. A .glb/.gltf file "
+                    "is seen through its own camera and lit by its own lights when it has "
+                    "them (--camera and --light replace them). .png/.tif/.jpg hold "
                     "sRGB colour (normals as 0.5 + 0.5 n); .exr holds linear R, G, B and "
                     "coverage A (normals: world x, y, z).",
         add_arguments=_add_arguments,
@@ -133,7 +135,11 @@ def run(args: argparse.Namespace) -> int:
     out = check_output(args.output)
     check_writes(args, mesh_reads(args), [FileUse(out, "-o")])
     job = cli_mesh_job(args)
+    view, job = file_view_job(args, job)
     scene = load_scene_for(job, args.quiet)
+    camera_text, params = str(job.settings.camera), job.params()
+    if view is not None:
+        camera_text, params = use_file_view(args, job, scene, view)
     settings = job.settings
     with Renderer() as renderer, MeshRenderer(renderer, job.bake_size) as meshes, \
             Progress("mesh", settings.spp or 1, quiet=args.quiet) as bar:
@@ -144,12 +150,76 @@ def run(args: argparse.Namespace) -> int:
         # Linear values as they are (world normals unencoded) and the coverage as alpha.
         linear = result.image(settings.shade, background=BACKGROUND)
         write_image(out, np.dstack([linear, result.coverage[..., None]]), ["R", "G", "B", "A"],
-                    job.params())
+                    params)
     else:
-        write_image(out, shaded_image(result, settings.shade), ["R", "G", "B"], job.params())
+        write_image(out, shaded_image(result, settings.shade), ["R", "G", "B"], params)
     if not args.quiet:
         mode = f"reference, {settings.spp} spp" if settings.spp else settings.filter
         print(f"wrote {os.fspath(out)} ({settings.size[0]}x{settings.size[1]}, {scene.name}, "
-              f"{settings.camera}, {mode}, {settings.shade}, {result.seconds:.2f} s)",
+              f"{camera_text}, {mode}, {settings.shade}, {result.seconds:.2f} s)",
               file=sys.stderr)
     return 0
+
+
+def _given(args: argparse.Namespace, job: MeshJob, key: str) -> bool:
+    """Whether the caller chose ``key`` (camera, light, size): a flag, or the preset's
+    ``mesh`` section (a preset is a choice too)."""
+    return getattr(args, key, None) is not None or key in job.preset.extra.get("mesh", {})
+
+
+def file_view_job(args: argparse.Namespace, job: MeshJob):
+    """(the glTF file's camera and lights, or None for other meshes; the job). Seen through
+    the file's perspective camera with an ``aspectRatio``, the default size takes that
+    aspect (640 wide)."""
+    from ..mesh.geometry import BUILTIN_SHAPES
+    from ..mesh.gltf import is_gltf, read_gltf
+    from ..mesh.settings import DEFAULT_SIZE
+
+    # A missing or empty file is left to load_scene, which names those cases.
+    if (args.mesh in BUILTIN_SHAPES or not is_gltf(args.mesh) or not os.path.isfile(args.mesh)
+            or os.path.getsize(args.mesh) == 0):
+        return None, job
+    view = read_gltf(args.mesh)
+    camera = view.camera
+    if (camera is not None and camera.aspect_ratio and not _given(args, job, "camera")
+            and not _given(args, job, "size")):
+        width = DEFAULT_SIZE[0]
+        size = (width, max(1, round(width / camera.aspect_ratio)))
+        job = cli_mesh_job(args, {"size": size})
+    return view, job
+
+
+def use_file_view(args: argparse.Namespace, job: MeshJob, scene, view):
+    """Switch ``scene`` to the file's camera and lights unless the caller chose their own;
+    say so on stderr. Returns (how the output line names the camera, the output's params:
+    without the mesh.camera or mesh.light the file's replaced, so a repeat uses them too)."""
+    from ..mesh.gltf import FileView
+
+    own_camera, own_light = _given(args, job, "camera"), _given(args, job, "light")
+    camera, lights = FileView(scene, view).use(not own_camera, not own_light)
+    params = job.params()
+    if camera:
+        del params["mesh"]["camera"]
+    if lights:
+        del params["mesh"]["light"]
+    if not args.quiet:
+        kinds = [light.kind for light in view.lights]
+        said = []
+        if camera:
+            said.append(f"its {view.camera.kind} camera")
+        if lights:
+            said.append(f"its {len(kinds)} light{'s' * (len(kinds) != 1)} "
+                        f"({', '.join(kinds)})")
+        unused = []
+        if view.camera is None:
+            unused.append("it has no camera: framed as --camera says")
+        elif not camera:
+            unused.append("its camera replaced by --camera")
+        if not view.lights:
+            unused.append("it has no lights: the --light directional light")
+        elif not lights:
+            unused.append("its lights replaced by --light")
+        text = "; ".join(part for part in (
+            f"using {' and '.join(said)}" if said else "", *unused) if part)
+        print(f"stylize: {Path(args.mesh).name}: {text}", file=sys.stderr)
+    return ("file camera" if camera else str(job.settings.camera)), params

@@ -131,7 +131,8 @@ def _builtin(value) -> str:
 @dataclass(frozen=True)
 class MeshViewJob:
     """One frame of the Mesh view: ``filters`` rendered side by side, each
-    ``size[0] // len(filters)`` wide, of the built-in ``mesh`` seen by ``camera``."""
+    ``size[0] // len(filters)`` wide, of ``mesh`` (a built-in, or an upload's name) seen by
+    ``camera`` (or by the uploaded file's camera)."""
 
     preset: Preset
     mesh: str
@@ -140,6 +141,7 @@ class MeshViewJob:
     size: tuple[int, int]
     shade: str
     uv_scale: float = 1.0
+    file_camera: bool = False  # an uploaded glTF file's camera instead of ``camera``
 
     def panel_settings(self, filter: str) -> MeshSettings:
         return resolve(self.preset, {"camera": str(self.camera), "filter": filter,
@@ -160,9 +162,37 @@ def mesh_view_job(preset: Preset, *, mesh=None, filters=None, size=None, camera=
     shade = requested_choice("shade", shade if shade is not None else "lit", SHADES)
     uv_scale = requested_number("uv_scale", uv_scale if uv_scale is not None else 1.0,
                                 *VIEW_UV_SCALE)
-    return MeshViewJob(preset, _builtin(mesh if mesh is not None else VIEW_MESH),
-                       _view_camera(camera if camera is not None else list(VIEW_CAMERA)),
-                       tuple(filters), size, shade, uv_scale)
+    mesh = _view_mesh(mesh if mesh is not None else VIEW_MESH)
+    file_camera = camera == FILE_CAMERA
+    if file_camera and not mesh.startswith(UPLOAD_PREFIX):
+        raise FieldError("camera", f'"{FILE_CAMERA}" needs an uploaded glTF mesh', "request")
+    camera = CameraSpec("front") if file_camera else _view_camera(
+        camera if camera is not None else list(VIEW_CAMERA))
+    return MeshViewJob(preset, mesh, camera, tuple(filters), size, shade, uv_scale,
+                       file_camera)
+
+
+UPLOAD_PREFIX = "upload:"
+"""Mesh names of uploaded files: the prefix, then :data:`UPLOAD_DIGEST_CHARS` lowercase hex
+digits of the file's SHA-256."""
+UPLOAD_DIGEST_CHARS = 32
+FILE_CAMERA = "file"
+"""The Mesh view's ``camera`` that sees through an uploaded glTF file's own camera."""
+
+
+def upload_name(digest: str) -> str:
+    return UPLOAD_PREFIX + digest[:UPLOAD_DIGEST_CHARS]
+
+
+def _view_mesh(value) -> str:
+    """A built-in name or an upload's name (:func:`upload_name`)."""
+    if isinstance(value, str) and value.startswith(UPLOAD_PREFIX):
+        digest = value[len(UPLOAD_PREFIX):]
+        if len(digest) == UPLOAD_DIGEST_CHARS and all(c in "0123456789abcdef" for c in digest):
+            return value
+        raise FieldError("mesh", f"{json.dumps(value)[:60]} is not the name of an upload",
+                         "request")
+    return _builtin(value)
 
 
 # -- the app's Live view ---------------------------------------------------------------------

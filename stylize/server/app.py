@@ -19,7 +19,11 @@ HTTP contract (extend, never change: other checks rely on it):
 
 Also: ``GET /api/presets/{name}`` (the JSON), ``GET /api/presets/{name}/thumbnail.png``,
 ``POST /api/presets/validate``, ``POST /api/texture`` (JSON in, PNG or EXR out),
-``GET /api/samples`` (bundled photographs), ``GET /ws`` (the live stream, see
+``POST /api/mesh`` (multipart: ``mesh``, a GLB file within the upload byte limit ->
+JSON ``{"mesh": "upload:HEX", "name", "bytes", "triangles", "camera": "perspective" |
+"orthographic" | null, "lights": [KIND, ...]}``; the file is checked and kept by its content
+digest, and ``mesh`` names it in the stream's mesh requests; 400 for a file that is not a
+usable GLB), ``GET /api/samples`` (bundled photographs), ``GET /ws`` (the live stream, see
 :mod:`stylize.server.stream`) and the page itself from ``stylize.app``.
 
 A request with the header ``X-Stylize-Preview: CLIENT`` is a live preview: it replaces the
@@ -72,6 +76,7 @@ def create_app(config: ServerConfig | None = None, worker: RenderWorker | None =
         Route("/api/presets/{name}/thumbnail.png", server.thumbnail),
         Route("/api/texture", server.texture, methods=["POST"]),
         Route("/api/stylize", server.stylize, methods=["POST"]),
+        Route("/api/mesh", server.upload_mesh, methods=["POST"]),
         Route("/api/samples", server.samples_list),
         WebSocketRoute("/ws", lambda ws: stream_endpoint(ws, server)),
         Route("/", server.static),

@@ -54,6 +54,9 @@ class ServerConfig:
     """Gallery thumbnails (PNG, a few kB each)."""
     preset_cache_bytes: int = 1 * MIB
     """Presets the mesh tab keeps by content (so an unchanged preset reuses its bake)."""
+    upload_cache_bytes: int = 96 * MIB
+    """Uploaded glTF files the mesh tab renders, kept by content digest (three at the upload
+    limit); their loaded scenes count against ``scene_cache_bytes``."""
 
     # -- connections ---------------------------------------------------------------------
     header_timeout: float = 10.0
@@ -72,7 +75,7 @@ class ServerConfig:
     def caches(self) -> dict[str, int]:
         return {"bakes": self.bake_cache_bytes, "scenes": self.scene_cache_bytes,
                 "live": self.live_cache_bytes, "thumbnails": self.thumbnail_cache_bytes,
-                "presets": self.preset_cache_bytes}
+                "presets": self.preset_cache_bytes, "uploads": self.upload_cache_bytes}
 
 
 def _bracketed(address: str) -> str:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import json
 import logging
 
@@ -20,7 +21,7 @@ from starlette.responses import JSONResponse, Response
 from .. import __version__
 from ..core.mesh import default_live_preset
 from ..core.photo import default_photo_preset
-from ..errors import PresetError, StylizeError
+from ..errors import NotFound, PresetError, StylizeError
 from ..images import read_image
 from ..model import preset_from_dict
 from ..presets import bundled_preset_data, bundled_preset_names
@@ -43,7 +44,7 @@ from .params import (
     texture_request,
 )
 from .request_bodies import read_form, read_json, text_field
-from .scenes import SceneUnavailable, mesh_modules
+from .scenes import SceneUnavailable, mesh_modules, read_upload
 from .worker import RenderWorker
 
 log = logging.getLogger("stylize.server")
@@ -67,6 +68,8 @@ class StylizeServer:
         # 25 Mpx) against the 12 of the decoded result that waits for the renderer.
         self._decoding = asyncio.Semaphore(1)
         self._thumbnail_source: np.ndarray | None = None
+        # Uploaded GLB files by content digest, for the mesh tab's frames that name them.
+        self.uploads = ByteLRU("uploads", config.upload_cache_bytes)
 
     # feature probes
     def photo(self):
@@ -108,8 +111,21 @@ class StylizeServer:
         if self.owns_worker:
             self.worker.begin_stop()
 
+    def mesh_upload(self, mesh: str):
+        """The :class:`~.scenes.MeshUpload` an uploaded mesh's name stands for (None for a
+        built-in); :class:`NotFound` once it has left the upload cache."""
+        from ..core.mesh import UPLOAD_PREFIX
+
+        if not mesh.startswith(UPLOAD_PREFIX):
+            return None
+        upload = self.uploads.get(mesh)
+        if upload is None:
+            raise NotFound(f"mesh: {mesh} is not on this server (any more): upload the file "
+                           f"again")
+        return upload
+
     def cache_stats(self) -> dict:
-        stats = {"thumbnails": self.thumbnails.stats()}
+        stats = {"thumbnails": self.thumbnails.stats(), "uploads": self.uploads.stats()}
         for key in ("scenes", "live"):
             resource = self.worker.peek_resource(key)
             if resource is not None:
@@ -298,6 +314,29 @@ class StylizeServer:
             if mapping:
                 meta["mapping"] = mapping
             return await self._image_response(rendered, meta, fmt, preset.name)
+
+    async def upload_mesh(self, request: Request) -> JSONResponse:
+        """A GLB file for the mesh tab (multipart field ``mesh``): checked, kept by its
+        content digest, answered with its name for stream requests and what it holds."""
+        self.require_meshes()
+        if not request.headers.get("content-type", "").startswith("multipart/form-data"):
+            raise StylizeError("expected multipart/form-data with a file field 'mesh'")
+        form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout)
+        upload = form.get("mesh")
+        if upload is None or isinstance(upload, str):
+            raise StylizeError("the form has no file field 'mesh'")
+        data = await upload.read()
+        if not data:
+            raise StylizeError("mesh: the file is empty")
+        digest = hashlib.sha256(data).hexdigest()
+        from ..core.mesh import upload_name
+
+        known = self.uploads.get(upload_name(digest))
+        if known is None:
+            async with self._decoding:  # trimesh holds a few copies of the arrays
+                known = await asyncio.to_thread(read_upload, data, upload.filename)
+            self.uploads.put(known.mesh, known, len(data) + 4096)
+        return JSONResponse(known.summary())
 
     def _default_photo_preset(self) -> str:
         return default_photo_preset()

@@ -3,18 +3,24 @@ the spot noise (:mod:`stylize.mesh`), and a moving scene post-processed through 
 framebuffer API (:class:`stylize.live.FramePostProcessor`). The requests themselves are the
 core's :class:`~stylize.core.mesh.MeshViewJob` and :class:`~stylize.core.mesh.LiveViewJob`.
 
-Only the built-in meshes are offered: the server never parses a mesh file from a request.
-Every function here that touches GL runs on the render thread, inside a job; GPU objects kept
-between requests (the mesh renderer, one frame post-processor) are worker resources, released
-before the worker's renderer.
+Meshes are the built-in ones and uploaded GLB files (:func:`read_upload`: the strict glTF
+reader of :mod:`stylize.mesh.gltf`, then trimesh, on bytes kept by content digest; the file
+is written to a private temporary folder only for trimesh to read it).
+
+Every function here that touches GL runs on the render thread, inside a job; GPU objects
+kept between requests (the mesh renderer, one frame post-processor) are worker resources,
+released before the worker's renderer.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import moderngl
 import numpy as np
@@ -35,6 +41,73 @@ from .jobs import Checkpoint, Rendered
 
 class SceneUnavailable(StylizeError):
     """The mesh or live feature is not installed (HTTP 503)."""
+
+
+@dataclass(frozen=True)
+class MeshUpload:
+    """An uploaded GLB file, checked: its bytes, the name it was sent with (shown in
+    messages, never used as a path), its camera and lights, its triangle count."""
+
+    name: str
+    data: bytes
+    mesh: str  # stylize.core.mesh.upload_name of its digest
+    view: object  # stylize.mesh.gltf.GltfView
+    triangles: int
+
+    def summary(self) -> dict:
+        camera = self.view.camera
+        return {"mesh": self.mesh, "name": self.name, "bytes": len(self.data),
+                "triangles": self.triangles, "camera": None if camera is None else camera.kind,
+                "lights": [light.kind for light in self.view.lights]}
+
+
+def _display_name(filename: str | None) -> str:
+    base = (filename or "").replace("\\", "/").rsplit("/", 1)[-1]
+    return "".join(ch for ch in base if ch.isprintable())[:80] or "the upload"
+
+
+def _load_upload(data: bytes, name: str):
+    """The MeshScene of GLB bytes (as :func:`stylize.mesh.scene.load_scene` makes it),
+    messages naming ``name`` instead of the temporary file."""
+    scene_module, _, _, _ = mesh_modules()
+    with tempfile.TemporaryDirectory(prefix="stylize-upload-") as folder:
+        path = Path(folder) / "upload.glb"
+        path.write_bytes(data)
+        try:
+            loaded = scene_module.load_scene(str(path), "front")
+        except StylizeError as exc:
+            raise scene_module.MeshError(str(exc).replace(str(path), name)) from None
+    return replace(loaded, name=name)
+
+
+def read_upload(data: bytes, filename: str | None) -> MeshUpload:
+    """Check an uploaded mesh (no GL: any thread): a GLB container, its camera and lights,
+    triangles trimesh can load. :class:`stylize.mesh.scene.MeshError` names the problem."""
+    from ..core.mesh import upload_name
+
+    scene_module, _, _, _ = mesh_modules()
+    from ..mesh.gltf import GLB_MAGIC, read_gltf
+
+    name = _display_name(filename)
+    if data[:4] != GLB_MAGIC:
+        raise scene_module.MeshError(f"{name}: not a GLB file (the app takes binary glTF "
+                                     f"only: a .gltf text file refers to other files)")
+    view = read_gltf(data, name)
+    loaded = _load_upload(data, name)
+    return MeshUpload(name, data, upload_name(hashlib.sha256(data).hexdigest()), view,
+                      int(len(loaded.mesh.indices)))
+
+
+@dataclass
+class _UploadedScene:
+    """A loaded upload: its scene and the switch between its own and the file's view."""
+
+    loaded: object  # MeshScene
+    view: object  # stylize.mesh.gltf.FileView
+
+    @property
+    def mesh(self):
+        return self.loaded.mesh
 
 
 def mesh_modules():
@@ -88,22 +161,36 @@ class SceneCache:
         if self.meshes is not None:
             self.meshes.forget_mesh(loaded.mesh)
 
-    def scene(self, name: str, camera):
-        """The MeshScene of built-in ``name`` seen from ``camera``, with the mesh pass's
-        default light for that camera kind (as :func:`stylize.mesh.scene.load_scene`)."""
+    def scene(self, name: str, camera, upload: MeshUpload | None = None,
+              file_camera: bool = False):
+        """The MeshScene of built-in ``name`` (or of ``upload``) seen from ``camera``, with
+        the mesh pass's default light for that camera kind (as
+        :func:`stylize.mesh.scene.load_scene`). An upload is seen through its own camera
+        with ``file_camera`` (when it has one) and lit by its own lights when it has some."""
         scene_module, _, _, _ = mesh_modules()
 
         def load():
-            loaded = scene_module.load_scene(name, "front")
-            return loaded, _scene_bytes(loaded)
+            if upload is None:
+                loaded = scene_module.load_scene(name, "front")
+                return loaded, _scene_bytes(loaded)
+            from ..mesh.gltf import FileView
 
-        loaded = self._scenes.get_or_make(name, load)
+            loaded = _load_upload(upload.data, upload.name)
+            return _UploadedScene(loaded, FileView(loaded, upload.view)), _scene_bytes(loaded)
+
+        entry = self._scenes.get_or_make(name, load)
+        loaded = entry.loaded if upload is not None else entry
         light = scene_module.DEFAULT_LIGHTS[camera.kind]
         pose, far = scene_module.camera_pose(camera, *loaded.mesh.bounds())
         pyscene = loaded.scene
-        node = pyscene.main_camera_node
+        node = next(n for n in pyscene.camera_nodes if n.name == "camera")
         pyscene.set_pose(node, pose)
         node.camera.znear, node.camera.zfar = far / 20000.0, far * 1.01  # as load_scene
+        if upload is not None:
+            # The file's camera and lights when it has them; else the orbit's (the light
+            # placed relative to the camera in use).
+            entry.view.use(file_camera, True, light)
+            return replace(loaded, camera=camera, light=light)
         light_node = next(iter(pyscene.directional_light_nodes))
         pyscene.set_pose(light_node,
                          scene_module.light_pose(light, pose, scene_module.view_up(camera)))
@@ -127,10 +214,12 @@ class SceneCache:
 
 
 def mesh_job(worker, job: MeshViewJob, budgets: dict[str, int] | None = None,
-             checkpoint: Checkpoint | None = None) -> Callable:
+             checkpoint: Checkpoint | None = None, upload: MeshUpload | None = None
+             ) -> Callable:
+    """The Mesh view's frame; ``upload`` is the file ``job.mesh`` names when it is one."""
     def run(renderer) -> Rendered:
         cache: SceneCache = worker.resource("scenes", lambda: SceneCache(budgets))
-        scene = cache.scene(job.mesh, job.camera)
+        scene = cache.scene(job.mesh, job.camera, upload, job.file_camera)
         preset = cache.same_preset(job.preset)
         width, height = job.size
         panel = (width // len(job.filters), height)

@@ -13,11 +13,12 @@ Client -> server (text, JSON):
 * ``{"type": "texture", "id": N, "preset": NAME|OBJECT, "overrides": {...}, "size": [W, H],
   "uv": [U0, V0, U1, V1], "filter": "analytic"|"none", "view": "albedo"|"lit"|"normals",
   "quality": 30..95}``: render one frame (``size`` is the view's size in device pixels).
-* ``{"type": "mesh", "id": N, "mesh": "sphere"|"torus"|"plane"|"cube", "preset": ..,
-  "camera": "front"|"grazing"|[AZ, EL, DIST], "filters": ["analytic", "none", "mipmap"],
-  "shade": "lit"|"albedo"|"normals", "uv_scale": S, "size": [W, H]}``: the filter modes side
-  by side, each
-  W / len(filters) wide.
+* ``{"type": "mesh", "id": N, "mesh": "sphere"|"torus"|"plane"|"cube"|"upload:HEX",
+  "preset": .., "camera": "front"|"grazing"|[AZ, EL, DIST]|"file", "filters": ["analytic",
+  "none", "mipmap"], "shade": "lit"|"albedo"|"normals", "uv_scale": S, "size": [W, H]}``:
+  the filter modes side by side, each W / len(filters) wide. ``upload:HEX`` is the ``mesh``
+  that ``POST /api/mesh`` answered for an uploaded GLB (lit by its own lights when it has
+  some); ``"file"`` sees through that file's camera.
 * ``{"type": "live", "id": N, "mesh": .., "preset": PHOTO PRESET, "azimuth": DEGREES,
   "size": [W, H]}``: the mesh orbited to ``azimuth``, shaded plain grey, post-processed
   through :class:`stylize.live.FramePostProcessor` (the framebuffer API).
@@ -91,9 +92,13 @@ def frame_job(server, message: dict):
     budgets = server.config.caches()
     if message["type"] == "mesh":
         request = mesh_request(message, limit)
-        return mesh_job(server.worker, request, budgets, checkpoint), {
+        upload = server.mesh_upload(request.mesh)
+        if request.file_camera and upload.view.camera is None:
+            raise StylizeError(f'camera: "file", but {upload.name} has no camera')
+        camera = "file" if request.file_camera else str(request.camera)
+        return mesh_job(server.worker, request, budgets, checkpoint, upload), {
             "mesh": request.mesh, "filters": list(request.filters), "shade": request.shade,
-            "camera": str(request.camera), "uv_scale": request.uv_scale}, _pixels(request.size)
+            "camera": camera, "uv_scale": request.uv_scale}, _pixels(request.size)
     request = live_request(message, limit, server.default_live_preset())
     return live_job(server.worker, request, budgets, checkpoint), {
         "mesh": request.mesh, "azimuth": request.azimuth, "preset": request.preset.name
