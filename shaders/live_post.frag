@@ -21,11 +21,83 @@ uniform int u_srgb_output;     // 1: write sRGB-encoded values (last layer only)
 
 layout(location = 0) out vec4 out_color;
 
+#if LCSN_ADVECTED
+// Strokes that move with the scene (stylize.live, motion_texture or uv_texture): the noise of
+// each pixel is at coordinates read from t_coords, two layers (RG, BA) blended, each filtered
+// with the footprint of its map's Jacobian (texture.frag's advected variant does the same
+// for video files).
+#include "lib/advect.glsl"
+#include "lib/footprint.glsl"
+uniform sampler2D t_coords;     // RG, BA: the layers' coordinates, uv (frame heights) or the
+                                // surface's own uv
+uniform vec2 u_layer_weights;   // blend weights, sum 1; a layer of weight 0 is not evaluated
+uniform vec2 u_layer_offset[2]; // noise-space shift of each layer's generation, cells
+uniform float u_screen_step;    // uv per pixel of the screen grid, 1 / H
+uniform float u_step_limit;     // longest Jacobian column taken from the map, uv per pixel
+
+vec2 layer_coords(ivec2 texel, int layer)
+{
+    vec4 value = texelFetch(t_coords, clamp(texel, ivec2(0), ivec2(u_frame_size) - 1), 0);
+    return layer == 0 ? value.xy : value.zw;
+}
+
+LcsnSample layer_sample(int layer, out LcsnFarField local)
+{
+    ivec2 texel = ivec2(gl_FragCoord.xy);
+    ivec2 size = ivec2(u_frame_size);
+    vec2 here = layer_coords(texel, layer);
+    vec2 jx = u_frequency * advect_column(advect_difference(
+        layer_coords(texel - ivec2(1, 0), layer), here, layer_coords(texel + ivec2(1, 0), layer),
+        texel.x > 0, texel.x < size.x - 1), vec2(u_screen_step, 0.0), u_step_limit);
+    vec2 jy = u_frequency * advect_column(advect_difference(
+        layer_coords(texel - ivec2(0, 1), layer), here, layer_coords(texel + ivec2(0, 1), layer),
+        texel.y > 0, texel.y < size.y - 1), vec2(0.0, u_screen_step), u_step_limit);
+    vec2 p = here * u_frequency + u_layer_offset[layer];
+    vec3 footprint = footprint_covariance(jx, jy);
+    advect_control_map(gl_FragCoord.xy, p, jx, jy, u_frame_size, lcsn_control_matrix,
+                       lcsn_control_offset);
+    lcsn_control_turn = advect_turn(jx, jy);
+    local = lcsn_far_field(p, footprint);
+    return lcsn_evaluate(p, footprint);
+}
+
+// The two layers mixed about their analytic local means, deviations scaled by
+// 1 / sqrt(Σ w²): mean and variance of one layer kept (stylize.video.coherent.blend).
+LcsnSample blended_sample()
+{
+    vec2 w = u_layer_weights;
+    LcsnFarField local0;
+    LcsnFarField local1;
+    if (w.y <= 0.0) {
+        return layer_sample(0, local0);
+    }
+    if (w.x <= 0.0) {
+        return layer_sample(1, local1);
+    }
+    LcsnSample a = layer_sample(0, local0);
+    LcsnSample b = layer_sample(1, local1);
+    float gain = inversesqrt(dot(w, w));
+    float mean_height = w.x * local0.mean_height + w.y * local1.mean_height;
+    vec3 mean_albedo = w.x * local0.mean_albedo + w.y * local1.mean_albedo;
+    LcsnSample s = a;
+    s.height = mean_height + gain * (w.x * (a.height - local0.mean_height)
+                                     + w.y * (b.height - local1.mean_height));
+    s.albedo = mean_albedo + gain * (w.x * (a.albedo - local0.mean_albedo)
+                                     + w.y * (b.albedo - local1.mean_albedo));
+    s.slope = gain * (w.x * a.slope + w.y * b.slope);
+    return s;
+}
+#endif
+
 void main()
 {
+#if LCSN_ADVECTED
+    LcsnSample s = blended_sample();
+#else
     vec2 p = gl_FragCoord.xy / u_frame_size.y * u_frequency;
     float sigma = 0.5 * u_frequency / u_frame_size.y;
     LcsnSample s = lcsn_evaluate(p, vec3(sigma * sigma, 0.0, sigma * sigma));
+#endif
     vec3 canvas;
     if (u_first_layer != 0) {
         vec2 uv = gl_FragCoord.xy / u_frame_size;

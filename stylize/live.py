@@ -17,7 +17,8 @@ lightness (``live_analysis.frag``), Gaussian blurs of the tensor and of the shap
 (``live_blur.frag``), then per layer of the preset the control maps (``live_controls.frag``,
 the GPU counterpart of :func:`stylize.photo.maps.layer_controls`) and the filtered noise
 laid on the canvas (``live_post.frag``, compositing as :mod:`stylize.photo.compose`). Every texture
-and framebuffer is made once, in the constructor, and released by :meth:`release`.
+and framebuffer is made once, in the constructor (the coordinate maps of motion vectors on
+their first use), and released by :meth:`release`.
 
 Tone is calibrated as for photographs (the layers are driven through the preset's measured
 tone response, :mod:`stylize.photo.tone`; the curve is measured once, when the processor is
@@ -27,7 +28,12 @@ is seen at a slant) screen-space normals drive rotation, depth drives scale when
 texture is given (near = large strokes); the orientation is smoothed by a plain Gaussian (no
 edge-aware smoothing, no fill of flat areas), ``levels`` and ``sharpen`` are not applied,
 ``residual`` density reads ``detail`` and ``saliency`` is not available. Impulses are fixed
-to the screen, so strokes stay in place while the scene moves under them.
+to the screen, so strokes stay in place while the scene moves under them, unless ``process``
+gets motion vectors (``motion_texture``: the strokes' coordinates are carried along them on
+the GPU, in two phase-shifted layers renewed in turn every :data:`RENEW_FRAMES` frames, Neyret
+2003) or the surface's own parameterization (``uv_texture``: the strokes are drawn in the
+surface's uv, exactly coherent). Both keep the analytic filter right: the footprint comes from
+the coordinates' Jacobian (``LCSN_ADVECTED`` in ``live_post.frag``).
 """
 
 from __future__ import annotations
@@ -52,6 +58,7 @@ from .photo.calibration import tone_curve
 from .photo.style import LayerStyle, PhotoStyle, photo_style
 from .renderer import Renderer, noise_defines
 from .resources import set_uniforms
+from .video.noise import STEP_LIMIT
 
 DETAIL_REFERENCE = 0.1
 """RMS gradient of L*/100 per control texel that counts as full detail (``detail`` 1). A photo
@@ -68,7 +75,37 @@ _RANDOMNESS = {"none": 0, "coherence": 1}
 _COLOR = {"preset": 0, "photo": 1}
 _SCALE_FROM_DEPTH = 2
 DRIVE_STEPS = 16
+RENEW_FRAMES = 48
+"""Period of the advected layers' renewal under motion vectors, frames: two layers half a
+period apart, each shown alone for most of its half and reset to the screen grid as it
+starts to fade in (its weight was 0 until then), so none distorts for more than 48 frames
+(two seconds at 24 fps)."""
+FADE_FRAMES = 8
+"""Frames over which one layer gives way to the other; only then are both evaluated."""
+LAYER_OFFSET = (1237.0, 2113.0)
+"""Noise-space step (cells) between layer generations: independent cells and even-thinning
+ranks (not multiples of the 64-cell rank tile), and p stays under 2¹⁵ cells (16 steps)."""
 """live_controls.frag's LIVE_DRIVE_STEPS: the drive table holds tones k/16, k = 0..16."""
+
+
+def layer_weight(age: int) -> float:
+    """The blend weight of an advected layer ``age`` frames into its period: it fades in over
+    FADE_FRAMES (a smoothstep: no kink at either end), is shown alone until half the period,
+    fades out as the other layer fades in (the two weights sum to 1), then waits, at 0, to be
+    reset."""
+    half = RENEW_FRAMES // 2
+
+    def rise(step: int) -> float:
+        s = (step + 0.5) / FADE_FRAMES
+        return s * s * (3.0 - 2.0 * s)
+
+    if age < FADE_FRAMES:
+        return rise(age)
+    if age < half:
+        return 1.0
+    if age < half + FADE_FRAMES:
+        return 1.0 - rise(age - half)
+    return 0.0
 
 
 def drive_table(renderer: Renderer, style: PhotoStyle, height: int) -> np.ndarray | None:
@@ -160,6 +197,9 @@ class FramePostProcessor:
         self.control_size = (max(1, round(width * control_scale)),
                              max(1, round(height * control_scale)))
         self._control_scale = control_scale
+        self._frames_advected = 0
+        self._generations = (-1, -1)
+        self._coords: list[moderngl.Texture] | None = None
         self._gpu = renderer.resources()
         try:
             self._build()
@@ -181,8 +221,10 @@ class FramePostProcessor:
         self._color = self._texture(control)
         self._shape = [self._texture(control) for _ in range(2)]
         self._base = [self._texture(control, moderngl.LINEAR) for _ in range(2)]
-        self._params = self._texture(control)
-        self._spot = self._texture(control)
+        # Linear filtering serves only the advected variant's lookups (lcsn_control_filtered);
+        # the screen-fixed one reads them with texelFetch, which ignores the filter.
+        self._params = self._texture(control, moderngl.LINEAR)
+        self._spot = self._texture(control, moderngl.LINEAR)
         self._canvas = [self._texture(self.size) for _ in range(2)]
         self._analysis_fbo = self._framebuffer(self._tensor[0], self._color, self._shape[0])
         self._fbo = {id(t): self._framebuffer(t)
@@ -245,12 +287,21 @@ class FramePostProcessor:
         depth_texture: moderngl.Texture | None = None,
         normal_texture: moderngl.Texture | None = None,
         target_framebuffer: moderngl.Framebuffer | None = None,
+        motion_texture: moderngl.Texture | None = None,
+        uv_texture: moderngl.Texture | None = None,
     ) -> moderngl.Framebuffer:
         """Stylize one frame; draws into ``target_framebuffer`` (its viewport (0, 0, W, H)),
         or into :attr:`output_texture` when None. Returns the framebuffer drawn into.
 
+        ``motion_texture``: screen-space motion vectors (RG, float, the frame's size), the
+        previous frame's position minus the current one in pixels, in the frame texture's
+        own pixel axes, as engines make for temporal anti-aliasing: the strokes move with
+        the scene. ``uv_texture``: the surface's parameterization per pixel (RG, float;
+        ``frequency`` is then cells per unit of it): the strokes are drawn on the surfaces.
+        At most one of them; without either, the strokes are fixed to the screen.
+
         Leaves the caller's enable flags and framebuffer binding as they were; texture units
-        0 to 3 hold this processor's textures afterwards.
+        0 to 4 hold this processor's textures afterwards.
         """
         if self._gpu.released:
             raise StylizeError("this FramePostProcessor was released")
@@ -258,9 +309,20 @@ class FramePostProcessor:
             raise StylizeError(f"colour texture is {color_texture.size[0]}x"
                                f"{color_texture.size[1]}, the processor was made for "
                                f"{self.size[0]}x{self.size[1]}")
+        if motion_texture is not None and uv_texture is not None:
+            raise StylizeError("give motion_texture or uv_texture, not both")
+        for name, texture in (("motion", motion_texture), ("uv", uv_texture)):
+            if texture is not None and tuple(texture.size) != self.size:
+                raise StylizeError(f"{name} texture is {texture.size[0]}x{texture.size[1]}, "
+                                   f"the processor was made for {self.size[0]}x{self.size[1]}")
         style = self.style
         bound = self.renderer.bound_framebuffer
         with self._scope:
+            coords = None
+            if motion_texture is not None:
+                coords = self._advect(motion_texture)
+            elif uv_texture is not None:
+                coords = (uv_texture, (1.0, 0.0), ((0.0, 0.0), (0.0, 0.0)), False)
             self._analyse(color_texture, depth_texture, normal_texture)
             smoothing = max(1.0, (style.structure_sigma + 0.25 * style.structure_smoothing)
                             * self._control_scale)
@@ -275,13 +337,14 @@ class FramePostProcessor:
                 base = self._color
             drawn = None
             for index, layer in enumerate(self._layers):
-                self._layer_controls(layer, index, depth_texture is not None)
+                self._layer_controls(layer, index, depth_texture is not None,
+                                     coords is not None)
                 last = index == len(self._layers) - 1
                 if last and target_framebuffer is not None:
                     target, viewport = target_framebuffer, (0, 0, *self.size)
                 else:
                     target, viewport = self._fbo[id(self._canvas[index % 2])], None
-                self._lay(layer, index, base, target, viewport, last)
+                self._lay(layer, index, base, target, viewport, last, coords)
                 drawn = target
         if bound is not None:
             bound.use()  # the scope restores the enable flags, not the binding
@@ -311,7 +374,8 @@ class FramePostProcessor:
         for unit, _ in units:
             self._sampler.clear(unit)
 
-    def _layer_controls(self, layer: _Layer, index: int, has_depth: bool) -> None:
+    def _layer_controls(self, layer: _Layer, index: int, has_depth: bool,
+                        advected: bool = False) -> None:
         style = layer.style
         scale_source = _SCALE[style.scale]
         if scale_source and has_depth:
@@ -327,8 +391,10 @@ class FramePostProcessor:
             "u_color_source": _COLOR[style.color], "u_scale_range": style.scale_range,
             "u_density_gamma": style.density_gamma, "u_density_range": style.density_range,
             "u_randomness_range": style.randomness_range, "u_saturation": style.saturation,
-            "u_color_variation": style.color_variation,
-            "u_tint_variation": style.tint_variation,
+            # Advected strokes draw their random colour per impulse (lcsn_impulse_tint), so
+            # that it moves with them; the map then holds the frame's colours alone.
+            "u_color_variation": 0.0 if advected else style.color_variation,
+            "u_tint_variation": 0.0 if advected else style.tint_variation,
             "u_detail_reference": DETAIL_REFERENCE, "u_jitter": layer.noise.jitter,
             "u_seed": (layer.noise.seed + index) & 0xFFFFFFFF,
             "u_calibrated": int(self._drive is not None),
@@ -337,8 +403,42 @@ class FramePostProcessor:
             self._controls["u_drive"].write(self._drive.tobytes())
         self._draw(self._controls, self._controls_fbo)
 
-    def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool) -> None:
-        program = self._post[layer.noise.filter or "analytic"]
+    def _advect(self, motion: moderngl.Texture):
+        """Carry the two layers' coordinates along ``motion`` into the other coordinate
+        texture (made on first use); returns what ``_lay`` needs: (texture, weights,
+        offsets, screen-grid fallback)."""
+        if self._coords is None:
+            self._coords = [self._gpu.texture(self.size, 4, filter=moderngl.LINEAR, clamp=True)
+                            for _ in range(2)]
+            self._fbo.update({id(t): self._framebuffer(t) for t in self._coords})
+            self._advect_program = self.renderer.program("fullscreen.vert", "live_advect.frag")
+        t = self._frames_advected
+        half = RENEW_FRAMES // 2
+        generations = tuple((t + k * half) // RENEW_FRAMES for k in range(2))
+        weights = tuple(layer_weight((t + k * half) % RENEW_FRAMES) for k in range(2))
+        reset = tuple(int(g != old) for g, old in zip(generations, self._generations,
+                                                      strict=True))
+        source, target = self._coords[t % 2], self._coords[(t + 1) % 2]
+        source.use(0)
+        motion.use(1)
+        set_uniforms(self._advect_program, {
+            "t_previous": 0, "t_motion": 1, "u_reset": reset,
+            "u_frame_size": (float(self.size[0]), float(self.size[1])),
+        })
+        self._draw(self._advect_program, self._fbo[id(target)])
+        self._generations = generations
+        self._frames_advected += 1
+        offsets = tuple(tuple(((2 * g + k) % 16) * v for v in LAYER_OFFSET)
+                        for k, g in enumerate(generations))
+        return target, weights, offsets, True
+
+    def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool,
+             coords=None) -> None:
+        filter_ = layer.noise.filter or "analytic"
+        program = self._post[filter_]
+        if coords is not None:
+            program = self.renderer.program("fullscreen.vert", "live_post.frag",
+                                            dict(noise_defines(filter_), LCSN_ADVECTED=1))
         width, height = self.size
         f = layer.noise.frequency
         # Control uv = p / (f W/H, f): the control maps cover the frame exactly.
@@ -361,4 +461,17 @@ class FramePostProcessor:
             "u_rows_down": self._options["u_rows_down"],
             "u_srgb_output": self._srgb_output if last else 0,
         })
+        if coords is not None:
+            texture, weights, offsets, screen = coords
+            texture.use(4)
+            set_uniforms(program, {
+                "t_coords": 4, "u_layer_weights": weights,
+                "u_layer_offset": np.asarray(offsets, dtype=np.float32),
+                "u_screen_step": 1.0 / height,
+                # The surface's uv has no screen grid to fall back on: every difference is
+                # taken as it is (the smaller side's, at a silhouette).
+                "u_step_limit": STEP_LIMIT / height if screen else 3.0e38,
+                "u_spot_variation": ((layer.style.color_variation, layer.style.tint_variation)
+                                     if layer.style.color == "photo" else (0.0, 0.0)),
+            })
         self._draw(program, target, viewport)

@@ -15,6 +15,11 @@
 //   LCSN_MOMENTS  1: also the slope covariance the footprint hides (LcsnSample.slope_covariance)
 //                 for filtered normal shading (default 0); needs LCSN_SLOPES, and is 0
 //                 unless LCSN_FILTER (a point footprint hides nothing)
+//   LCSN_ADVECTED 1: noise sampled at coordinates carried along a video's motion: the entry
+//                 point sets, per pixel, the affine map from noise space to control uv and
+//                 the turn added to the rotation map (lcsn_control_matrix, _offset, _turn in
+//                 lib/lcsn_controls.glsl), and the maps are read bilinearly (default 0:
+//                 u_control_from_noise for every pixel, nearest texels)
 
 #ifndef LCSN_MAX_GAUSSIANS
 #define LCSN_MAX_GAUSSIANS 16
@@ -39,6 +44,9 @@
 #endif
 #ifndef LCSN_CONTROLS
 #define LCSN_CONTROLS 1
+#endif
+#ifndef LCSN_ADVECTED
+#define LCSN_ADVECTED 0
 #endif
 #if (LCSN_MAX_GAUSSIANS & (LCSN_MAX_GAUSSIANS - 1)) != 0
 #error "LCSN_MAX_GAUSSIANS must be a power of two (the Gaussian loop masks its index with it)"
@@ -108,6 +116,9 @@ uniform int u_control_flags;         // LCSN_CONTROL_* bits of the maps present
 uniform sampler2D t_control_params;  // rotation (added, rad), scale (x), density (x), randomness
 uniform sampler2D t_control_color;   // spot colour (x, linear rgb), jitter
 uniform vec4 u_control_from_noise;   // control uv = p * xy + zw
+#if LCSN_ADVECTED
+uniform vec2 u_spot_variation;       // std of ln of a spot's colour factor: shared, per channel
+#endif
 #if LCSN_MOMENTS
 // Far-field slope variance per axis per unit impulse intensity, E[w²] Σ_j ½ tr ∫∇g_j∇g_jᵀ
 // (stylize.mesh.moments.stationary_slope_variance_unit; set by the caller, not bind_noise).

@@ -49,7 +49,15 @@ LcsnFarField lcsn_far_field(vec2 p, vec3 footprint)
     float mean_amount = far_field.intensity * u_mean_weight * u_scale_square_factor
                         * local_scale * local_scale;
     far_field.mean_height = mean_amount * u_mean_height_unit;
+#if LCSN_ADVECTED
+    // Spots' colour factors (lcsn_impulse_tint) are lognormal: E[exp(b N + t N_c)] for
+    // independent standard normals is exp((b² + t²) / 2).
+    float tint_mean = exp(0.5 * dot(u_spot_variation, u_spot_variation));
+    far_field.mean_albedo = u_background
+                            + mean_amount * u_mean_albedo_unit * local_color.rgb * tint_mean;
+#else
     far_field.mean_albedo = u_background + mean_amount * u_mean_albedo_unit * local_color.rgb;
+#endif
     return far_field;
 }
 

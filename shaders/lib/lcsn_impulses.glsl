@@ -85,6 +85,27 @@ LcsnImpulse lcsn_window_impulse(int index, ivec2 first, int columns)
     return impulse;
 }
 
+#if LCSN_ADVECTED
+// The spot's own random colour factor exp(b N + t N_c), (b, t) = u_spot_variation: what the
+// photo pipeline draws per control texel, drawn here per impulse from its second key's
+// numbers (which no control map changes), so the factor stays with the spot wherever the
+// motion takes it. Box-Muller on two pcg3d hashes: four independent normal deviates.
+vec3 lcsn_impulse_tint(LcsnImpulse impulse)
+{
+    if (u_spot_variation == vec2(0.0)) {
+        return vec3(1.0);
+    }
+    uvec3 key = floatBitsToUint(impulse.random) ^ uvec3(0x68E31DA4u, 0xB5297A4Du, 0x1B56C4E9u);
+    vec3 a = hash_unit3(hash_pcg3d(key));
+    vec3 b = hash_unit3(hash_pcg3d(key + uvec3(1u)));
+    vec2 radius = sqrt(-2.0 * log(1.0 - a.xy));
+    vec2 turn = 2.0 * LCSN_PI * b.xy;
+    vec4 n = vec4(radius.x * cos(turn.x), radius.x * sin(turn.x),
+                  radius.y * cos(turn.y), radius.y * sin(turn.y));
+    return exp(u_spot_variation.x * n.x + u_spot_variation.y * n.yzw);
+}
+#endif
+
 // The impulse's weight, w ~ U[min, max].
 float lcsn_impulse_weight(LcsnImpulse impulse)
 {

@@ -166,7 +166,12 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
 #endif
     }
     near.height += w * spot_height;
+#if LCSN_ADVECTED
+    near.albedo += w * spot_albedo * lcsn_control_color(impulse.position).rgb
+                   * lcsn_impulse_tint(impulse);
+#else
     near.albedo += w * spot_albedo * lcsn_control_color(impulse.position).rgb;
+#endif
 #if LCSN_SLOPES
     // ∇_p = R(φ) ∇_q / s (chain rule through q = R(-φ)(p - x_i)/s).
     near.slope += w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
