@@ -58,7 +58,7 @@ _WEIGHT_LIMITS = (-100.0, 100.0)
 _SEED_LIMITS = (0, 2**32 - 1)
 _KNOWN_KEYS = set(_SCALARS) | {
     "name", "description", "impulses_per_cell", "weights", "seed", "kernel", "rotation_mode",
-    "thinning", "background", "color", "size", "uv", "filter", "photo", "mesh",
+    "thinning", "background", "color", "size", "uv", "filter", "photo", "mesh", "composite",
 }
 
 
@@ -324,5 +324,10 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
             if not isinstance(data[key], dict):
                 raise FieldError(key, "expected an object")
             extra[key] = copy.deepcopy(data[key])
+    if "composite" in data:
+        from .composite import parse_composite  # imports this module: not at the top
+
+        parse_composite(data["composite"], values["name"])
+        extra["composite"] = copy.deepcopy(data["composite"])
     values["extra"] = extra
     return Preset(**values)

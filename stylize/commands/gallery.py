@@ -88,7 +88,12 @@ def run(args) -> int:
     with Renderer() as renderer, Progress("gallery", len(names)) as bar:
         for index, name in enumerate(names, start=1):
             preset = load_preset(name)
-            result = renderer.render_texture(preset, size=(args.size, args.size))
+            if "composite" in preset.extra:
+                from ..composite_render import render_composite
+
+                result = render_composite(renderer, preset, (args.size, args.size))
+            else:
+                result = renderer.render_texture(preset, size=(args.size, args.size))
             params = preset.to_dict()
             params.update(size=[args.size, args.size], uv=[0.0, 0.0, 1.0, 1.0],
                           filter="analytic")

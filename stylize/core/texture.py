@@ -61,6 +61,11 @@ class TextureJob:
 
     def render(self, renderer, progress: Callable[[int, int], None] | None = None):
         """The :class:`~stylize.renderer.TextureResult` of this job."""
+        if "composite" in self.preset.extra:
+            from ..composite_render import render_composite
+
+            return render_composite(renderer, self.preset, self.size, self.uv,
+                                    filter=self.filter, progress=progress)
         return renderer.render_texture(self.preset, size=self.size, uv=self.uv,
                                        filter=self.filter,
                                        parameterization=self.parameterization,
@@ -92,9 +97,16 @@ class TextureJob:
                 writers.append(ImageWriter(normal_path, self.size, 3,
                                            ["X", "Y", "Z"] if normal_exr else ["R", "G", "B"],
                                            params, bits=bits))
-            bands = renderer.render_texture_bands(
-                self.preset, self.size, self.uv, band_rows=rows, filter=self.filter,
-                parameterization=self.parameterization, progress=progress)
+            if "composite" in self.preset.extra:
+                from ..composite_render import render_composite_bands
+
+                bands = render_composite_bands(renderer, self.preset, self.size, self.uv,
+                                               band_rows=rows, filter=self.filter,
+                                               progress=progress)
+            else:
+                bands = renderer.render_texture_bands(
+                    self.preset, self.size, self.uv, band_rows=rows, filter=self.filter,
+                    parameterization=self.parameterization, progress=progress)
             with closing(bands):
                 for _, band in bands:
                     self._write_band(band, writers, exr, normal_exr)
@@ -159,4 +171,7 @@ def texture_job(
     parameterization = (requested_choice("parameterization", parameterization,
                                          PARAMETERIZATIONS)
                         if parameterization is not None else PARAMETERIZATIONS[0])
+    if "composite" in preset.extra and parameterization != PARAMETERIZATIONS[0]:
+        raise FieldError("parameterization", f"a composite renders with "
+                                             f"{PARAMETERIZATIONS[0]} only", "request")
     return TextureJob(preset, size, uv, filter, view, parameterization)

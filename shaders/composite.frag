@@ -1,0 +1,120 @@
+#version 430
+// A flat composite texture (paper Fig. 10 a, c, d): the preset's spot noise is the mask, and
+// layers (plain colours, by-example noises, other spot-noise presets rendered beforehand) are
+// laid over one another where the mask's transfer functions say. Pixel layout as texture.frag.
+//
+// COMPOSITE_JOINT 1: each layer's weight is the expectation of its transfer function under the
+// mask's distribution over the pixel footprint (mean and variance, lib/composite_mask.glsl),
+// taken Gaussian, blended in the far field to its average over the plane;
+// 0: the transfer function of the filtered (or, with LCSN_FILTER 0, point-sampled) mask.
+#include "lib/lcsn.glsl"
+#include "lib/byexample.glsl"
+#include "lib/composite.glsl"
+#ifndef COMPOSITE_JOINT
+#define COMPOSITE_JOINT 1
+#endif
+#if COMPOSITE_JOINT
+#include "lib/composite_mask.glsl"
+#endif
+
+#define COMPOSITE_MAX_LAYERS 4
+#define COMPOSITE_COLOR 0
+#define COMPOSITE_EXEMPLAR 1
+#define COMPOSITE_PRESET 2
+
+uniform vec2 u_uv_origin;
+uniform vec2 u_uv_per_pixel;
+uniform vec2 u_tile_origin;   // pixel offset of this tile in the whole image
+uniform float u_frequency;    // cells per unit of uv
+
+uniform int u_layer_count;
+uniform int u_layer_kind[COMPOSITE_MAX_LAYERS];
+uniform vec3 u_layer_color[COMPOSITE_MAX_LAYERS];   // the colour, or an exemplar's tint
+uniform vec3 u_layer_mean[COMPOSITE_MAX_LAYERS];    // exemplar: mean linear rgb
+uniform mat3 u_layer_basis[COMPOSITE_MAX_LAYERS];   // exemplar: rgb = mean + basis y
+uniform float u_layer_tiles[COMPOSITE_MAX_LAYERS];  // exemplar repetitions per unit of uv
+uniform float u_layer_size[COMPOSITE_MAX_LAYERS];   // exemplar side, texels
+uniform float u_layer_levels[COMPOSITE_MAX_LAYERS]; // exemplar mip levels
+uniform uint u_layer_seed[COMPOSITE_MAX_LAYERS];
+uniform int u_layer_transfer[COMPOSITE_MAX_LAYERS]; // COMPOSITE_THRESHOLD or _SMOOTHSTEP
+uniform vec2 u_layer_edges[COMPOSITE_MAX_LAYERS];
+uniform float u_layer_relief[COMPOSITE_MAX_LAYERS]; // preset layers: height added
+uniform float u_layer_plane_weight[COMPOSITE_MAX_LAYERS]; // E[T(h)] over the plane
+// Exemplar: the Gaussianized exemplar and its inverse tables; preset: the layer's render at
+// this image's pixels, (albedo, height) and (dh/du, dh/dv).
+uniform sampler2D t_layer_image[COMPOSITE_MAX_LAYERS];
+uniform sampler2D t_layer_table[COMPOSITE_MAX_LAYERS];
+
+layout(location = 0) out vec4 out_albedo_height; // linear rgb albedo, height
+layout(location = 1) out vec4 out_slopes;        // dh/du, dh/dv, weight of layer 1, mask variance
+
+void main()
+{
+    vec2 pixel = u_tile_origin + gl_FragCoord.xy;
+    vec2 uv = u_uv_origin + pixel * u_uv_per_pixel;
+    vec2 p = uv * u_frequency;
+    vec2 footprint_sigma = 0.5 * u_uv_per_pixel * u_frequency;
+    vec3 footprint = vec3(footprint_sigma.x * footprint_sigma.x, 0.0,
+                          footprint_sigma.y * footprint_sigma.y);
+    LcsnSample mask = lcsn_evaluate(p, footprint);
+#if COMPOSITE_JOINT
+    CompositeMask distribution = composite_mask(p, footprint);
+    float mask_variance = composite_mask_footprint_variance(distribution);
+#else
+    float mask_variance = 0.0;
+#endif
+    vec3 albedo = vec3(0.0);
+    float relief = 0.0;
+    vec2 relief_slope = vec2(0.0);
+    float first_weight = 0.0;
+    ivec2 texel = ivec2(pixel);
+    for (int i = 0; i < COMPOSITE_MAX_LAYERS; ++i) {
+        if (i >= u_layer_count) {
+            break;
+        }
+        vec3 layer_albedo = u_layer_color[i];
+        float layer_height = 0.0;
+        vec2 layer_slope = vec2(0.0);
+        if (u_layer_kind[i] == COMPOSITE_EXEMPLAR) {
+#if LCSN_FILTER
+            vec2 texels = abs(u_uv_per_pixel) * u_layer_tiles[i] * u_layer_size[i];
+            vec3 y = byexample_filtered(t_layer_image[i], t_layer_table[i],
+                                        uv * u_layer_tiles[i], texels, u_layer_levels[i],
+                                        u_layer_size[i], u_layer_seed[i]);
+#else
+            vec3 y = byexample_decorrelated(t_layer_image[i], t_layer_table[i],
+                                            uv * u_layer_tiles[i], 0.0, u_layer_levels[i],
+                                            u_layer_size[i], u_layer_seed[i]);
+#endif
+            layer_albedo *= u_layer_mean[i] + u_layer_basis[i] * y;
+        } else if (u_layer_kind[i] == COMPOSITE_PRESET) {
+            vec4 image = texelFetch(t_layer_image[i], texel, 0);
+            layer_albedo = image.rgb;
+            layer_height = u_layer_relief[i] * image.a;
+            layer_slope = u_layer_relief[i] * texelFetch(t_layer_table[i], texel, 0).xy;
+        }
+        float weight = 1.0;
+        if (i > 0) {
+#if COMPOSITE_JOINT
+            // Exact at the clamped footprint, then blended to the plane's average as the far
+            // field blends the height (c = 1, no blend, for footprints within its limit).
+            float clamped = distribution.contrast == 0.0 ? 0.0 : composite_expected_transfer(
+                u_layer_transfer[i], u_layer_edges[i], distribution.mean,
+                distribution.variance);
+            weight = mix(u_layer_plane_weight[i], clamped, distribution.contrast);
+#else
+            weight = composite_transfer(u_layer_transfer[i], u_layer_edges[i], mask.height);
+#endif
+        }
+        if (i == 1) {
+            first_weight = weight;
+        }
+        // Over: each layer covers what lies under it by its weight (the base by 1).
+        albedo = mix(albedo, layer_albedo, weight);
+        relief = mix(relief, layer_height, weight);
+        relief_slope = mix(relief_slope, layer_slope, weight);
+    }
+    out_albedo_height = vec4(albedo, mask.height + relief);
+    // Slopes per unit of uv: dh/du = f dh/dp; the layers' own are per unit of uv already.
+    out_slopes = vec4(mask.slope * u_frequency + relief_slope, first_weight, mask_variance);
+}

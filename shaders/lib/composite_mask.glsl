@@ -1,0 +1,158 @@
+// Composite textures, the mask's distribution under the pixel footprint: the filtered first and
+// second moments of a local spot noise's height, from which its mean and variance over the
+// footprint follow (docs/MATH.md, "Composite textures"; stylize.composite.mask_moments is the
+// float64 counterpart, checked by brute force in tests/test_composite_math.py).
+//
+// h = sum_a g_a over the Gaussians of every spot that reaches the point, so
+// E_P[h^2] = sum_a sum_b E_P[g_a g_b], and each product of two Gaussians is a Gaussian (below),
+// filtered by Eq. 6 like any other. Unlike the slope moments of the mesh pass, products of
+// Gaussians of *different* spots are kept: a partition of texture space is made of spots that
+// overlap.
+
+#include "lib/gauss.glsl"
+#include "lib/lcsn_config.glsl"
+#include "lib/lcsn_controls.glsl"
+#include "lib/lcsn_impulses.glsl"
+#include "lib/lcsn_far_field.glsl"
+
+// Gaussians (over all spots) that one pixel's moments gather; the rest are dropped. At the
+// widest footprint the window evaluates (the far field's clamp) the bundled composites gather
+// 36 (cobblestones) to 82 (leopard fur) on average, at most 99; dense presets such as sparkles
+// would need more than 128.
+#define COMPOSITE_MAX_TERMS 128
+
+uniform float u_mask_variance; // Var[h] over the plane (stylize.composite.stationary_mask_variance)
+
+// One Gaussian of the mask in noise space.
+struct CompositeTerm {
+    vec2 offset;  // mean - p: small numbers, where mean and p would cancel in float32
+    vec3 cov;     // (xx, xy, yy)
+    vec3 inverse; // cov^-1
+    float amplitude;
+};
+
+// E_P[g] for a Gaussian (amplitude, mean = p + offset, cov) at p under footprint Sigma_P
+// (Eq. 6): lambda sqrt(|Sigma| / |Sigma + Sigma_P|) exp(-1/2 e^T (Sigma + Sigma_P)^-1 e),
+// e = p - mean = -offset.
+float composite_filtered(float amplitude, vec2 offset, vec3 cov, vec3 footprint)
+{
+    vec3 widened = cov + footprint;
+    float det = gauss_det(widened);
+    return amplitude * sqrt(gauss_det(cov) / det)
+           * gauss_falloff(gauss_quadratic(gauss_inverse(widened), offset));
+}
+
+// E_P[g_a g_b]: g_a g_b = lambda_a lambda_b c exp(-1/2 (x - mu)^T S^-1 (x - mu)) with
+// S^-1 = Sigma_a^-1 + Sigma_b^-1, mu = S (Sigma_a^-1 mu_a + Sigma_b^-1 mu_b) and
+// c = exp(-1/2 delta^T (Sigma_a + Sigma_b)^-1 delta), delta = mu_a - mu_b. mu is computed as
+// mu_b + S Sigma_a^-1 delta, relative to p: the same value without the products of large
+// inverses with large coordinates, whose float32 rounding would move mu by ~1e-5 cell and
+// the mask's variance, a small difference of large moments, by percents.
+float composite_product_moment(CompositeTerm a, CompositeTerm b, vec3 footprint)
+{
+    vec2 delta = a.offset - b.offset;
+    float c = gauss_falloff(gauss_quadratic(gauss_inverse(a.cov + b.cov), delta));
+    vec3 product = gauss_inverse(a.inverse + b.inverse);
+    vec2 offset = b.offset + gauss_apply(product, gauss_apply(a.inverse, delta));
+    return composite_filtered(a.amplitude * b.amplitude * c, offset, product, footprint);
+}
+
+// (E_P[h], E_P[h^2]) of the spot noise at noise position p under the footprint `clamped`
+// (noise units^2; the far field's clamped one), over the window lcsn_evaluate walks.
+vec2 composite_window_moments(vec2 p, vec3 clamped)
+{
+    float reach = u_scale_max * u_kernel_reach;
+    vec2 extent = vec2(reach) + LCSN_REACH_SIGMAS * sqrt(clamped.xz);
+    ivec2 first = ivec2(floor(p - extent));
+    ivec2 last = ivec2(floor(p + extent));
+    int columns = last.x - first.x + 1;
+    float footprint_reach = LCSN_REACH_SIGMAS * sqrt(gauss_max_eigenvalue(clamped));
+    CompositeTerm terms[COMPOSITE_MAX_TERMS];
+    int count = 0;
+    int impulse_count = columns * (last.y - first.y + 1) * u_impulses_per_cell;
+    for (int index = 0; index < impulse_count; ++index) {
+        LcsnImpulse impulse = lcsn_window_impulse(index, first, columns);
+        int k = index - int((float(index) + 0.5) / float(u_impulses_per_cell))
+                        * u_impulses_per_cell;
+        float xi = hash_unit3(hash_pcg3d_from_lcg(lcsn_impulse_lcg(impulse.cell, k))).z;
+        float rank = u_thinning_even != 0 ? lcsn_thinning_rank(impulse.cell) : 0.0;
+        vec2 d = p - impulse.position;
+        float impulse_reach = impulse.scale * u_kernel_reach + footprint_reach;
+        if (!lcsn_impulse_kept(rank, k, impulse.position, xi)
+            || dot(d, d) > impulse_reach * impulse_reach) {
+            continue;
+        }
+        float s = impulse.scale;
+        float w = lcsn_impulse_weight(impulse);
+        float phi = lcsn_impulse_rotation(impulse);
+        vec2 cs = vec2(cos(phi), sin(phi));
+        for (int j = 0; j < u_gaussian_count && count < COMPOSITE_MAX_TERMS; ++j) {
+            vec4 mean_amp = u_gauss_mean_amp[j];
+            CompositeTerm term;
+            // Noise space: mu' = x + s R(phi) mu_j, Sigma' = s^2 R Sigma_j R^T.
+            term.offset = s * vec2(cs.x * mean_amp.x - cs.y * mean_amp.y,
+                                   cs.y * mean_amp.x + cs.x * mean_amp.y) - d;
+            vec2 e = term.offset;
+            float sigma2 = s * s * u_gauss_cov[j].w;
+            // lcsn_add_spot's culling, in noise space: beyond 4.5 sigma of the filtered term.
+            if (dot(e, e) > LCSN_REACH_SIGMAS * LCSN_REACH_SIGMAS * sigma2
+                            + footprint_reach * footprint_reach) {
+                continue;
+            }
+            term.cov = s * s * gauss_rotate(u_gauss_cov[j].xyz, cs);
+            term.inverse = gauss_rotate(u_gauss_inv[j].xyz, cs) / (s * s);
+            term.amplitude = w * mean_amp.z;
+            terms[count++] = term;
+        }
+    }
+    float first_moment = 0.0;
+    float second_moment = 0.0;
+    for (int a = 0; a < count; ++a) {
+        first_moment += composite_filtered(terms[a].amplitude, terms[a].offset, terms[a].cov,
+                                           clamped);
+        second_moment += composite_product_moment(terms[a], terms[a], clamped);
+        // Every pair of the gathered terms, with no cut of its own: the variance is then that
+        // of the gathered terms' sum exactly, so the culled tails (each under 4e-5 of its
+        // amplitude, nearly constant over a footprint) cancel out of it. A cut at products
+        // below e^-10 would not: g_a(p) ~ 1 times a gathered term at its 4.5 sigma edge is
+        // such a product, and dropping it moves E_P[h^2] by as much as E_P[h]^2 moves.
+        for (int b = a + 1; b < count; ++b) {
+            second_moment += 2.0 * composite_product_moment(terms[a], terms[b], clamped);
+        }
+    }
+    return vec2(first_moment, second_moment);
+}
+
+// The mask's distribution under the footprint at p: mean and variance at the footprint the far
+// field evaluates exactly (the clamped one), and the far field's contrast factor c by which
+// deviations from the plane's averages shrink for the true, wider footprint (1 when unclamped;
+// lib/lcsn_far_field.glsl). A filtered function of the noise, E_P[T(h)], is blended to its
+// plane average with the same c as the height is (docs/MATH.md, "Composite textures").
+struct CompositeMask {
+    float mean;
+    float variance;
+    float contrast;
+};
+
+CompositeMask composite_mask(vec2 p, vec3 footprint)
+{
+    LcsnFarField far_field = lcsn_far_field(p, footprint);
+    CompositeMask mask = CompositeMask(far_field.mean_height, u_mask_variance,
+                                       far_field.height_contrast);
+    if (mask.contrast < LCSN_FAR_FIELD_SKIP) {
+        mask.contrast = 0.0;
+        return mask;
+    }
+    vec2 moments = composite_window_moments(p, far_field.clamped);
+    mask.mean = moments.x;
+    mask.variance = max(moments.y - moments.x * moments.x, 0.0);
+    return mask;
+}
+
+// The variance over the true footprint, for display and tests: of the plane's variance Var[h],
+// the part the pixels show shrinks by c^2, so Var_P = c^2 Var_clamped + (1 - c^2) Var[h].
+float composite_mask_footprint_variance(CompositeMask mask)
+{
+    float c2 = mask.contrast * mask.contrast;
+    return c2 * mask.variance + (1.0 - c2) * u_mask_variance;
+}
