@@ -20,7 +20,9 @@ The set (written to ``--photos``, default build/eval-photos/, rebuilt on every r
     (from 89 to 166 of 255).
 
 Then ``stylize evaluate photos`` writes its sheets and tables to ``-o`` (default build/eval/),
-with the goals tone error <= 15 and SSIM >= 0.8 marked. scikit-image must be installed
+with the goals tone error <= 15 and SSIM >= 0.8 marked, and G'MIC's filters beside the
+presets when the ``gmic`` program is installed (samples/photo/make_gmic_comparison.py then
+draws the side-by-side sheets). scikit-image must be installed
 (``pip install -e '.[bench]'``).
 """
 

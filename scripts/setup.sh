@@ -6,13 +6,19 @@
 # since the last install.
 #   scripts/setup.sh            engine, photo, mesh and app
 #   scripts/setup.sh --browser  also Chromium, for the browser tests
+#   scripts/setup.sh --gmic     also G'MIC, the optional baseline of `stylize evaluate photos`
+#                               (about a hundred packages, so not in the default set)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libglib2.0-0 libgomp1)
-if [[ "${1:-}" == "--browser" ]]; then
-    packages+=(chromium fonts-dejavu-core)
-fi
+for option in "$@"; do
+    case "$option" in
+        --browser) packages+=(chromium fonts-dejavu-core) ;;
+        --gmic) packages+=(gmic) ;;
+        *) echo "setup: unknown option $option (--browser, --gmic)" >&2; exit 2 ;;
+    esac
+done
 
 python=""
 for candidate in python3.13 python3.12 python3.11 python3; do

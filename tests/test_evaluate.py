@@ -139,7 +139,8 @@ def test_a_small_run_writes_sheets_outputs_and_tables(renderer, tmp_path, capsys
     out = tmp_path / "out"
     args = build_parser().parse_args([
         "evaluate", "photos", str(photos), "-o", str(out), "--preset", "stipple",
-        "--set", "frequency=60", "--size", "48", "--goal-tone", "0", "--goal-ssim", "0.5"])
+        "--set", "frequency=60", "--size", "48", "--goal-tone", "0", "--goal-ssim", "0.5",
+        "--no-gmic"])
     assert evaluate.run_with(renderer, args) == 0
     printed = capsys.readouterr().out
     assert "stipple" in printed and "cv2.stylization" in printed
@@ -167,3 +168,113 @@ def test_missing_or_empty_folders_are_refused(tmp_path, capsys):
     (tmp_path / "empty" / "readme.txt").write_text("")
     assert main(["evaluate", "photos", str(tmp_path / "empty"), "-o", str(tmp_path / "o")]) == 2
     assert "holds no image files" in capsys.readouterr().err
+
+
+def test_the_detail_window_finds_the_textured_patch():
+    # Flat grey with one patch of noise: the window of the patch's size with the largest mean
+    # gradient is the patch itself; the Sobel kernel reaches one pixel past its edges, so a
+    # window a pixel or two off sees nearly as much, hence the 2-pixel tolerance.
+    rng = np.random.default_rng(4)
+    picture = np.full((96, 128, 3), 120, np.uint8)
+    picture[40:70, 70:100] = rng.integers(0, 256, (30, 30, 1), dtype=np.uint8)
+    x, y = ev.detail_window(picture, 30)
+    assert abs(x - 70) <= 2 and abs(y - 40) <= 2
+    # Wider than the picture: a 96 x 96 window (the picture's height), covering the patch.
+    x, y = ev.detail_window(picture, 500)
+    assert y == 0 and x <= 70 and x + 96 >= 100
+
+
+def test_the_comparison_sheet_magnifies_the_window_pixel_for_pixel():
+    rng = np.random.default_rng(5)
+    photo8 = rng.integers(0, 256, (64, 96, 3), dtype=np.uint8)
+    other = 255 - photo8
+    sheet = ev.comparison_sheet(photo8, [("ours", other, "a"), ("theirs", photo8, "b")],
+                                "photo", zoom=3, window=(10, 20))
+    whole = ev.labelled_tile(photo8, "photo", "96x64")
+    assert sheet.shape[1] == 3 * 96 + 4 * 4
+    # The crops are 96 / 3 = 32 px a side, each pixel drawn as a 3 x 3 block (nearest
+    # neighbour), so the magnified tiles repeat the photo's and the result's pixels exactly.
+    top = 4 + whole.shape[0] + 4
+    expected = np.kron(photo8[20:52, 10:42], np.ones((3, 3, 1), np.uint8))
+    assert np.array_equal(sheet[top : top + 96, 4 : 4 + 96], expected)
+    expected = np.kron(other[20:52, 10:42], np.ones((3, 3, 1), np.uint8))
+    assert np.array_equal(sheet[top : top + 96, 104 : 104 + 96], expected)
+
+
+GMIC = ev.gmic_executable()
+needs_gmic = pytest.mark.skipif(GMIC is None, reason="G'MIC (the gmic program) is not "
+                                "installed: scripts/setup.sh --gmic")
+
+
+@needs_gmic
+def test_gmic_filters_keep_the_size_and_are_measured():
+    rgb8 = np.repeat(natural(32, 48).astype(np.uint8)[..., None], 3, axis=2)
+    for name, look in ev.GMIC_FILTERS.items():
+        out = ev.run_gmic(rgb8, look.pipeline(rgb8), GMIC)
+        assert out.shape == rgb8.shape and out.dtype == np.uint8, name
+        metrics = ev.photo_metrics(rgb8, out)
+        assert 0 <= metrics.tone_error <= 255 and -1 <= metrics.ssim <= 1, name
+    pencil = ev.run_gmic(rgb8, ev.GMIC_FILTERS["gmic pencilbw"].pipeline(rgb8), GMIC)
+    assert np.array_equal(pencil[..., 0], pencil[..., 2])  # a grey drawing
+
+
+@needs_gmic
+def test_gmic_kuwahara_keeps_a_step_edge():
+    # Kuwahara gives each pixel the mean of its least-varied quadrant; beside a step edge
+    # that quadrant lies on one side, so the step comes back unblurred. Only the columns
+    # beside the step may change: there the quadrants share the centre pixel's column and tie.
+    picture = np.full((32, 48, 3), 60, np.uint8)
+    picture[:, 24:] = 200
+    out = ev.run_gmic(picture, ev.GMIC_FILTERS["gmic kuwahara"].pipeline(picture), GMIC)
+    changed = np.flatnonzero(np.any(out != picture, axis=(0, 2)))
+    assert set(changed) <= {23, 24, 25}
+
+
+@needs_gmic
+def test_a_gmic_error_is_reported_with_its_message():
+    with pytest.raises(ev.GmicError, match="no_such_command"):
+        ev.run_gmic(np.zeros((8, 8, 3), np.uint8), ["no_such_command", "3"], GMIC)
+
+
+@needs_gmic
+def test_a_small_run_with_gmic_measures_its_filters(renderer, tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    photo(photos / "a.png", 0)
+    out = tmp_path / "out"
+    args = build_parser().parse_args([
+        "evaluate", "photos", str(photos), "-o", str(out), "--preset", "pointillism",
+        "--size", "48", "--quiet"])
+    assert evaluate.run_with(renderer, args) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["gmic"]["executable"] == GMIC
+    gmic_rows = [r for r in results["rows"] if r["kind"] == "gmic"]
+    assert [r["method"] for r in gmic_rows] == list(ev.GMIC_FILTERS)
+    for row in gmic_rows:
+        assert set(row["metrics"]) == set(ev.Metrics.__dataclass_fields__)
+        assert row["seconds"] > 0 and row["pipeline"][0] in row["method"]
+        assert read_image(out / row["output"]).size == (48, 32)
+    # photo, three OpenCV filters, the preset and three G'MIC filters: two rows of four
+    assert read_image(out / "a-sheet.png").size[0] == 4 * 48 + 5 * 4
+    table = (out / "results.md").read_text()
+    assert "## Against G'MIC" in table and "| a | pointillism |" in table
+    assert "gmic cartoon" in table.split("## Against G'MIC")[1]
+
+
+def test_without_gmic_the_run_says_so_once_and_skips_it(renderer, tmp_path, monkeypatch,
+                                                        capsys):
+    monkeypatch.setattr(ev, "gmic_executable", lambda: None)
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    photo(photos / "a.png", 0)
+    photo(photos / "b.png", 1)
+    out = tmp_path / "out"
+    args = build_parser().parse_args([
+        "evaluate", "photos", str(photos), "-o", str(out), "--preset", "stipple",
+        "--set", "frequency=60", "--size", "48"])
+    assert evaluate.run_with(renderer, args) == 0
+    assert capsys.readouterr().err.count("no gmic program found") == 1
+    results = json.loads((out / "results.json").read_text())
+    assert results["gmic"] is None and {r["kind"] for r in results["rows"]} == {"opencv",
+                                                                              "preset"}
+    assert "skipped" in (out / "results.md").read_text()

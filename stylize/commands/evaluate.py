@@ -1,11 +1,12 @@
 """``stylize evaluate photos DIR -o OUTDIR``: how well each photo preset keeps the tones and
-shapes of a set of photographs, against OpenCV's own stylization filters.
+shapes of a set of photographs, against OpenCV's own stylization filters and, when the
+``gmic`` program is installed, G'MIC's pencil, Kuwahara and cartoon filters.
 
 For every preset and every picture in DIR: the stylization (the ``photo`` command's core
 calls), its tone error and SSIM against the photo (:mod:`stylize.photo.evaluation`), its
-time and peak memory; OUTDIR gets a contact sheet per photo, each preset's full-size
-result, results.json and results.md. A picture that cannot be read is reported and skipped
-(exit status 1).
+time and peak memory; OUTDIR gets a contact sheet per photo, each preset's (and G'MIC
+filter's) full-size result, results.json and results.md. A picture that cannot be read is
+reported and skipped (exit status 1).
 """
 
 from __future__ import annotations
@@ -45,9 +46,12 @@ def register(subparsers) -> None:
         description="Stylize every picture of DIR with every photo preset and measure how "
                     "far each result strays from its photo. " + _METRICS_HELP + " OUTDIR "
                     "gets PHOTO-sheet.png (the photo, cv2.stylization, cv2.pencilSketch, "
-                    "cv2.xphoto.oilPainting and every preset, labelled), PHOTO/PRESET.png "
-                    "(each result at full size), results.json and results.md (the table, "
-                    "the OpenCV filters among its rows); the table is printed too.")
+                    "cv2.xphoto.oilPainting, every preset and, when the gmic program is "
+                    "installed, G'MIC's pencilbw, kuwahara and cartoon, labelled), "
+                    "PHOTO/PRESET.png and PHOTO/gmic-FILTER.png (each result at full size), "
+                    "results.json and results.md (the table, the OpenCV and G'MIC filters "
+                    "among its rows, and each preset beside its G'MIC rival); the table is "
+                    "printed too.")
     q.add_argument("folder", metavar="DIR", help="folder of photographs")
     q.add_argument("-o", "--output", required=True, metavar="OUTDIR",
                    help="folder for the results (made if missing)")
@@ -64,6 +68,9 @@ def register(subparsers) -> None:
                    help="mark SSIM values below S with ✗")
     q.add_argument("--sheet-format", choices=("png", "jpg"), default="png",
                    help="format of the contact sheets (default png)")
+    q.add_argument("--no-gmic", action="store_true",
+                   help="leave G'MIC's filters out even when the gmic program is installed "
+                        "(without it they are skipped, with a note)")
     add_overwrite_argument(q)
     q.add_argument("--quiet", action="store_true",
                    help="no progress bar and no printed table (the files are still written)")
@@ -88,7 +95,7 @@ def _plan(args: argparse.Namespace):
     from ..core.photo import is_picture_name, photo_preset
     from ..errors import StylizeError
     from ..model import parse_size
-    from ..photo.evaluation import Goals
+    from ..photo.evaluation import Goals, gmic_executable
     from ..presets import parse_assignment, photo_preset_names
 
     requested("size", parse_size, args.size)
@@ -117,8 +124,10 @@ def _plan(args: argparse.Namespace):
 
     out = make_folder(args.output)
     named = _named(photos)
-    check_writes(args, _reads(specs, named), _writes(out, named, presets, args.sheet_format))
-    return presets, named, out, Goals(args.goal_tone, args.goal_ssim)
+    gmic = None if args.no_gmic else gmic_executable()
+    check_writes(args, _reads(specs, named),
+                 _writes(out, named, presets, args.sheet_format, gmic is not None))
+    return presets, named, out, Goals(args.goal_tone, args.goal_ssim), gmic
 
 
 def _reads(specs: list[str], photos: list[tuple[str, Path]]) -> list[FileUse]:
@@ -129,16 +138,24 @@ def _reads(specs: list[str], photos: list[tuple[str, Path]]) -> list[FileUse]:
 
 
 def _writes(out: Path, photos: list[tuple[str, Path]], presets: dict,
-            sheet_format: str) -> list[FileUse]:
+            sheet_format: str, gmic: bool) -> list[FileUse]:
     """Each photo's results and contact sheet once it is read; the tables at the end."""
+    from ..photo.evaluation import GMIC_FILTERS
+
+    labels = list(presets) + ([_gmic_stem(name) for name in GMIC_FILTERS] if gmic else [])
     writes = []
     for step, (name, _) in enumerate(photos):
         writes += [FileUse(out / name / f"{label}.png", f"the result of {label} on {name}", step)
-                   for label in presets]
+                   for label in labels]
         writes.append(FileUse(out / f"{name}-sheet.{sheet_format}", f"the sheet of {name}",
                               step))
     return writes + [FileUse(out / f"results.{ext}", f"results.{ext}", len(photos))
                      for ext in ("json", "md")]
+
+
+def _gmic_stem(name: str) -> str:
+    """A G'MIC filter's file name: "gmic pencilbw" -> gmic-pencilbw."""
+    return name.replace(" ", "-")
 
 
 def _named(photos: list[Path]) -> list[tuple[str, Path]]:
@@ -157,19 +174,27 @@ def _evaluate(renderer, plan, args: argparse.Namespace) -> int:
     from ..photo import evaluation as ev
     from ..progress import Progress
 
-    presets, photos, out, goals = plan
+    presets, photos, out, goals, gmic = plan
     rows: list[dict] = []
     failed: list[dict] = []
     warmed: set[str] = set()
-    with Progress("evaluate", len(photos) * (len(presets) + 1), quiet=args.quiet) as bar:
+    gmic_info = None
+    if gmic is not None:
+        gmic_info = {"executable": gmic, "version": ev.gmic_version(gmic),
+                     "startup_s": _gmic_startup(gmic), "pipelines": {}}
+    elif not args.no_gmic:
+        print("stylize: note: no gmic program found; G'MIC's filters (pencilbw, kuwahara, "
+              "cartoon) are skipped (install it with `apt-get install gmic`)", file=sys.stderr)
+    steps = len(presets) + 1 + (gmic is not None)
+    with Progress("evaluate", len(photos) * steps, quiet=args.quiet) as bar:
         for index, (name, source) in enumerate(photos, start=1):
             try:
                 _one_photo(renderer, name, source, presets, out, goals, args, rows, failed,
-                           warmed, bar)
+                           warmed, bar, gmic_info)
             except StylizeError as exc:
                 failed.append({"photo": name, "method": None, "error": cli_message(exc)})
                 bar.write(f"stylize: error: {cli_message(exc)} (skipped)")
-            bar.update(index * (len(presets) + 1))
+            bar.update(index * steps)
 
     results = {
         "stylize": __version__,
@@ -179,6 +204,7 @@ def _evaluate(renderer, plan, args: argparse.Namespace) -> int:
         "goals": {"tone": goals.tone, "ssim": goals.ssim},
         "presets": list(presets),
         "filters": list(ev.OPENCV_FILTERS),
+        "gmic": gmic_info,
         "photos": [name for name, _ in photos if any(r["photo"] == name for r in rows)],
         "rows": rows,
         "summary": ev.summary(rows, goals),
@@ -196,8 +222,22 @@ def _evaluate(renderer, plan, args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _gmic_startup(executable: str) -> float | None:
+    """Seconds of an empty ``gmic`` run: the share of each G'MIC filter's time that is the
+    program starting and loading its command library, not filtering (None if it fails)."""
+    import subprocess
+    import time
+
+    start = time.perf_counter()
+    try:
+        subprocess.run([executable, "-v", "-"], capture_output=True, timeout=60, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return time.perf_counter() - start
+
+
 def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, warmed,
-               bar) -> None:
+               bar, gmic_info=None) -> None:
     import numpy as np
 
     from ..core.photo import output_size, photo_params
@@ -214,13 +254,13 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
     tile = ev.tile_size(size)
     tiles = [ev.labelled_tile(photo8, f"{name} (input)", f"{size[0]}x{size[1]}", tile)]
 
-    def record(method: str, kind: str, result8, cost, output: str | None) -> None:
+    def record(method: str, kind: str, result8, cost, output: str | None, **extra) -> None:
         metrics = ev.photo_metrics(photo8, result8)
         rows.append({"photo": name, "method": method, "kind": kind,
                      "metrics": metrics.to_dict(), "seconds": cost.seconds,
                      "peak_bytes": cost.peak_bytes if kind == "preset" else None,
                      "output": output,
-                     "misses": goals.misses(metrics.tone_error, metrics.ssim)})
+                     "misses": goals.misses(metrics.tone_error, metrics.ssim), **extra})
         missed = bool(rows[-1]["misses"])
         tiles.append(ev.labelled_tile(
             result8, method, f"tone {metrics.tone_error:.1f}  SSIM {metrics.ssim:.3f}"
@@ -252,6 +292,26 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
             bar.write(f"stylize: error: {name}, {label}: {cli_message(exc)}")
             tiles.append(ev.labelled_tile(np.zeros((tile[1], tile[0], 3), np.uint8), label,
                                           "failed", tile, flagged=True))
+        bar.update()
+
+    if gmic_info is not None:
+        for method, look in ev.GMIC_FILTERS.items():
+            pipeline = look.pipeline(photo8)
+            gmic_info["pipelines"].setdefault(method, pipeline)
+            try:
+                result8, cost = ev.measured(
+                    lambda look=pipeline: ev.run_gmic(photo8, look, gmic_info["executable"]))
+            except ev.GmicError as exc:
+                failed.append({"photo": name, "method": method, "error": str(exc)})
+                bar.write(f"stylize: error: {name}, {method}: {exc}")
+                tiles.append(ev.labelled_tile(np.zeros((tile[1], tile[0], 3), np.uint8),
+                                              method, "failed", tile, flagged=True))
+                continue
+            target = folder / f"{_gmic_stem(method)}.png"
+            write_image(target, srgb_decode(result8.astype(np.float32) / 255.0),
+                        ["R", "G", "B"])
+            record(method, "gmic", result8, cost, os.fspath(target.relative_to(out)),
+                   pipeline=pipeline)
         bar.update()
 
     sheet = ev.contact_sheet(tiles)

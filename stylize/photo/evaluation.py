@@ -1,6 +1,7 @@
 """How far a stylized photo strays from its photograph (``stylize evaluate photos``): tone
 error and SSIM on blurred 8-bit greys, crushed shadows and dimmed highlights, the OpenCV
-filters for comparison, time and memory of a job, labelled contact sheets and the results
+filters and (when its ``gmic`` program is installed) G'MIC's for comparison, time and memory
+of a job, labelled contact sheets, side-by-side sheets with magnified crops, and the results
 tables. Plain NumPy and OpenCV, no GPU.
 
 Both pictures are compared as a viewer sees them from a little way off: 8-bit sRGB, grey by
@@ -23,6 +24,11 @@ large shapes, which a good stylization keeps.
 from __future__ import annotations
 
 import math
+import os
+import re
+import shutil
+import subprocess
+import tempfile
 import time
 import tracemalloc
 from collections.abc import Callable, Sequence
@@ -43,7 +49,8 @@ WHITE, WHITE_DIMMED = 245, 230
 TILE_SIDE = 512
 """Longest side of a contact-sheet tile; the full-size results are written beside it."""
 SHEET_COLUMNS = 4
-"""The photo and the three OpenCV filters fill the first row, the presets the next ones."""
+"""The photo and the three OpenCV filters fill the first row, the presets the next ones, then
+G'MIC's filters when they ran."""
 
 
 # -- metrics ---------------------------------------------------------------------------------
@@ -208,6 +215,115 @@ OPENCV_FILTERS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
 repeated in the three channels)."""
 
 
+# -- G'MIC's filters, for comparison when the gmic executable is installed --------------------
+@dataclass(frozen=True)
+class GmicFilter:
+    """One G'MIC command line look and the presets it is set against."""
+
+    command: str
+    arguments: Callable[[float], str]
+    """The picture's :func:`_scale` -> the command's arguments."""
+    rivals: tuple[str, ...]
+    """The bundled presets that aim at the same kind of picture."""
+
+    def pipeline(self, rgb8: np.ndarray) -> list[str]:
+        """G'MIC's commands for this picture (its size sets the spatial parameters)."""
+        # G'MIC computes in float; the result is clamped and rounded to 8 bits before it is
+        # written, so the PNG holds what the filter drew, not G'MIC's rescaled range.
+        return [self.command, self.arguments(_scale(rgb8)), "cut", "0,255", "round"]
+
+
+def _gmic_size(value: float, scale: float, least: float) -> str:
+    return f"{max(least, value * scale):.3g}"
+
+
+GMIC_FILTERS: dict[str, GmicFilter] = {
+    # G'MIC's defaults (size 0.3 px of blur, amplitude 60 of sharpening): a grey drawing with
+    # the photo's tones kept, G'MIC's black-and-white pencil.
+    "gmic pencilbw": GmicFilter(
+        "pencilbw", lambda s: f"{_gmic_size(0.3, s, 0.1)},60", ("hatching", "sketch")),
+    # Kuwahara has no default size; 7 px at 512 px is the brush cv2.xphoto.oilPainting is
+    # given above, a flat patch about a painterly stroke's width.
+    "gmic kuwahara": GmicFilter(
+        "kuwahara", lambda s: _gmic_size(7, s, 2), ("painterly",)),
+    # G'MIC's defaults (smoothness 3, sharpening 150, edge threshold 20, line thickness 0.25,
+    # colour boost 1.5, 8 levels a channel): flat colour areas with dark outlines, the nearest
+    # G'MIC look to tiles or dots of flat colour.
+    "gmic cartoon": GmicFilter(
+        "cartoon", lambda s: f"{_gmic_size(3, s, 0.5)},150,20,0.25,1.5,8",
+        ("mosaic", "pointillism")),
+}
+"""Name -> G'MIC command; its spatial parameters are given at 512 px and scaled with the
+picture, as the OpenCV filters' are."""
+
+GMIC_TIMEOUT_S = 300.0
+"""A G'MIC run that takes longer is stopped and reported (about 1 s at 512 px here)."""
+
+
+def gmic_executable() -> str | None:
+    """The ``gmic`` command line program on PATH, or None (G'MIC is optional)."""
+    return shutil.which("gmic")
+
+
+def gmic_version(executable: str) -> str:
+    """G'MIC's version as it prints it (``2.9.4``), or "unknown"."""
+    try:
+        done = subprocess.run([executable, "-v", "-", "echo_stdout", "$_version"],
+                              capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    digits = done.stdout.strip()
+    # $_version is e.g. 294: major, minor and patch one digit each.
+    if done.returncode == 0 and digits.isdigit() and len(digits) == 3:
+        return ".".join(digits)
+    return digits or "unknown"
+
+
+class GmicError(RuntimeError):
+    """G'MIC failed on a picture; the message is its own error line."""
+
+
+def run_gmic(rgb8: np.ndarray, pipeline: Sequence[str], executable: str,
+             timeout: float = GMIC_TIMEOUT_S) -> np.ndarray:
+    """(H, W, 3) 8-bit sRGB RGB through ``gmic input.png PIPELINE output result.png`` to the
+    same shape (a grey result repeated in the three channels). The picture travels by
+    lossless PNG files in a temporary folder."""
+    rgb8 = np.ascontiguousarray(np.asarray(rgb8, dtype=np.uint8)[..., :3])
+    with tempfile.TemporaryDirectory(prefix="stylize-gmic-") as folder:
+        source = os.path.join(folder, "input.png")
+        target = os.path.join(folder, "result.png")
+        if not cv2.imwrite(source, cv2.cvtColor(rgb8, cv2.COLOR_RGB2BGR)):
+            raise GmicError("could not write the picture for G'MIC")
+        try:
+            done = subprocess.run([executable, "-v", "-", source, *pipeline, "output", target],
+                                  capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired as exc:
+            raise GmicError(f"G'MIC took more than {timeout:g} s") from exc
+        except OSError as exc:
+            raise GmicError(f"could not run G'MIC: {exc}") from exc
+        result = cv2.imread(target, cv2.IMREAD_COLOR) if os.path.exists(target) else None
+        if done.returncode != 0 or result is None:
+            lines = [line for line in done.stderr.splitlines() if line.strip()]
+            raise GmicError(_plain(lines[-1]) if lines else
+                            f"G'MIC exited with status {done.returncode} and no picture")
+    if result.shape[:2] != rgb8.shape[:2]:
+        raise GmicError(f"G'MIC returned {result.shape[1]}x{result.shape[0]} for "
+                        f"{rgb8.shape[1]}x{rgb8.shape[0]}")
+    return cv2.cvtColor(result, cv2.COLOR_BGR2RGB)
+
+
+def _plain(line: str) -> str:
+    """G'MIC's message without its terminal colour codes."""
+    return re.sub(r"\x1b\[[0-9;]*m", "", line).strip()
+
+
+def rivals(methods: Sequence[str]) -> list[tuple[str, str]]:
+    """(preset, G'MIC filter) pairs among ``methods``, in :data:`GMIC_FILTERS` order."""
+    present = set(methods)
+    return [(preset, name) for name, look in GMIC_FILTERS.items() if name in present
+            for preset in look.rivals if preset in present]
+
+
 # -- contact sheets --------------------------------------------------------------------------
 def tile_size(size: tuple[int, int], side: int = TILE_SIDE) -> tuple[int, int]:
     """(W, H) scaled down so the longer side is at most ``side``."""
@@ -259,6 +375,59 @@ def contact_sheet(tiles: Sequence[np.ndarray], columns: int = SHEET_COLUMNS,
         x = gap + column * (width + gap)
         sheet[y : y + height, x : x + width] = tile
     return sheet
+
+
+ZOOM = 3
+"""Magnification of the comparison sheets' crops: at 512 px a 2-3 px stroke becomes 6-9
+screen pixels, enough to see how it is drawn."""
+
+
+def detail_window(photo8: np.ndarray, side: int) -> tuple[int, int]:
+    """(x, y) of the ``side`` x ``side`` window of the photo with the most detail: the
+    largest mean gradient magnitude of its grey (Sobel), the place where a stylization's
+    strokes must carry the most. A window that does not fit is clamped to the picture."""
+    grey = grey8(photo8).astype(np.float32)
+    height, width = grey.shape
+    side = max(1, min(side, height, width))
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    # The window's mean of |gradient| for every top-left corner: box filter anchored at the
+    # corner, over the positions where the whole window lies inside.
+    energy = cv2.boxFilter(np.hypot(gx, gy), -1, (side, side), anchor=(0, 0), normalize=True,
+                           borderType=cv2.BORDER_CONSTANT)
+    valid = energy[: height - side + 1, : width - side + 1]
+    y, x = np.unravel_index(int(np.argmax(valid)), valid.shape)
+    return int(x), int(y)
+
+
+def comparison_sheet(photo8: np.ndarray, results: Sequence[tuple[str, np.ndarray, str]],
+                     photo_title: str, zoom: int = ZOOM, side: int = TILE_SIDE,
+                     window: tuple[int, int] | None = None) -> np.ndarray:
+    """Photo and results side by side, whole (scaled so the longer side is ``side``) in the
+    first row and, below, the photo's most detailed region (:func:`detail_window`, outlined
+    in the photo) magnified ``zoom`` times, pixels as squares so strokes are seen as drawn.
+    ``results``: (title, 8-bit RGB of the photo's size, detail line) each."""
+    height, width = photo8.shape[:2]
+    size = tile_size((width, height), side)
+    # The crop's side, in the photo's pixels, fills a tile's width once magnified.
+    crop = max(1, min(round(width / zoom), height))
+    x, y = window if window is not None else detail_window(photo8, crop)
+    outlined = np.array(photo8[..., :3] if photo8.ndim == 3 else
+                        np.repeat(photo8[..., None], 3, axis=2), dtype=np.uint8)
+    line = max(1, round(max(width, height) / side))
+    cv2.rectangle(outlined, (x, y), (x + crop - 1, y + crop - 1), (255, 220, 0), line)
+    whole = [labelled_tile(outlined, photo_title, f"{width}x{height}", size)]
+    pictures = [(photo_title, np.asarray(photo8), f"{zoom}x crop at {x},{y}")]
+    for title, picture, detail in results:
+        whole.append(labelled_tile(picture, title, detail, size))
+        pictures.append((title, picture, f"{zoom}x crop"))
+    zoomed = []
+    for title, picture, detail in pictures:
+        piece = np.asarray(picture, dtype=np.uint8)[y : y + crop, x : x + crop]
+        piece = cv2.resize(piece, (size[0], size[0]), interpolation=cv2.INTER_NEAREST)
+        zoomed.append(labelled_tile(piece, title, detail))
+    return np.vstack([contact_sheet(whole, columns=len(whole)),
+                      contact_sheet(zoomed, columns=len(zoomed))[4:]])
 
 
 # -- results tables --------------------------------------------------------------------------
@@ -351,6 +520,34 @@ def summary_cells(entries: Sequence[dict], goals: Goals) -> list[list[str]]:
     return cells
 
 
+RIVAL_HEADER = ["photo", "preset", "tone error", "SSIM", "time s", "G'MIC", "tone error",
+                "SSIM", "time s"]
+
+
+def rival_cells(rows: Sequence[dict], goals: Goals) -> list[list[str]]:
+    """Each preset beside the G'MIC look it is set against (:data:`GMIC_FILTERS`' rivals),
+    photo by photo."""
+    by_key = {(row["photo"], row["method"]): row for row in rows}
+    photos = list(dict.fromkeys(row["photo"] for row in rows))
+    cells = []
+    for preset, look in rivals(list(dict.fromkeys(row["method"] for row in rows))):
+        for photo in photos:
+            ours, theirs = by_key.get((photo, preset)), by_key.get((photo, look))
+            if ours is None or theirs is None:
+                continue
+            line = [photo, preset]
+            for index, row in enumerate((ours, theirs)):
+                metrics = row["metrics"]
+                missed = goals.misses(metrics["tone_error"], metrics["ssim"])
+                if index:
+                    line.append(look)
+                line += [_mark(f"{metrics['tone_error']:.1f}", "tone_error" in missed),
+                         _mark(f"{metrics['ssim']:.3f}", "ssim" in missed),
+                         f"{row['seconds']:.2f}"]
+            cells.append(line)
+    return cells
+
+
 def markdown_table(header: Sequence[str], cells: Sequence[Sequence[str]]) -> str:
     numeric = [i for i in range(len(header))
                if cells and all(_numeric(row[i]) for row in cells)]
@@ -408,6 +605,21 @@ def results_markdown(results: dict) -> str:
         "## Means over the photos\n",
         markdown_table(SUMMARY_HEADER, summary_cells(results["summary"], goals)),
     ]
+    gmic = results.get("gmic")
+    if gmic is None:
+        parts.append("G'MIC's filters: skipped (no `gmic` executable found, or turned off).\n")
+    else:
+        startup = ("" if gmic.get("startup_s") is None
+                   else f" ({gmic['startup_s']:.2f} s, an empty run)")
+        parts += [
+            "## Against G'MIC\n",
+            f"G'MIC {gmic['version']} ({gmic['executable']}); each filter's time is a whole "
+            f"`gmic` run, its start-up{startup} and the PNG files in and out included. "
+            "Filters: "
+            + "; ".join(f"{name}: `{' '.join(look)}`" for name, look
+                        in gmic["pipelines"].items()) + ".\n",
+            markdown_table(RIVAL_HEADER, rival_cells(results["rows"], goals)),
+        ]
     if results.get("failed"):
         parts += ["## Failed\n", *(f"- {f['photo']} {f.get('method') or ''}: {f['error']}\n"
                                    for f in results["failed"])]
