@@ -53,6 +53,7 @@ uniform float u_roughness;         // Beckmann α of the base material
 uniform float u_specular;          // Fresnel reflectance at normal incidence (a dielectric's)
 uniform float u_metallic;          // glTF's metallic factor: 1 reflects the albedo, no diffuse
 uniform int u_slope_variance;      // 1: add the hidden slope covariance to the lobe
+uniform int u_two_part_lobe;      // 1: the hidden covariance in a two-part lobe (lib/brdf.glsl)
 #if MESH_BAKED
 uniform sampler2D t_albedo;        // linear rgb, mip-mapped, anisotropic
 uniform sampler2D t_normal;        // tangent-space normal normalize(-α∇h, 1), same sampler
@@ -63,7 +64,8 @@ layout(location = 0) out vec4 out_lit;              // linear rgb radiance, cove
 layout(location = 1) out vec4 out_albedo;           // linear rgb, eye depth along u_forward
 layout(location = 2) out vec4 out_normal;           // world-space shading normal, 1
 layout(location = 3) out vec4 out_surface;          // uv, surface slope α ∂h/∂u, α ∂h/∂v
-layout(location = 4) out vec4 out_slope_covariance; // its hidden covariance (uu, uv, vv), 1
+layout(location = 4) out vec4 out_slope_covariance; // its hidden covariance (uu, uv, vv), the
+                                                    // two-part lobe's share (1: one lobe)
 
 void main()
 {
@@ -71,6 +73,7 @@ void main()
     vec3 albedo;
     vec2 slope;
     vec3 hidden = vec3(0.0);
+    float share = 1.0;
 #if MESH_BAKED
     vec2 st = uv * u_texture_from_uv.xy + u_texture_from_uv.zw;
     albedo = texture(t_albedo, st).rgb;
@@ -111,6 +114,9 @@ void main()
     slope = to_surface * s.slope;
 #if LCSN_MOMENTS
     hidden = (to_surface * to_surface) * s.slope_covariance;
+    if (u_two_part_lobe != 0) {
+        share = brdf_lobe_share(s.slope_covariance, s.slope_excess);
+    }
 #endif
 #endif
 
@@ -159,7 +165,7 @@ void main()
             irradiance *= cone * cone * window / distance2;
         }
         lit += irradiance * brdf_radiance(diffuse_albedo, view, tangent_from_world(frame, toward),
-                                          slope, base_covariance + extra, base_covariance, f0);
+                                          slope, extra, share, base_covariance, f0);
     }
 
     out_lit = vec4(lit, 1.0);
@@ -168,5 +174,5 @@ void main()
     out_albedo = vec4(albedo, dot(v_position - u_eye, u_forward));
     out_normal = vec4(normal, 1.0);
     out_surface = vec4(uv, slope);
-    out_slope_covariance = vec4(hidden, 1.0);
+    out_slope_covariance = vec4(hidden, share);
 }

@@ -31,14 +31,21 @@ from stylize.mesh.moments import (
     kernel_pair_constants,
     kernel_slope_covariance,
     kernel_slope_energy,
+    lobe_share,
     noise_slope_covariance,
+    quartic_slope_energy,
     slope_cross_energy,
     slope_cross_moment,
     slope_energy,
+    slope_fourth_moment,
     slope_second_moment,
+    spot_gaussians,
+    spot_slope_excess,
+    stationary_slope_excess_unit,
     stationary_slope_variance_unit,
 )
 from stylize.reference import evaluate
+from stylize.reference import spots as reference_spots
 
 CASES = [
     # docs/MATH.md's worked case ("Slopes and normals"): Σ1, μ1, λ1, footprint Σ2, point x.
@@ -304,3 +311,116 @@ def test_pair_constants_are_the_product_of_two_gaussians():
     np.testing.assert_allclose(value(la * lb * s[3], mean[1, :2], cov), expected, rtol=1e-10)
     assert product[2, 3] == 0.0 and product[size + 2, 3] == 0.0
     assert np.count_nonzero(product[:, 3]) == 1
+
+
+# -- fourth moments and the two-part lobe's share -------------------------------------------
+def _quadrature_fourth(amplitude, mean, cov, footprint, x):
+    """``E_P|∇g|⁴`` and ``E_P|∇g - E_P∇g|⁴`` by the trapezoid rule of
+    :func:`_quadrature_moments`, the step set by g⁴ (covariance Σ/4), the sharpest factor."""
+    lower = np.linalg.cholesky(footprint)
+    precision = np.eye(2) + lower.T @ np.linalg.inv(0.25 * cov) @ lower
+    step = min(1.0 / math.sqrt(np.linalg.eigvalsh(precision).max()) / 4.0, 0.02)
+    n = int(math.ceil(16.0 / step)) + 1
+    assert n <= 2401, "case too sharp for the test grid"
+    z = np.linspace(-8.0, 8.0, n)
+    h = z[1] - z[0]
+    zz = np.stack(np.meshgrid(z, z, indexing="ij"), -1)
+    weight = np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * h * h
+    gradient = _gradient(x + zz @ lower.T, amplitude, mean, cov)
+    mean_gradient = np.einsum("ij,ija->a", weight, gradient)
+    raw = np.sum(weight * np.sum(gradient * gradient, -1) ** 2)
+    centred = gradient - mean_gradient
+    return raw, np.sum(weight * np.sum(centred * centred, -1) ** 2)
+
+
+def _gaussian_fourth(c):
+    return np.trace(c) ** 2 + 2.0 * np.sum(c * c)
+
+
+@pytest.mark.parametrize("cov, mean, amplitude, footprint, x", CASES)
+def test_fourth_moment_matches_quadrature(cov, mean, amplitude, footprint, x):
+    # Same quadrature argument as the second moment's (module docstring): g⁴'s narrowest
+    # standard deviation sets the step, the polynomial is of degree 4.
+    raw, _ = _quadrature_fourth(amplitude, mean, cov, footprint, x)
+    np.testing.assert_allclose(slope_fourth_moment(x, amplitude, mean, cov, footprint), raw,
+                               rtol=1e-9)
+
+
+def test_fourth_moment_of_a_point_footprint_is_the_slope_to_the_fourth():
+    cov, mean, amplitude, _, x = CASES[2]
+    gradient = _gradient(x, amplitude, mean, cov)
+    np.testing.assert_allclose(slope_fourth_moment(x, amplitude, mean, cov, np.zeros((2, 2))),
+                               np.sum(gradient * gradient) ** 2, rtol=1e-12)
+
+
+@pytest.mark.parametrize("cov, amplitude", [(CASES[0][0], 1.3), (CASES[2][0], -1.1)])
+def test_quartic_slope_energy_matches_quadrature(cov, amplitude):
+    # As test_slope_energy_matches_quadrature, the step a quarter of g⁴'s narrowest std.
+    eigenvalues = np.linalg.eigvalsh(cov)
+    step = math.sqrt(0.25 * eigenvalues.min()) / 4.0
+    half = 8.0 * math.sqrt(eigenvalues.max())
+    n = int(math.ceil(2 * half / step)) + 1
+    t = np.linspace(-half, half, n)
+    h = t[1] - t[0]
+    grid = np.stack(np.meshgrid(t, t, indexing="ij"), -1)
+    gradient = _gradient(grid, amplitude, np.zeros(2), cov)
+    energy = np.sum(np.sum(gradient * gradient, -1) ** 2) * h * h
+    np.testing.assert_allclose(quartic_slope_energy(amplitude, cov), energy, rtol=1e-9)
+
+
+def _one_spot_share(amplitude, mean, cov, footprint, x):
+    second = slope_second_moment(x, amplitude, mean, cov, footprint)
+    hidden = filtered_slope_covariance(x, amplitude, mean, cov, footprint)
+    excess = spot_slope_excess(second, hidden,
+                               slope_fourth_moment(x, amplitude, mean, cov, footprint))
+    return float(lobe_share(hidden, excess)), hidden
+
+
+def test_a_point_footprint_keeps_one_lobe():
+    # G(∇g∇gᵀ) = 3|∇g|⁴ > |∇g|⁴: the share clips to 1, no excess, q = 1.
+    cov, mean, amplitude, _, x = CASES[0]
+    share, _ = _one_spot_share(amplitude, mean, cov, np.eye(2) * 1e-12, x)
+    assert share == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("cov, mean, amplitude, footprint, x", CASES)
+def test_one_spot_share_matches_its_fourth_moment_far_away(cov, mean, amplitude, footprint, x):
+    """One spot under a footprint much wider than itself: the lobe's share q = G(C)/M4 is
+    what a two-part lobe needs to match the slopes' exact central fourth moment M4, found by
+    quadrature. With G(M) over E_P|∇g|⁴ for the share, the model's only approximation is
+    the raw moments for the centred ones, the mean slope's part, O(|E_P∇g|²/tr C) ~ 1e-5
+    here (Σ_P 30 times the spot's largest variance); 1e-3 is the bound."""
+    wide = footprint + np.eye(2) * 30.0 * np.linalg.eigvalsh(cov).max()
+    share, hidden = _one_spot_share(amplitude, mean, cov, wide, x)
+    _, centred = _quadrature_fourth(amplitude, mean, cov, wide, x)
+    assert share < 0.2  # a spot fills little of such a footprint
+    assert share == pytest.approx(_gaussian_fourth(hidden) / centred, rel=1e-3)
+
+
+def test_stationary_excess_matches_the_sum_over_spots_far_away():
+    """The far field's excess per unit intensity (``u_slope_excess_unit``) against the sum of
+    every spot's excess under a footprint 2.5 cells wide, at 8 points: Σ_i k_P(d_i) f_i
+    estimates ρ E[f] with ~150 spots in reach, ~10 % relative spread each for these random
+    weights and scales, ~4 % over 8 points; 12 % leaves 3 standard errors."""
+    preset = preset_from_dict({
+        "frequency": 4, "impulses_per_cell": 2, "density": 1.0, "jitter": 1.0,
+        "weights": [0.5, 1.0], "seed": 5, "rotation_randomness": 1.0, "scale_randomness": 0.3,
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.06], "angle": 0.0},
+                   {"amplitude": 0.6, "offset": [0.1, 0], "scale": [0.05, 0.05], "angle": 0.0}],
+    })
+    footprint = np.eye(2) * 2.5**2
+    rng = np.random.default_rng(3)
+    sums = []
+    for x in rng.uniform(20.0, 40.0, (8, 2)):
+        first = tuple(int(v) - 12 for v in x)
+        last = tuple(int(v) + 12 for v in x)
+        total = 0.0
+        for spot in spot_gaussians(preset, reference_spots(preset, first, last)):
+            own = sum(slope_second_moment(x, *g, footprint) for g in spot)
+            fourth = sum(slope_fourth_moment(x, *g, footprint) for g in spot)
+            hidden = kernel_slope_covariance(x, spot, footprint)
+            total += float(spot_slope_excess(own, hidden, fourth))
+        sums.append(total)
+    intensity = preset.impulses_per_cell * preset.density
+    expected = intensity * stationary_slope_excess_unit(preset) / preset.scale**2
+    assert np.mean(sums) == pytest.approx(expected, rel=0.12)

@@ -254,6 +254,50 @@ def test_hidden_slope_covariance_matches_the_reference_on_isolated_spots(meshes,
     assert slope_error < 0.15 * np.sqrt(np.mean(reference.slope[covered] ** 2))
 
 
+def test_lobe_share_matches_the_reference_on_isolated_spots(meshes):
+    """The two-part lobe's share q (mesh.frag's out_slope_covariance.w) against the share that
+    matches the supersampled slopes' own fourth moment, G(C)/E|s - m|⁴ per pixel, on the
+    isolated ellipses of the test above, where one spot per footprint makes the model exact
+    but for the mean slope (tests/test_mesh_moments.py). A 128-sample fourth moment of such
+    heavy-tailed slopes is ~40 % off per pixel and biased low; the variance-weighted mean over
+    ~1400 pixels (measured 0.72 against 0.70) is held to 10 % and the pattern to r > 0.85."""
+    sparse = preset_from_dict({
+        "frequency": 6, "impulses_per_cell": 1, "density": 1.0, "jitter": 0.4,
+        "weights": [1, 1], "seed": 3, "bump": 0.004, "color": [0.8, 0.6, 0.3],
+        "kernel": ISOLATED_KERNELS["ellipse"],
+    })
+    scene = load_scene("plane", "grazing")
+    reference = meshes.render(scene, sparse, SIZE, spp=128, shading=GRAZING_SHADING)
+    analytic = meshes.render(scene, sparse, SIZE, shading=GRAZING_SHADING)
+    hidden = reference.slope_covariance[..., 0] + reference.slope_covariance[..., 2]
+    covered = reference.covered()
+    hiding = covered & (hidden > 1e-3 * np.median(hidden[covered]))
+    assert hiding.sum() > 1000
+    weights = hidden[hiding]
+    gpu, ref = analytic.slope_share[hiding], reference.slope_share[hiding]
+    assert np.all((gpu > 0.0) & (gpu <= 1.0))
+    assert np.average(gpu, weights=weights) == pytest.approx(
+        np.average(ref, weights=weights), rel=0.1)
+    assert np.corrcoef(gpu, ref)[0, 1] > 0.85
+
+
+def test_two_part_lobe_on_sparse_steep_spots(meshes):
+    """Sparkles at bump 0.01 on the grazing plane: sparse steep stars on a dark ground, whose
+    pixels near the horizon are a spike of flat ground plus a wide tail. One Gaussian lobe of
+    the right variance is too dim at the spike (64×48: lit RMSE 0.25, no better than the
+    mipmapped bake's 0.21); the two-part lobe 0.09. Bounds: at most half the mipmapped
+    bake's and the mean slopes', and below 0.6 of the one-lobe's; the reference's own noise
+    (0.035) is under each margin."""
+    preset = load_preset("sparkles", ["filter_reach=4"])
+    scene = load_scene("plane", "grazing")
+    metrics = compare(meshes, scene, preset, SIZE, 64, Shading(bump=0.01, uv_scale=4.0)).metrics
+    lit = {mode: entry["lit_rmse"] for mode, entry in metrics["modes"].items()}
+    assert lit["analytic"] <= 0.5 * lit["mipmap"], lit
+    assert lit["analytic"] <= 0.5 * lit["analytic_mean_slopes"], lit
+    assert lit["analytic"] <= 0.6 * lit["analytic_gaussian_lobe"], lit
+    assert metrics["reference_noise"]["lit"] < 0.5 * lit["analytic"]
+
+
 def test_a_mesh_without_uvs_renders_with_box_projection(meshes, tmp_path):
     path = tmp_path / "ball.ply"
     trimesh.creation.icosphere(subdivisions=3).export(path)

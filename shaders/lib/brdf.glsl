@@ -41,6 +41,20 @@ float brdf_smith_lambda(vec3 w, vec3 covariance)
     return (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a);
 }
 
+// The share q of a footprint that carries its hidden slope covariance C in the two-part lobe
+// (1 - q) N(m, B) + q N(m, B + C/q) of brdf_radiance: it keeps the covariance B + C, and its
+// fourth moment G(C)/q (G = gauss_fourth_moment) is matched to G(C) plus the spots' excess
+// (lib/lcsn_spot.glsl; stylize.mesh.moments.lobe_share), the fourth moment of a sum of
+// independently placed spots (a shot noise's fourth cumulant adds over its spots). Dense,
+// overlapping spots give q -> 1, one Gaussian; sparse steep spots on a flat ground q -> their
+// coverage: a sharp peak of flat facets over a wide tail, where one Gaussian of the same
+// variance is too dim at the peak. Both arguments in noise units.
+float brdf_lobe_share(vec3 hidden, float excess)
+{
+    float g = gauss_fourth_moment(hidden);
+    return g > 0.0 ? g / (g + max(excess, 0.0)) : 1.0;
+}
+
 // Schlick's approximation of the Fresnel reflectance for normal-incidence reflectance f0
 // (rgb: a metal's reflectance is its base colour).
 vec3 brdf_fresnel_schlick(float cos_theta, vec3 f0)
@@ -57,8 +71,8 @@ vec3 brdf_fresnel_schlick(float cos_theta, vec3 f0)
 // material's `base` covariance: averaging point-sampled bumps (the reference) averages the
 // lobe's centre, never its masking, so widening G too would darken filtered pixels. Zero when
 // the light or the viewer is below the geometric surface.
-vec3 brdf_radiance(vec3 albedo, vec3 view, vec3 light, vec2 mean_slope, vec3 lobe, vec3 base,
-                   vec3 f0)
+vec3 brdf_radiance(vec3 albedo, vec3 view, vec3 light, vec2 mean_slope, vec3 hidden,
+                   float share, vec3 base, vec3 f0)
 {
     if (light.z <= 0.0 || view.z <= 0.0) {
         return vec3(0.0);
@@ -66,7 +80,8 @@ vec3 brdf_radiance(vec3 albedo, vec3 view, vec3 light, vec2 mean_slope, vec3 lob
     vec3 n = normalize(vec3(-mean_slope, 1.0));
     vec3 diffuse = albedo * (max(dot(n, light), 0.0) / BRDF_PI);
     vec3 h = normalize(view + light);
-    float d = brdf_beckmann(h, mean_slope, lobe);
+    float d = (1.0 - share) * brdf_beckmann(h, mean_slope, base)
+              + share * brdf_beckmann(h, mean_slope, base + hidden / max(share, 1e-6));
     float g = 1.0 / (1.0 + brdf_smith_lambda(view, base) + brdf_smith_lambda(light, base));
     vec3 f = brdf_fresnel_schlick(dot(view, h), f0);
     return diffuse + f * (d * g / (4.0 * view.z));

@@ -42,6 +42,13 @@ vec3 gauss_rotate(vec3 m, vec2 cs)
     return vec3(xx, xy, yy);
 }
 
+// E|x|⁴ = (tr C)² + 2 tr C² of a zero-mean 2-D Gaussian x of covariance C.
+float gauss_fourth_moment(vec3 c)
+{
+    float trace = c.x + c.z;
+    return trace * trace + 2.0 * (c.x * c.x + 2.0 * c.y * c.y + c.z * c.z);
+}
+
 // Largest eigenvalue of a symmetric 2x2 matrix.
 float gauss_max_eigenvalue(vec3 m)
 {

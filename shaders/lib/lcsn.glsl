@@ -51,7 +51,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
 
     // The window's sum over its impulses, before the far field's blend.
 #if LCSN_MOMENTS
-    LcsnSample near = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0, vec3(0.0));
+    LcsnSample near = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0, vec3(0.0), 0.0);
 #else
     LcsnSample near = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0);
 #endif

@@ -123,6 +123,9 @@ uniform vec2 u_spot_variation;       // std of ln of a spot's colour factor: sha
 // Far-field slope variance per axis per unit impulse intensity, E[w²] Σ_j ½ tr ∫∇g_j∇g_jᵀ
 // (stylize.mesh.moments.stationary_slope_variance_unit; set by the caller, not bind_noise).
 uniform float u_slope_moment_unit;
+// Far-field Σ_i G(C_i)(1/a_i - 1) (LcsnSample.slope_excess) per unit impulse intensity at scale 1
+// (stylize.mesh.moments.stationary_slope_excess_unit; set by the caller).
+uniform float u_slope_excess_unit;
 #endif
 
 // Even thinning's void-and-cluster ranks 0..TILE²-1 (stylize.thinning), row by row, two 16-bit
@@ -140,5 +143,6 @@ struct LcsnSample {
     float evaluated; // Gaussians evaluated (LCSN_COUNT), else 0
 #if LCSN_MOMENTS
     vec3 slope_covariance; // Cov over the footprint of ∂h/∂p (xx, xy, yy), noise space
+    float slope_excess;    // Σ_i G(C_i)(1/a_i - 1): the slopes' fourth moment beyond a Gaussian's
 #endif
 };

@@ -15,6 +15,7 @@ struct LcsnFarField {
     float mean_height;     // the analytic local mean height
     vec3 mean_albedo;      // and albedo, background included
     float intensity;       // impulses per unit area (noise units⁻²) at the point
+    float scale;           // the impulses' local scale s0 (before their random factor)
 };
 
 // The far field at noise position p for a pixel footprint of covariance `footprint` (noise
@@ -46,6 +47,7 @@ LcsnFarField lcsn_far_field(vec2 p, vec3 footprint)
     }
 #endif
     far_field.intensity = float(u_impulses_per_cell) * u_density * local.z;
+    far_field.scale = local_scale;
     float mean_amount = far_field.intensity * u_mean_weight * u_scale_square_factor
                         * local_scale * local_scale;
     far_field.mean_height = mean_amount * u_mean_height_unit;
@@ -65,7 +67,7 @@ LcsnFarField lcsn_far_field(vec2 p, vec3 footprint)
 LcsnSample lcsn_far_field_mean(LcsnFarField far_field)
 {
 #if LCSN_MOMENTS
-    LcsnSample result = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0, vec3(0.0));
+    LcsnSample result = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0, vec3(0.0), 0.0);
 #else
     LcsnSample result = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0);
 #endif
@@ -74,6 +76,9 @@ LcsnSample lcsn_far_field_mean(LcsnFarField far_field)
 #if LCSN_MOMENTS
     // All the slope is hidden: the stationary variance, isotropic (Campbell's theorem).
     result.slope_covariance = vec3(1.0, 0.0, 1.0) * (far_field.intensity * u_slope_moment_unit);
+    // And their excess fourth moment: smaller spots fill less for the same count (∝ 1/s²).
+    result.slope_excess = far_field.intensity * u_slope_excess_unit
+                          / (far_field.scale * far_field.scale);
 #endif
     return result;
 }

@@ -43,6 +43,39 @@ vec3 lcsn_slope_second_moment(vec2 e, float amplitude, vec3 cov, vec3 inverse_co
                     + vec3(we.x * we.x, we.x * we.y, we.y * we.y));
 }
 
+// E_P[|∇g|⁴] for one Gaussian (λ, Σ) at offset e from its mean, footprint Σ_P:
+// moments.slope_fourth_moment, checked by quadrature there. g⁴ is a Gaussian of covariance
+// S = Σ/4; its product with the footprint is λ⁴√(|S|/|W|) exp(-½eᵀW⁻¹e) (W = S + Σ_P) times
+// N(m, C) with m = S W⁻¹ e, C = S W⁻¹ Σ_P, under which Q = eᵀΣ⁻²e has E[Q²] = (tr AC + mᵀAm)²
+// + 2 tr(ACAC) + 4 mᵀACAm, A = Σ⁻². It sizes the share of the footprint a spot's slopes fill
+// (lcsn_add_spot), not a shaded value, so float32's ~1e-6 relative error is of no concern.
+float lcsn_slope_fourth_moment(vec2 e, float amplitude, vec3 cov, vec3 inverse_cov,
+                               float sqrt_det_cov, vec3 footprint)
+{
+    vec3 quarter = 0.25 * cov;
+    vec3 widened = quarter + footprint;
+    float det = gauss_det(widened);
+    vec3 widened_inverse = vec3(widened.z, -widened.y, widened.x) / det;
+    mat2 gain = mat2(quarter.x, quarter.y, quarter.y, quarter.z)
+                * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
+                       widened_inverse.z);
+    vec2 m = gain * e;
+    mat2 posterior = gain * mat2(footprint.x, footprint.y, footprint.y, footprint.z);
+    posterior = 0.5 * (posterior + transpose(posterior));
+    mat2 inverse = mat2(inverse_cov.x, inverse_cov.y, inverse_cov.y, inverse_cov.z);
+    mat2 a = inverse * inverse;
+    mat2 ac = a * posterior;
+    vec2 am = a * m;
+    float expected = ac[0][0] + ac[1][1] + dot(m, am);
+    mat2 acac = ac * ac;
+    float variance = 2.0 * (acac[0][0] + acac[1][1]) + 4.0 * dot(am, posterior * am);
+    float square = amplitude * amplitude;
+    // λ⁴ √|Σ/4| / √|W|, with √|Σ/4| = ¼ √|Σ|.
+    return 0.25 * square * square * sqrt_det_cov * inversesqrt(det)
+           * gauss_falloff(dot(e, gauss_apply(widened_inverse, e)))
+           * (expected * expected + variance);
+}
+
 // E_P[∇g_a∇g_bᵀ + ∇g_b∇g_aᵀ] for Gaussians a < b of the kernel at kernel-frame point q,
 // footprint Σ_P (kernel frame): moments.slope_cross_moment, checked by quadrature there.
 // g_a g_b = λ_aλ_b c exp(-½(y - μ_ab)ᵀS⁻¹(y - μ_ab)) with S⁻¹ = A + B (A = Σ_a⁻¹, B = Σ_b⁻¹),
@@ -108,6 +141,7 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
     vec2 spot_gradient = vec2(0.0);
 #if LCSN_MOMENTS
     vec3 spot_second = vec3(0.0);
+    float spot_fourth = 0.0; // Σ_j E_P|∇g_j|⁴ (the Gaussians' cross terms left out)
     uint reached = 0u; // the Gaussians evaluated: the pairs whose cross terms can matter
 #endif
     for (int loop_j = 0; loop_j < u_gaussian_count; ++loop_j) {
@@ -150,6 +184,9 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
         spot_second += lcsn_slope_second_moment(
             e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
             footprint_q);
+        spot_fourth += lcsn_slope_fourth_moment(
+            e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
+            footprint_q);
         reached |= 1u << uint(j);
 #endif
 #else
@@ -181,6 +218,9 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
     // The cross terms of every pair of this spot's Gaussians that both reach p (a Gaussian
     // culled above contributes under e^-10 of its peak to any product with it), then the
     // spot's own filtered gradient: Cov_q = Σ_jk E_P[∇g_j∇g_kᵀ] - ∇k̄ ∇k̄ᵀ.
+    // Its Gaussians' own slope energy, before the cross terms: the share below measures where
+    // the kernel has slope at all, which a signed kernel's cancelling cross terms would hide.
+    vec3 own_second = spot_second;
     uint pending = reached;
     while (pending != 0u) {
         int a = findLSB(pending);
@@ -197,6 +237,16 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
                                   spot_gradient.x * spot_gradient.y,
                                   spot_gradient.y * spot_gradient.y);
     // Spots assumed not to overlap: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i².
-    near.slope_covariance += (w * w * inv_s * inv_s) * gauss_rotate(spot_covariance, cs);
+    float spot_weight = w * w * inv_s * inv_s;
+    near.slope_covariance += spot_weight * gauss_rotate(spot_covariance, cs);
+    // How far the spot's slopes are from one Gaussian (moments.spot_slope_excess): they fill
+    // a share a = G(M)/E_P|∇k|⁴ of the footprint (M = E_P[∇k∇kᵀ], both per Gaussian; a point
+    // footprint gives 1), and as a Gaussian of covariance C/a there and flat elsewhere their
+    // fourth moment is G(C)/a: G(C)(1/a - 1) more than one Gaussian's (brdf_lobe_share).
+    if (spot_fourth > 0.0) {
+        float share = clamp(gauss_fourth_moment(own_second) / spot_fourth, 1e-6, 1.0);
+        near.slope_excess += spot_weight * spot_weight * gauss_fourth_moment(spot_covariance)
+                             * (1.0 / share - 1.0);
+    }
 #endif
 }

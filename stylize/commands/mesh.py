@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from ..core.mesh import MeshJob
 
 _SETTINGS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
-             "slope_variance")
+             "slope_variance", "slope_lobe")
 """The flags that are mesh settings (``stylize.mesh.settings.KEYS``)."""
 
 
@@ -88,6 +88,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    const=False, default=None,
                    help="analytic: shade with the filtered mean slopes only, as the paper "
                         "(default: the slope variance a pixel hides widens the highlight)")
+    p.add_argument("--slope-lobe", choices=("two-part", "gaussian"),
+                   help="analytic: how that variance shapes the highlight: two-part "
+                        "(default: on the share of the pixel the spots fill, a flat rest "
+                        "beside it) or gaussian (one lobe, LEAN mapping's)")
     p.set_defaults(run=run)
 
 

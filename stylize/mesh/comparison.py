@@ -23,14 +23,17 @@ from .scene import MeshScene
 from .settings import ANISOTROPY, Shading
 from .shading import MeshRenderer, MeshResult, pixel_filter_offsets
 
-MODES = ("none", "mipmap", "analytic_mean_slopes", "analytic")
-"""Columns after the reference; ``analytic_mean_slopes`` is the paper's shading (no variance)."""
+MODES = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic")
+"""Columns after the reference; ``analytic_mean_slopes`` is the paper's shading (no variance),
+``analytic_gaussian_lobe`` the hidden variance in one Gaussian lobe, ``analytic`` the default
+(the two-part lobe)."""
 LABELS = {
     "reference": "reference ({spp} spp)",
     "none": "none (1 point sample)",
     "mipmap": "mipmap ({bake} bake, 16x aniso)",  # Hershey fonts: ASCII only
     "analytic_mean_slopes": "analytic, mean slopes",
-    "analytic": "analytic + slope variance",
+    "analytic_gaussian_lobe": "analytic, one-lobe variance",
+    "analytic": "analytic, two-part lobe",
 }
 SHADES = ("albedo", "lit")
 GOLDEN_SHIFT = (0.6180339887, 0.3819660113)
@@ -77,7 +80,9 @@ def compare(
     mask = reference.covered()
     results = {}
     for index, mode in enumerate(MODES, start=3):
-        mode_shading = replace(shading, slope_variance=mode == "analytic")
+        mode_shading = replace(
+            shading, slope_variance=mode in ("analytic", "analytic_gaussian_lobe"),
+            slope_lobe="gaussian" if mode == "analytic_gaussian_lobe" else "two-part")
         filter_ = "analytic" if mode.startswith("analytic") else mode
         results[mode] = meshes.render(scene, preset, size, filter=filter_, shading=mode_shading)
         if progress:

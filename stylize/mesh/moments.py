@@ -51,6 +51,11 @@ __all__ = [
     "slope_cross_energy",
     "kernel_slope_energy",
     "stationary_slope_variance_unit",
+    "slope_fourth_moment",
+    "quartic_slope_energy",
+    "spot_slope_excess",
+    "lobe_share",
+    "stationary_slope_excess_unit",
 ]
 
 
@@ -113,6 +118,118 @@ def stationary_slope_variance_unit(preset: Preset) -> float:
     low, high = preset.weights
     mean_square_weight = (low * low + low * high + high * high) / 3.0
     return mean_square_weight * 0.5 * float(np.trace(kernel_slope_energy(preset.kernel)))
+
+
+def _quadratic_form_second_moment(a, mean, cov):
+    """``E[(eᵀ A e)²]`` for ``e ~ N(mean, cov)`` (shape (..., 2) means): the square of
+    ``E[Q] = tr(A C) + mᵀ A m`` plus ``Var Q = 2 tr(A C A C) + 4 mᵀ A C A m`` (Gaussian
+    quadratic forms, e.g. Mathai and Provost 1992, Ch. 3)."""
+    ac = a @ cov
+    am = mean @ a  # A m (A symmetric)
+    expected = np.trace(ac) + np.sum(mean * am, axis=-1)
+    variance = 2.0 * np.trace(ac @ ac) + 4.0 * np.sum(am * (am @ cov), axis=-1)
+    return expected * expected + variance
+
+
+def slope_fourth_moment(
+    x: ArrayLike, amplitude: float, mean: ArrayLike, cov: ArrayLike, footprint_cov: ArrayLike
+) -> NDArray[np.float64]:
+    """``E_P[|∇g|⁴](x)``, shape (...), for points ``x`` of shape (..., 2).
+
+    ``|∇g|⁴ = g⁴ (eᵀ Σ⁻² e)²`` and ``g⁴ = λ⁴ exp(-½ eᵀ S⁻¹ e)`` with ``S = Σ/4``: as for the
+    second moment, the product with the footprint is ``√(|S|/|W|) exp(-½ dᵀ W⁻¹ d)`` times a
+    Gaussian in ``e`` of covariance ``C = S W⁻¹ Σ_P`` and mean ``m = S W⁻¹ d`` (``W = S + Σ_P``,
+    ``d = x - μ``), under which the quartic is :func:`_quadratic_form_second_moment`.
+    """
+    sigma = _as_cov(cov)
+    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    quarter = 0.25 * sigma
+    widened = quarter + footprint
+    w_inv = _inv(widened)
+    d = _offset(x, mean)
+    quad = np.sum(d * (d @ w_inv), axis=-1)
+    gain = quarter @ w_inv
+    posterior = gain @ footprint
+    posterior = 0.5 * (posterior + posterior.T)
+    inverse = _inv(sigma)
+    quartic = _quadratic_form_second_moment(inverse @ inverse, d @ gain.T, posterior)
+    scale = float(amplitude) ** 4 * math.sqrt(_det(quarter) / _det(widened))
+    return scale * np.exp(-0.5 * quad) * quartic
+
+
+def quartic_slope_energy(amplitude: float, cov: ArrayLike) -> float:
+    """``∫ |∇g|⁴ dx = λ⁴ (π/2) √|Σ| ((tr Σ⁻¹)²/16 + tr Σ⁻²/8)``: the wide-footprint limit of
+    :func:`slope_fourth_moment` divided by the footprint's density (``C = Σ/4``, ``m = 0``).
+    Scaling the Gaussian by s divides it by s²."""
+    sigma = _as_cov(cov)
+    inverse = _inv(sigma)
+    return float(amplitude) ** 4 * 0.5 * math.pi * math.sqrt(_det(sigma)) * (
+        np.trace(inverse) ** 2 / 16.0 + np.trace(inverse @ inverse) / 8.0)
+
+
+def _gaussian_fourth(covariance_matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``E|s|⁴ = (tr C)² + 2 tr C²`` of a zero-mean Gaussian slope of covariance C."""
+    trace = np.trace(covariance_matrix, axis1=-2, axis2=-1)
+    return trace * trace + 2.0 * np.sum(covariance_matrix * covariance_matrix, axis=(-2, -1))
+
+
+def spot_slope_excess(own_second: ArrayLike, covariance_matrix: ArrayLike, fourth: ArrayLike
+                      ) -> NDArray[np.float64]:
+    """How far one spot's slopes inside a footprint are from a Gaussian: ``G(C)(1/a - 1)``.
+
+    Model: the spot's hidden covariance C is a Gaussian of covariance C/a on a share a of the
+    footprint and the slopes are flat elsewhere, so its fourth moment is a G(C/a) = G(C)/a,
+    G(C) = (tr C)² + 2 tr C² being a Gaussian's E|s|⁴. The share is found from the same model:
+    on it |∇k|⁴ averages G(M/a), so ``a = G(M) / E_P|∇k|⁴`` with ``M = E_P[∇k∇kᵀ]``
+    (``own_second``, (..., 2, 2)) and ``fourth`` = E_P|∇k|⁴, both summed over the kernel's
+    Gaussians without their cross terms (a signed kernel's cancel where it has slope, and a
+    measures where that is); clipped to [1e-6, 1] (a point footprint gives G(M) = 3|∇k|⁴).
+    """
+    own = _gaussian_fourth(np.asarray(own_second, np.float64))
+    fourth = np.asarray(fourth, np.float64)
+    share = np.clip(own / np.maximum(fourth, 1e-300), 1e-6, 1.0)
+    return _gaussian_fourth(np.asarray(covariance_matrix, np.float64)) * (1.0 / share - 1.0)
+
+
+def lobe_share(covariance_matrix: ArrayLike, excess: ArrayLike) -> NDArray[np.float64]:
+    """The share q of a footprint that carries its hidden slope covariance C in the two-part
+    lobe ``(1 - q) N(m, B) + q N(m, B + C/q)`` (B the base roughness): the lobe keeps the
+    covariance B + C and its slopes' fourth moment is G(C)/q, matched to G(C) plus the spots'
+    excess (:func:`spot_slope_excess`, summed), the fourth moment of a sum of independently
+    placed spots (a shot noise's fourth cumulant is the sum of its spots'):
+    ``q = G(C) / (G(C) + Σ_i excess_i)``. One isolated spot gives its share a; N spots of
+    share a give N a / (N a + 1 - a): dense, overlapping spots q → 1 (one Gaussian), sparse
+    ones q → their coverage."""
+    g = _gaussian_fourth(np.asarray(covariance_matrix, np.float64))
+    excess = np.maximum(np.asarray(excess, np.float64), 0.0)
+    return np.where(g > 0.0, g / np.maximum(g + excess, 1e-300), 1.0)
+
+
+def stationary_slope_excess_unit(preset: Preset) -> float:
+    """The far field's Σ_i excess_i per unit impulse intensity (kernel units, at the preset's
+    scale 1; divide by the local scale squared): ``E[w⁴] E[s⁻²] Q4 G(E)/G(E')``.
+
+    Far from the camera (footprint much wider than a spot) spot i hides C_i ≈ k_P(d_i) w² E,
+    E = ∫∇k∇kᵀ with the kernel's cross terms; M_i ≈ k_P(d_i) w² E' and E_P|∇k_i|⁴ ≈ k_P(d_i)
+    w⁴ Q4 / s², with E' = Σ_j ∫∇g_j∇g_jᵀ and Q4 = Σ_j ∫|∇g_j|⁴ (cross terms left out as the
+    shader's share leaves them), so its share a_i = k_P(d_i) G(E') s² / Q4 ≪ 1 and excess_i ≈
+    G(C_i)/a_i = k_P(d_i) w⁴ G(E) Q4 / (G(E') s²); Σ_i k_P(d_i) → ρ, the intensity. G is
+    rotation invariant, so random rotations change nothing.
+    """
+    low, high = preset.weights
+    # E[w⁴] of w uniform on [low, high]; E[2^(-2 r U)] of U uniform on [-1, 1].
+    if high > low:
+        fourth_weight = (high**5 - low**5) / (5.0 * (high - low))
+    else:
+        fourth_weight = high**4
+    r = preset.scale_randomness
+    inverse_scale_square = (
+        (2.0 ** (2.0 * r) - 2.0 ** (-2.0 * r)) / (4.0 * r * math.log(2.0)) if r > 0 else 1.0)
+    quartic = sum(quartic_slope_energy(g.amplitude, g.covariance()) for g in preset.kernel)
+    own = sum(slope_energy(g.amplitude, g.covariance()) for g in preset.kernel)
+    energy = kernel_slope_energy(preset.kernel)
+    return float(fourth_weight * inverse_scale_square * quartic
+                 * _gaussian_fourth(energy) / _gaussian_fourth(own))
 
 
 def _pair_product(mean_a, cov_a, mean_b, cov_b):

@@ -18,6 +18,10 @@ from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_li
 
 MESH_FILTERS = ("analytic", "none", "mipmap")
 SHADES = ("lit", "albedo", "normals")
+SLOPE_LOBES = ("two-part", "gaussian")
+"""How the slope variance a pixel hides shapes the highlight (lib/brdf.glsl): ``two-part``
+puts it on the share of the footprint the spots fill, over a flat rest; ``gaussian`` spreads it
+as one Gaussian lobe (LEAN mapping's)."""
 PIXEL_SIGMA = 0.5
 """Standard deviation of the Gaussian pixel filter, pixels (paper Eq. 5's σ)."""
 BAKE_SIZE = 2048
@@ -43,6 +47,7 @@ class Shading:
     specular: float = 0.04  # Fresnel reflectance at normal incidence (dielectric)
     ambient: float = 0.1  # radiance per unit albedo from the surroundings
     slope_variance: bool = True  # analytic only: hidden slope variance widens the lobe
+    slope_lobe: str = "two-part"  # one of SLOPE_LOBES
 
     def validate(self) -> None:
         for name, (low, high) in SHADING_RANGES.items():
@@ -56,7 +61,7 @@ DEFAULT_SIZE = (640, 480)
 SHADING_DEFAULTS = Shading(bump=0.0)
 """Where the material defaults live (the bump always comes from the preset)."""
 KEYS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
-        "specular", "ambient", "slope_variance")
+        "specular", "ambient", "slope_variance", "slope_lobe")
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,7 @@ class MeshSettings:
             "specular": self.shading.specular,
             "ambient": self.shading.ambient,
             "slope_variance": self.shading.slope_variance,
+            "slope_lobe": self.shading.slope_lobe,
         }
         if self.spp is not None:
             data["spp"] = self.spp
@@ -130,10 +136,12 @@ def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> Mesh
                         getattr(SHADING_DEFAULTS, key))
                for key in ("uv_scale", "roughness", "specular", "ambient")}
     slope_variance = get("slope_variance", _flag, True)
+    slope_lobe = get("slope_lobe", lambda v, w: choice(v, w, SLOPE_LOBES), "two-part")
     if spp is not None and given.get("filter") not in (None, "none"):
         raise FieldError("spp", "renders the point-sampled reference: it cannot be combined "
                                 f"with {{other}} {given['filter']}", "request", other="filter")
-    shading = Shading(bump=preset.bump, slope_variance=slope_variance, **numbers)
+    shading = Shading(bump=preset.bump, slope_variance=slope_variance, slope_lobe=slope_lobe,
+                      **numbers)
     return MeshSettings(size=size, camera=camera, light=light, filter=filter_, spp=spp,
                         shade=shade, shading=shading)
 

@@ -40,7 +40,11 @@ from ..model import MAX_GAUSSIANS, Preset
 from ..renderer import TILE, Renderer, noise_defines
 from ..resources import set_uniforms
 from .geometry import MeshArrays
-from .moments import kernel_pair_constants, stationary_slope_variance_unit
+from .moments import (
+    kernel_pair_constants,
+    stationary_slope_excess_unit,
+    stationary_slope_variance_unit,
+)
 from .scene import MAX_LIGHTS, MeshDraw, MeshScene
 from .settings import ANISOTROPY, BAKE_SIZE, MAX_SPP, MESH_FILTERS, PIXEL_SIGMA, Shading
 
@@ -66,6 +70,9 @@ class MeshResult:
     spp: int
     seconds: float
     depth: np.ndarray | None = None  # (H, W) eye-space distance along the view axis, 0: none
+    # (H, W) the share q of the two-part lobe (lib/brdf.glsl): one analytic pass, the
+    # shader's; several passes, the samples' own G(C) / E|s - m|⁴ (at most 1), what q matches.
+    slope_share: np.ndarray | None = None
 
     def image(self, shade: str, background=(0.0, 0.0, 0.0)) -> np.ndarray:
         """(H, W, 3) ``lit`` or ``albedo`` over ``background``, or ``normals`` (world xyz)."""
@@ -361,6 +368,7 @@ class MeshRenderer:
             "u_ambient": tuple(float(a) for a in ambient),
             "u_specular": shading.specular,
             "u_slope_variance": int(shading.slope_variance),
+            "u_two_part_lobe": int(shading.slope_lobe == "two-part"),
         })
 
     def _draw_values(self, draw: MeshDraw, preset: Preset, mode: str, shading: Shading
@@ -383,6 +391,7 @@ class MeshRenderer:
             "u_frequency": preset.frequency,
             "u_bump": bump,
             "u_slope_moment_unit": stationary_slope_variance_unit(preset),
+            "u_slope_excess_unit": stationary_slope_excess_unit(preset),
         }
         if mode == "analytic" and shading.slope_variance:
             pair_product, pair_mean = kernel_pair_constants(preset, MAX_GAUSSIANS)
@@ -434,6 +443,9 @@ class _Accumulator:
         self.slope = np.zeros((*shape, 2))
         self.slope_outer = np.zeros((*shape, 3))
         self.hidden = np.zeros((*shape, 3))
+        self.share = np.zeros(shape)
+        self.slope_fourth = np.zeros(shape)  # Σ |s|⁴
+        self.slope_third = np.zeros((*shape, 2))  # Σ |s|² s
         self.depth = np.zeros(shape)
         self.passes = 0
 
@@ -449,6 +461,10 @@ class _Accumulator:
         self.slope += s
         self.slope_outer += np.stack([s[..., 0] ** 2, s[..., 0] * s[..., 1], s[..., 1] ** 2], -1)
         self.hidden += hidden[..., :3]
+        self.share += hidden[..., 3]
+        square = s[..., 0] ** 2 + s[..., 1] ** 2
+        self.slope_fourth += square * square
+        self.slope_third += square[..., None] * s
         self.passes += 1
 
     def result(self, mode: str, spp: int, seconds: float) -> MeshResult:
@@ -459,6 +475,24 @@ class _Accumulator:
                           slope[..., 1] ** 2], -1)
         # One pass: the shader's hidden covariance; several: the samples' own covariance.
         covariance = self.hidden / hits if self.passes == 1 else self.slope_outer / hits - outer
+        if self.passes == 1:
+            share = self.share / hits[..., 0]
+        else:
+            # E|s - m|⁴ = E|s|⁴ - 4 m·E[|s|² s] + 4 mᵀE[s sᵀ]m + 2|m|² E|s|² - 3|m|⁴.
+            second = self.slope_outer / hits
+            m2 = slope[..., 0] ** 2 + slope[..., 1] ** 2
+            fourth = (self.slope_fourth / hits[..., 0]
+                      - 4.0 * np.sum(slope * self.slope_third / hits, -1)
+                      + 4.0 * (second[..., 0] * slope[..., 0] ** 2
+                               + 2.0 * second[..., 1] * slope[..., 0] * slope[..., 1]
+                               + second[..., 2] * slope[..., 1] ** 2)
+                      + 2.0 * m2 * (second[..., 0] + second[..., 2]) - 3.0 * m2 * m2)
+            trace = covariance[..., 0] + covariance[..., 2]
+            gaussian = trace * trace + 2.0 * (covariance[..., 0] ** 2
+                                              + 2.0 * covariance[..., 1] ** 2
+                                              + covariance[..., 2] ** 2)
+            share = np.where(fourth > 0, np.minimum(gaussian / np.maximum(fourth, 1e-300), 1.0),
+                             1.0)
         length = np.linalg.norm(self.normal, axis=-1, keepdims=True)
         normal = np.where(length > 0, self.normal / np.maximum(length, 1e-30), 0.0)
         return MeshResult(
@@ -469,6 +503,7 @@ class _Accumulator:
             uv=(self.uv / hits).astype(np.float32),
             slope=slope.astype(np.float32),
             slope_covariance=covariance.astype(np.float32),
+            slope_share=share.astype(np.float32),
             mode=mode,
             spp=int(n),
             seconds=seconds,

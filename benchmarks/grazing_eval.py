@@ -1,0 +1,102 @@
+"""Filtered normals at grazing angles: every bundled preset through ``stylize compare``'s
+modes on the grazing plane, at two bumps.
+
+    .venv/bin/python benchmarks/grazing_eval.py [-o build/grazing] [--preset A,B]
+                                                [--bump 0.004,0.01] [--size 320x200] [--spp 128]
+
+Per preset and bump: the lit RMSE (linear RGB, pixels fully covered in the reference) of one
+point sample (``none``), the mipmapped bake, mean slopes (the paper's shading), the hidden
+variance in one Gaussian lobe and the default two-part lobe, beside the reference's own
+noise, and the seconds the default mode took. ``-o`` gets ``results.json`` and
+``results.md`` (the table, goals marked: the default at most half the mipmapped bake's and
+never above mean slopes'). The camera, light and uv scale are ``stylize compare``'s defaults
+with ``--uv-scale 4``, as the README's figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+COLUMNS = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic")
+HEADERS = ("none", "mipmap", "mean slopes", "one lobe", "two-part", "ref. noise",
+           "two-part / mipmap", "seconds")
+
+
+def measure(meshes, preset_name: str, bump: float, size, spp: int) -> dict:
+    from stylize.cli import build_parser
+    from stylize.commands.mesh import cli_mesh_job, load_scene_for
+    from stylize.core.mesh import COMPARE_DEFAULTS
+    from stylize.mesh.comparison import compare
+
+    args = build_parser().parse_args(
+        ["compare", "plane", "-o", "unused.png", "--preset", preset_name, "--bump", str(bump),
+         "--size", f"{size[0]}x{size[1]}", "--uv-scale", "4", "--quiet"])
+    args.spp = None
+    job = cli_mesh_job(args, COMPARE_DEFAULTS)
+    scene = load_scene_for(job, True)
+    metrics = compare(meshes, scene, job.preset, job.settings.size, spp,
+                      job.settings.shading).metrics
+    row = {mode: metrics["modes"][mode]["lit_rmse"] for mode in COLUMNS}
+    row.update(preset=preset_name, bump=bump, noise=metrics["reference_noise"]["lit"],
+               seconds=metrics["modes"]["analytic"]["seconds"])
+    return row
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["| preset | bump | " + " | ".join(HEADERS) + " |",
+             "| --- | --- | " + " | ".join("---" for _ in HEADERS) + " |"]
+    for row in rows:
+        ratio = row["analytic"] / row["mipmap"]
+        met = ratio <= 0.5 and row["analytic"] <= row["analytic_mean_slopes"]
+        cells = [f"{row[mode]:.3f}" for mode in COLUMNS]
+        cells[-1] = f"**{cells[-1]}**"
+        cells += [f"{row['noise']:.3f}", f"{ratio:.2f}" + ("" if met else " (missed)"),
+                  f"{row['seconds']:.2f}"]
+        lines.append(f"| {row['preset']} | {row['bump']:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    from stylize.mesh.shading import MeshRenderer
+    from stylize.model import parse_size
+    from stylize.presets import bundled_preset_names
+    from stylize.renderer import Renderer
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("-o", "--output", default=str(ROOT / "build" / "grazing"))
+    parser.add_argument("--preset", help="comma-separated names (default: every bundled one)")
+    parser.add_argument("--bump", default="0.004,0.01")
+    parser.add_argument("--size", default="320x200")
+    parser.add_argument("--spp", type=int, default=128)
+    args = parser.parse_args()
+    names = args.preset.split(",") if args.preset else bundled_preset_names()
+    bumps = [float(b) for b in args.bump.split(",")]
+    size = parse_size(args.size, "--size")
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    start = time.perf_counter()
+    with Renderer() as renderer, MeshRenderer(renderer) as meshes:
+        for name in names:
+            for bump in bumps:
+                row = measure(meshes, name, bump, size, args.spp)
+                rows.append(row)
+                print(f"{name:<14} bump {bump:<6g} mipmap {row['mipmap']:.3f}  mean slopes "
+                      f"{row['analytic_mean_slopes']:.3f}  one lobe "
+                      f"{row['analytic_gaussian_lobe']:.3f}  two-part {row['analytic']:.3f}",
+                      flush=True)
+    (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (out / "results.md").write_text(markdown(rows))
+    print(f"wrote {out / 'results.md'} ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
