@@ -107,7 +107,11 @@ class Manifest:
 
     def finished(self) -> dict[tuple[str, str], str]:
         """(input, output) -> parameters digest of each output recorded ``done`` last."""
-        done: dict[tuple[str, str], str] = {}
+        return {key: record.get("digest") for key, record in self.done_records().items()}
+
+    def done_records(self) -> dict[tuple[str, str], dict]:
+        """(input, output) -> the whole record of each output recorded ``done`` last."""
+        done: dict[tuple[str, str], dict] = {}
         try:
             lines = self.path.read_text("utf-8", errors="replace").splitlines()
         except FileNotFoundError:
@@ -121,7 +125,7 @@ class Manifest:
             except (ValueError, KeyError, TypeError):
                 continue  # not ours, or a line cut short by a crash of an older version
             if record.get("status") == "done":
-                done[key] = record.get("digest")
+                done[key] = record
             else:
                 done.pop(key, None)
         return done
@@ -246,17 +250,26 @@ def _connect(ray, spec: str) -> bool:
             from None
 
 
-def _start_pool(ray, workers: int | None, preset, options, delay) -> _Pool:
+def worker_count(ray, workers: int | None) -> int:
+    """``--workers``, else one per GPU of the cluster, else one per two of its cores."""
+    resources = ray.cluster_resources()
+    gpus = int(resources.get("GPU", 0))
+    return workers or (gpus if gpus else max(1, int(resources.get("CPU", 1)) // 2))
+
+
+def _start_pool(ray, workers: int | None, preset, options, delay, body=None) -> _Pool:
+    """``workers`` actors of ``body`` (an actor class taking (index, preset, options,
+    delay) and answering ``describe``; default :class:`PhotoWorker`), all started."""
     resources = ray.cluster_resources()
     gpus = int(resources.get("GPU", 0))
     cpus = float(resources.get("CPU", 1))
-    count = workers or (gpus if gpus else max(1, int(cpus) // 2))
+    count = worker_count(ray, workers)
     # Every worker fits at once: llvmpipe wants two cores, a GPU worker one GPU (or its
     # share when more workers than GPUs were asked for) and a core to feed it.
     need_cpus = min(1.0 if gpus else 2.0, cpus / count)
     need_gpus = min(1.0, gpus / count) if gpus else 0
     options = argparse.Namespace(**vars(options), threads=max(1, int(need_cpus)))
-    actor = ray.remote(PhotoWorker).options(
+    actor = ray.remote(body or PhotoWorker).options(
         num_cpus=need_cpus, num_gpus=need_gpus, max_restarts=MAX_RESTARTS,
         max_task_retries=0)  # the driver retries, a bounded number of times per file
     actors = [actor.remote(i, preset, options, delay) for i in range(count)]
@@ -439,7 +452,8 @@ def run_photo_cluster(args: argparse.Namespace, jobs: list[PhotoFile], batch: bo
     return 1 if failed else 0
 
 
-def _worker_lost(ray, pool: _Pool, worker: int, exc: BaseException, bar) -> str:
+def _worker_lost(ray, pool: _Pool, worker: int, exc: BaseException, bar,
+                 what: str = "images") -> str:
     """A batch came back as an error: note it, wait for Ray to restart the worker (its new
     process id goes into the manifest), drop it when it does not come back. Returns how
     the loss is worded."""
@@ -448,7 +462,7 @@ def _worker_lost(ray, pool: _Pool, worker: int, exc: BaseException, bar) -> str:
         pool.info[worker] = ray.get(pool.actors[worker].describe.remote(),
                                     timeout=_START_TIMEOUT)
         bar.write(f"stylize: warning: worker {worker} stopped ({_first_line(exc)}); "
-                  f"restarted, its images are handed out again")
+                  f"restarted, its {what} are handed out again")
     except ray.exceptions.RayError:
         pool.live.discard(worker)
         bar.write(f"stylize: warning: worker {worker} stopped for good "

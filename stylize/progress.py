@@ -35,6 +35,11 @@ class Progress:
             self._bar.total = max(1, total)
         self._bar.update(self.done - self._bar.n)
 
+    def label(self, text: str) -> None:
+        """Replace the bar's label (a cluster run's frames per worker, say)."""
+        if self._bar is not None:
+            self._bar.set_description_str(text, refresh=False)
+
     def write(self, message: str) -> None:
         """A line on the bar's stream that does not break the bar."""
         if self._bar is None:

@@ -25,6 +25,8 @@ from ._common import (
 
 
 def register(subparsers) -> None:
+    from ..cluster_video import WARMUP  # plain Python: Ray is imported only by a --ray run
+
     p = subparsers.add_parser(
         "video", help="stylize a video or a sequence of frames",
         description="Stylize a clip with a photo preset. With --flow auto (the default) the "
@@ -63,7 +65,49 @@ def register(subparsers) -> None:
                    help="frame outputs: keep the frames already written and do the rest")
     add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    cluster = p.add_argument_group(
+        "on a Ray cluster", "needs the cluster extra: pip install 'stylize[cluster]'; "
+                            "--resume then applies to video outputs too, by chunk")
+    cluster.add_argument("--ray", nargs="?", const="auto", metavar="ADDRESS",
+                         help="cut the clip into chunks stylized by a Ray cluster's workers: "
+                              "auto (the default) joins RAY_ADDRESS's cluster or starts one "
+                              "on this machine; an address joins that cluster")
+    cluster.add_argument("--workers", type=_positive_int, metavar="N",
+                         help="workers, each with its own renderer (default one per GPU, "
+                              "else one per two CPU cores); one chunk each")
+    cluster.add_argument("--gather", action="store_true",
+                         help="workers send frames back and this process writes them "
+                              "(default: workers write beside OUTPUT, which they must share)")
+    cluster.add_argument("--warmup", type=_non_negative_int, metavar="N",
+                         help="frames stylized and discarded before each chunk, so that "
+                              "the smoothed control maps match the unchunked run's "
+                              f"(default {WARMUP})")
+    cluster.add_argument("--chunk-frames", type=_positive_int, metavar="N",
+                         help="chunks of N frames instead of one per worker")
     p.set_defaults(run=run)
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 or more, not {value}")
+    return value
+
+
+def _check_cluster_options(args) -> None:
+    """The cluster options need --ray, and --ray needs Ray: one line and status 2 before
+    any work otherwise."""
+    if getattr(args, "ray", None) is None:
+        for flag in ("workers", "gather", "warmup", "chunk_frames"):
+            if getattr(args, flag, None) not in (None, False):
+                raise StylizeError(f"--{flag.replace('_', '-')} needs --ray")
+        return
+    from ..cluster import import_ray
+
+    import_ray()
 
 
 def _number(text: str) -> float:
@@ -108,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
     from ..presets import parse_assignment
     from ..video.io import FrameSource
 
+    _check_cluster_options(args)
     if args.preset is None:
         args.preset = default_photo_preset()
     preset = photo_preset(args.preset, [parse_assignment(t) for t in args.overrides],
@@ -122,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     output = plan_video_output(args.output, first_extension, args.extension, args.bits)
     if output.kind == "video":
         size = even_size(size)
-    if args.resume and output.kind == "video":
+    if args.resume and output.kind == "video" and getattr(args, "ray", None) is None:
         raise StylizeError("--resume applies to frame outputs (a folder or a pattern); a "
                            "video is written whole")
     check_writes(args, _reads(args, source), _writes(output, source))
@@ -131,6 +176,12 @@ def run(args: argparse.Namespace) -> int:
         return video_params(preset, size, info.fps, args.flow, Path(args.input).name,
                             source.start, frame)
 
+    if getattr(args, "ray", None) is not None:
+        from ..cluster_video import WARMUP, run_video_cluster
+
+        if args.warmup is None:
+            args.warmup = WARMUP
+        return run_video_cluster(args, source, output, preset, size, params)
     done, skipped = _run(args, source, output, preset, size, params)
     if not args.quiet:
         rate = float(info.fps)
