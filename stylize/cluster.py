@@ -458,13 +458,25 @@ def _worker_lost(ray, pool: _Pool, worker: int, exc: BaseException, bar,
     process id goes into the manifest), drop it when it does not come back. Returns how
     the loss is worded."""
     pool.deaths[worker] += 1
-    try:
-        pool.info[worker] = ray.get(pool.actors[worker].describe.remote(),
-                                    timeout=_START_TIMEOUT)
-        bar.write(f"stylize: warning: worker {worker} stopped ({_first_line(exc)}); "
-                  f"restarted, its {what} are handed out again")
-    except ray.exceptions.RayError:
-        pool.live.discard(worker)
-        bar.write(f"stylize: warning: worker {worker} stopped for good "
-                  f"({_first_line(exc)})")
+    deadline = time.monotonic() + _START_TIMEOUT
+    while True:
+        try:
+            pool.info[worker] = ray.get(pool.actors[worker].describe.remote(),
+                                        timeout=max(deadline - time.monotonic(), 0.0))
+            bar.write(f"stylize: warning: worker {worker} stopped ({_first_line(exc)}); "
+                      f"restarted, its {what} are handed out again")
+            break
+        except ray.exceptions.ActorUnavailableError:
+            # Ray is still bringing the actor back (a busy machine takes seconds): ask again.
+            if time.monotonic() >= deadline:
+                pool.live.discard(worker)
+                bar.write(f"stylize: warning: worker {worker} did not come back within "
+                          f"{_START_TIMEOUT:.0f} s ({_first_line(exc)})")
+                break
+            time.sleep(0.2)
+        except ray.exceptions.RayError:
+            pool.live.discard(worker)
+            bar.write(f"stylize: warning: worker {worker} stopped for good "
+                      f"({_first_line(exc)})")
+            break
     return "its worker stopped"
