@@ -7,6 +7,7 @@ import { LiveTab, MeshTab } from "./scene.js";
 import { SharedPreset } from "./shared-preset.js";
 import { Stream } from "./stream.js";
 import { TextureTab } from "./texture.js";
+import { VideoTab } from "./video.js";
 
 const DEFAULT_TEXTURE = "hive";
 const DEFAULT_PHOTO = "painterly";
@@ -81,6 +82,15 @@ async function start() {
     document.getElementById("tab-live").hidden = false;
   }
 
+  if (health.features.video) {
+    tabs.video = {
+      view: new VideoTab({ editor, limits: health.limits }),
+      preset: byName(DEFAULT_PHOTO) || photoPresets[0] || texturePreset,
+      filter: photoPresets.length ? (p) => p.kind === "photo" : () => true,
+    };
+    document.getElementById("tab-video").hidden = false;
+  }
+
   // The address names the tab and optionally a bundled preset: #texture, #photo/stipple.
   const [wantedTab, wantedPreset] = location.hash.slice(1).split("/");
   const linked = wantedPreset && byName(decodeURIComponent(wantedPreset));
@@ -103,7 +113,7 @@ async function start() {
       button.tabIndex = selected ? 0 : -1;
     }
     // A frame rate means something only where frames stream: not for single photo results.
-    document.getElementById("status-fps").hidden = name === "photo";
+    document.getElementById("status-fps").hidden = name === "photo" || name === "video";
     for (const view of document.querySelectorAll(".view")) view.hidden = view.dataset.view !== name;
     editor.show(name, tabs[name].filter);
     tabs[name].view.activate();

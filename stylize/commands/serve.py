@@ -26,6 +26,9 @@ def register(subparsers) -> None:
     p.add_argument("--max-queued-mpx", type=float, default=50.0,
                    help="megapixels of work in flight at once; beyond it requests get 503 "
                         "with Retry-After (default 50)")
+    p.add_argument("--max-video-frames", type=int, default=600,
+                   help="longest clip the Video tab takes, in frames (default 600: 25 s at "
+                        "24 fps)")
     p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
                    help="a Host name the server answers to, besides this machine's names and "
                         "addresses (repeatable; '*' for any, which lets other sites' pages "
@@ -64,7 +67,8 @@ def run(args) -> int:
     positive = {"--max-upload-mb": args.max_upload_mb, "--max-upload-mpx": args.max_upload_mpx,
                 "--max-queued-mpx": args.max_queued_mpx, "--bake-cache-mb": args.bake_cache_mb,
                 "--live-cache-mb": args.live_cache_mb, "--header-timeout": args.header_timeout,
-                "--body-timeout": args.body_timeout, "--max-connections": args.max_connections}
+                "--body-timeout": args.body_timeout, "--max-connections": args.max_connections,
+                "--max-video-frames": args.max_video_frames}
     for flag, value in positive.items():
         if not value > 0 or value == float("inf"):
             raise StylizeError(f"{flag} {value}: expected a positive number")
@@ -83,6 +87,7 @@ def run(args) -> int:
         header_timeout=args.header_timeout,
         body_timeout=args.body_timeout,
         max_connections=args.max_connections,
+        max_video_frames=args.max_video_frames,
     )
     sock = bind_socket(args.host, args.port)
     url = url_of(sock)

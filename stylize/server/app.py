@@ -26,6 +26,31 @@ digest, and ``mesh`` names it in the stream's mesh requests; 400 for a file that
 usable GLB), ``GET /api/samples`` (bundled photographs), ``GET /ws`` (the live stream, see
 :mod:`stylize.server.stream`) and the page itself from ``stylize.app``.
 
+The Video tab (:mod:`stylize.server.video`; 503 without PyAV or the photo feature):
+
+* ``POST /api/video``, multipart: ``video`` (MP4, MOV, WebM or Matroska, within the upload
+  byte limit) -> JSON ``{"video": ID, "name", "width", "height", "fps", "frames",
+  "duration", "audio", "bytes"}``; the clip is checked with PyAV (every frame decoded) and
+  kept by its content digest ID. 400 for a file that is not a readable video (truncated,
+  damaged, another format); 413 over the byte limit, for frames over
+  ``max_video_frame_pixels`` or more than ``max_video_frames`` frames.
+* ``POST /api/video/preview`` (JSON: ``video``, ``preset``, ``overrides``, optional
+  ``frames`` 1..8 (4), ``start`` seconds (0), ``size`` long side 16..640 (320)) ->
+  ``image/png``: that many consecutive frames side by side, in three rows: the source,
+  ``--flow auto``, ``--flow none``; headers ``X-Frames``, ``X-Frame-Size: WxH``,
+  ``X-Rows: source,auto,none``, ``X-First-Frame``, ``X-Render-Ms``. A live preview with
+  ``X-Stylize-Preview``. 404 when ``video`` has left the cache (upload it again).
+* ``POST /api/video/render`` (JSON: ``video``, ``preset``, ``overrides``, optional
+  ``flow`` auto/none, ``size`` long side, ``start`` seconds, ``frames``) -> 202, JSON job
+  ``{"job": ID, "state": "queued"|"running"|"done"|"failed"|"cancelled", "done", "total",
+  "width", "height", "flow", "error", "elapsed_s", "fps", "left_s", "result"}``; 503 with
+  ``Retry-After`` beyond ``max_video_jobs`` renders or ``max_queued_pixels`` (the clip's
+  frames times their pixels).
+* ``GET /api/video/jobs/{job}`` -> that JSON (asking keeps the job alive: one nobody asks
+  about for 60 s is cancelled); ``POST /api/video/jobs/{job}/cancel`` -> it, cancelled;
+  ``GET /api/video/jobs/{job}/result.mp4`` -> ``video/mp4`` (attachment) once done, 400
+  before, 404 once the result has left its cache.
+
 A request with the header ``X-Stylize-Preview: CLIENT`` is a live preview: it replaces the
 waiting preview of the same CLIENT (one id per browser tab), and the replaced request gets
 409 ``{"error": "superseded ..."}``, which the page ignores.
@@ -65,6 +90,7 @@ def create_app(config: ServerConfig | None = None, worker: RenderWorker | None =
         if warm and worker.error is None:
             server.warm_up()
         yield
+        server.video.close()
         if owns:
             await asyncio.to_thread(worker.stop)
 
@@ -78,6 +104,12 @@ def create_app(config: ServerConfig | None = None, worker: RenderWorker | None =
         Route("/api/stylize", server.stylize, methods=["POST"]),
         Route("/api/mesh", server.upload_mesh, methods=["POST"]),
         Route("/api/samples", server.samples_list),
+        Route("/api/video", server.video.upload, methods=["POST"]),
+        Route("/api/video/preview", server.video.preview, methods=["POST"]),
+        Route("/api/video/render", server.video.start_render, methods=["POST"]),
+        Route("/api/video/jobs/{job}", server.video.status),
+        Route("/api/video/jobs/{job}/cancel", server.video.cancel, methods=["POST"]),
+        Route("/api/video/jobs/{job}/result.mp4", server.video.result),
         WebSocketRoute("/ws", lambda ws: stream_endpoint(ws, server)),
         Route("/", server.static),
         Route("/{path:path}", server.static),

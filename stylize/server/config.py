@@ -58,6 +58,18 @@ class ServerConfig:
     """Uploaded glTF files the mesh tab renders, kept by content digest (three at the upload
     limit); their loaded scenes count against ``scene_cache_bytes``."""
 
+    video_cache_bytes: int = 256 * MIB
+    """Uploaded clips, and separately rendered videos, kept as files by the Video tab (each
+    cache this many bytes; an upload is at most ``max_upload_bytes``)."""
+
+    # -- the Video tab ---------------------------------------------------------------------
+    max_video_frames: int = 600
+    """Frames of an uploaded clip (25 s at 24 fps): a longer one is refused (413)."""
+    max_video_frame_pixels: int = 1920 * 1080
+    """Pixels of each frame of an uploaded clip (Full HD)."""
+    max_video_jobs: int = 2
+    """Video renders under way at once; more are answered 503 with ``Retry-After``."""
+
     # -- connections ---------------------------------------------------------------------
     header_timeout: float = 10.0
     """Seconds a connection may take to send a request's headers (from its opening or the

@@ -45,6 +45,7 @@ from .params import (
 )
 from .request_bodies import read_form, read_json, text_field
 from .scenes import SceneUnavailable, mesh_modules, read_upload
+from .video import VideoRoutes
 from .worker import RenderWorker
 
 log = logging.getLogger("stylize.server")
@@ -70,6 +71,8 @@ class StylizeServer:
         self._thumbnail_source: np.ndarray | None = None
         # Uploaded GLB files by content digest, for the mesh tab's frames that name them.
         self.uploads = ByteLRU("uploads", config.upload_cache_bytes)
+        # The Video tab's clips, previews and render jobs.
+        self.video = VideoRoutes(self)
 
     # feature probes
     def photo(self):
@@ -96,7 +99,7 @@ class StylizeServer:
         except SceneUnavailable:
             meshes = False
         return {"texture": True, "photo": photo, "stream": True, "mesh": meshes,
-                "live": meshes}
+                "live": meshes, "video": self.video.available()}
 
     def default_live_preset(self) -> str:
         return default_live_preset()
@@ -125,7 +128,8 @@ class StylizeServer:
         return upload
 
     def cache_stats(self) -> dict:
-        stats = {"thumbnails": self.thumbnails.stats(), "uploads": self.uploads.stats()}
+        stats = {"thumbnails": self.thumbnails.stats(), "uploads": self.uploads.stats(),
+                 **self.video.stats()}
         for key in ("scenes", "live"):
             resource = self.worker.peek_resource(key)
             if resource is not None:
@@ -171,6 +175,9 @@ class StylizeServer:
                 "header_timeout_s": self.config.header_timeout,
                 "body_timeout_s": self.config.body_timeout,
                 "max_connections": self.config.max_connections,
+                "max_video_frames": self.config.max_video_frames,
+                "max_video_frame_pixels": self.config.max_video_frame_pixels,
+                "max_video_jobs": self.config.max_video_jobs,
             },
         })
 
