@@ -258,7 +258,7 @@ export class LiveTab extends FrameView {
     this.azimuth = 0;
     this.last = 0;
     this.inFlight = false;
-    for (const id of ["live-play", "live-scale", "live-shape"]) {
+    for (const id of ["live-play", "live-scale", "live-shape", "live-strokes"]) {
       document.getElementById(id).addEventListener("change", () => this.request());
     }
   }
@@ -281,13 +281,13 @@ export class LiveTab extends FrameView {
     this.stream.send({
       type: "live", id: this.nextId++, preset: this.editor.preset,
       mesh: document.getElementById("live-shape").value, azimuth: this.azimuth, size: [w, h],
-      quality: 80,
+      strokes: document.getElementById("live-strokes").value, quality: 80,
     });
   }
 
   onFrame(header, bitmap) {
     this.inFlight = false;
-    this.accept(header, bitmap);
+    if (this.accept(header, bitmap)) this.canvas.dataset.strokes = header.strokes;
     if (this.active && document.getElementById("live-play").checked) this.request();
   }
 

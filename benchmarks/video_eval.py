@@ -39,9 +39,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from stylize.core.photo import photo_preset  # noqa: E402
-from stylize.images import read_image, srgb_decode, srgb_encode, write_image  # noqa: E402
+from stylize.images import read_image, srgb_decode, srgb_encode  # noqa: E402
 from stylize.model import parse_size  # noqa: E402
 from stylize.photo import stylize_photo  # noqa: E402
+from stylize.photo.evaluation import contact_sheet, labelled_tile  # noqa: E402
 from stylize.renderer import Renderer  # noqa: E402
 from stylize.video.coherent import CoherentStylizer  # noqa: E402
 from stylize.video.flow import sample_grid  # noqa: E402
@@ -149,29 +150,38 @@ def error_map(outputs, flows, masks, t):
     return srgb_decode(np.dstack([heat, 0.15 * heat, 0.15 * heat]))
 
 
+def rgb8(linear: np.ndarray) -> np.ndarray:
+    return np.round(np.clip(srgb_encode(linear), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
 def strip(path: Path, renderer, preset, source, size, count=4, step=3):
+    """Frames of the pan clip in columns; in rows the input, ``--flow none`` and its warping
+    error, ``--flow auto`` and its warping error, each tile labelled (what it is, the frame,
+    the pair's E) as the photo evaluation's sheets are."""
     frames, flows, masks = synthetic_clip(source, size, 1 + step * count, MOTIONS["pan"])
     with CoherentStylizer(renderer, preset, size) as c:
         auto = [c.stylize(f) for f in frames]
     none = [stylize_photo(renderer, f, preset) for f in frames]
     picks = [step * (i + 1) for i in range(count)]
-    rows = [
-        [frames[t] for t in picks],
-        [none[t] for t in picks],
-        [error_map(none, flows, masks, t) for t in picks],
-        [auto[t] for t in picks],
-        [error_map(auto, flows, masks, t) for t in picks],
-    ]
-    gap = 4
-    height, width = size[1], size[0]
-    sheet = np.ones((len(rows) * (height + gap) - gap, count * (width + gap) - gap, 3),
-                    np.float32)
-    for r, row in enumerate(rows):
-        for c, image in enumerate(row):
-            y, x = r * (height + gap), c * (width + gap)
-            sheet[y : y + height, x : x + width] = image
+    rows = [("input", frames, False), ("--flow none", none, False),
+            ("--flow none: error x4", none, True), ("--flow auto", auto, False),
+            ("--flow auto: error x4", auto, True)]
+    tiles = []
+    for title, outputs, error in rows:
+        for t in picks:
+            if error:
+                pair = warping_error(outputs[t - 1 : t + 1], flows[t - 1 : t + 1],
+                                     masks[t - 1 : t + 1])
+                picture, detail = (error_map(outputs, flows, masks, t),
+                                   f"frames {t - 1}-{t}: E {pair * 255:.1f}/255")
+            else:
+                picture, detail = outputs[t], f"frame {t}"
+            tiles.append(labelled_tile(rgb8(picture), title, detail))
+    sheet = contact_sheet(tiles, columns=count)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_image(path, sheet)
+    if not cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR),
+                       [cv2.IMWRITE_JPEG_QUALITY, 90]):
+        raise OSError(f"could not write {path}")
     return path
 
 

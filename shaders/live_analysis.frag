@@ -5,6 +5,7 @@
 // optional normal and depth buffers. Control texels cover the frame exactly; t_frame is read
 // through a bilinear sampler, so a control texel of 2x2 frame pixels averages them.
 #include "lib/photo.glsl"
+#include "lib/depth.glsl"
 
 uniform sampler2D t_frame;   // the caller's colour texture
 uniform sampler2D t_normal;  // view-space normals (x right, y up), when u_has_normal
@@ -63,8 +64,7 @@ void main()
         float d = texture(t_depth, uv).r;
         if (u_depth_range.y > 0.0) {
             float near = u_depth_range.x, far = u_depth_range.y;
-            float z = near * far / (far - d * (far - near));  // perspective depth -> distance
-            depth = clamp((z - near) / (far - near), 0.0, 1.0);
+            depth = clamp((depth_distance(d, u_depth_range) - near) / (far - near), 0.0, 1.0);
         } else {
             depth = clamp(d, 0.0, 1.0);
         }

@@ -30,8 +30,9 @@ layout(location = 0) out vec4 out_color;
 #include "lib/footprint.glsl"
 uniform sampler2D t_coords;     // RG, BA: the layers' coordinates, uv (frame heights) or the
                                 // surface's own uv
-uniform vec2 u_layer_weights;   // blend weights, sum 1; a layer of weight 0 is not evaluated
-uniform vec2 u_layer_offset[2]; // noise-space shift of each layer's generation, cells
+uniform sampler2D t_state;      // renewal state (live_renew.frag): weights, generations
+uniform float u_fade_frames;    // frames of a fade, >= 1
+uniform vec2 u_generation_step; // noise-space shift between generations, cells
 uniform float u_screen_step;    // uv per pixel of the screen grid, 1 / H
 uniform float u_step_limit;     // longest Jacobian column taken from the map, uv per pixel
 
@@ -41,7 +42,8 @@ vec2 layer_coords(ivec2 texel, int layer)
     return layer == 0 ? value.xy : value.zw;
 }
 
-LcsnSample layer_sample(int layer, out LcsnFarField local)
+// One layer's sample; its analytic local mean too when `blending` (only a fade needs it).
+LcsnSample layer_sample(int layer, bool blending, out LcsnFarField local)
 {
     ivec2 texel = ivec2(gl_FragCoord.xy);
     ivec2 size = ivec2(u_frame_size);
@@ -52,12 +54,15 @@ LcsnSample layer_sample(int layer, out LcsnFarField local)
     vec2 jy = u_frequency * advect_column(advect_difference(
         layer_coords(texel - ivec2(0, 1), layer), here, layer_coords(texel + ivec2(0, 1), layer),
         texel.y > 0, texel.y < size.y - 1), vec2(0.0, u_screen_step), u_step_limit);
-    vec2 p = here * u_frequency + u_layer_offset[layer];
+    vec4 state = texelFetch(t_state, ivec2(0), 0);
+    vec2 p = here * u_frequency + (layer == 0 ? state.z : state.w) * u_generation_step;
     vec3 footprint = footprint_covariance(jx, jy);
     advect_control_map(gl_FragCoord.xy, p, jx, jy, u_frame_size, lcsn_control_matrix,
                        lcsn_control_offset);
     lcsn_control_turn = advect_turn(jx, jy);
-    local = lcsn_far_field(p, footprint);
+    if (blending) {
+        local = lcsn_far_field(p, footprint);
+    }
     return lcsn_evaluate(p, footprint);
 }
 
@@ -65,17 +70,17 @@ LcsnSample layer_sample(int layer, out LcsnFarField local)
 // 1 / sqrt(Σ w²): mean and variance of one layer kept (stylize.video.coherent.blend).
 LcsnSample blended_sample()
 {
-    vec2 w = u_layer_weights;
+    vec2 w = advect_fade_weights(texelFetch(t_state, ivec2(0), 0), u_fade_frames);
     LcsnFarField local0;
     LcsnFarField local1;
     if (w.y <= 0.0) {
-        return layer_sample(0, local0);
+        return layer_sample(0, false, local0);
     }
     if (w.x <= 0.0) {
-        return layer_sample(1, local1);
+        return layer_sample(1, false, local1);
     }
-    LcsnSample a = layer_sample(0, local0);
-    LcsnSample b = layer_sample(1, local1);
+    LcsnSample a = layer_sample(0, true, local0);
+    LcsnSample b = layer_sample(1, true, local1);
     float gain = inversesqrt(dot(w, w));
     float mean_height = w.x * local0.mean_height + w.y * local1.mean_height;
     vec3 mean_albedo = w.x * local0.mean_albedo + w.y * local1.mean_albedo;

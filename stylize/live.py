@@ -17,7 +17,7 @@ lightness (``live_analysis.frag``), Gaussian blurs of the tensor and of the shap
 (``live_blur.frag``), then per layer of the preset the control maps (``live_controls.frag``,
 the GPU counterpart of :func:`stylize.photo.maps.layer_controls`) and the filtered noise
 laid on the canvas (``live_post.frag``, compositing as :mod:`stylize.photo.compose`). Every texture
-and framebuffer is made once, in the constructor (the coordinate maps of motion vectors on
+and framebuffer is made once, in the constructor (those that motion vectors and uv need on
 their first use), and released by :meth:`release`.
 
 Tone is calibrated as for photographs (the layers are driven through the preset's measured
@@ -30,10 +30,12 @@ edge-aware smoothing, no fill of flat areas), ``levels`` and ``sharpen`` are not
 ``residual`` density reads ``detail`` and ``saliency`` is not available. Impulses are fixed
 to the screen, so strokes stay in place while the scene moves under them, unless ``process``
 gets motion vectors (``motion_texture``: the strokes' coordinates are carried along them on
-the GPU, in two phase-shifted layers renewed in turn every :data:`RENEW_FRAMES` frames, Neyret
-2003) or the surface's own parameterization (``uv_texture``: the strokes are drawn in the
-surface's uv, exactly coherent). Both keep the analytic filter right: the footprint comes from
-the coordinates' Jacobian (``LCSN_ADVECTED`` in ``live_post.frag``).
+the GPU, in two phase-shifted layers, Neyret 2003; the one shown is renewed when it has
+stretched, as in :mod:`stylize.video.coherent`, so a still or rigidly moving scene keeps its
+strokes and gives still frames; with a depth texture, disoccluded pixels start afresh) or the
+surface's own parameterization (``uv_texture``: the strokes are drawn in the surface's uv,
+exactly coherent). Both keep the analytic filter right: the footprint comes from the
+coordinates' Jacobian (``LCSN_ADVECTED`` in ``live_post.frag``).
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ from .photo.calibration import tone_curve
 from .photo.style import LayerStyle, PhotoStyle, photo_style
 from .renderer import Renderer, noise_defines
 from .resources import set_uniforms
+from .video.coherent import FADE_FRAMES, RENEW_STRETCH
 from .video.noise import STEP_LIMIT
 
 DETAIL_REFERENCE = 0.1
@@ -75,37 +78,27 @@ _RANDOMNESS = {"none": 0, "coherence": 1}
 _COLOR = {"preset": 0, "photo": 1}
 _SCALE_FROM_DEPTH = 2
 DRIVE_STEPS = 16
-RENEW_FRAMES = 48
-"""Period of the advected layers' renewal under motion vectors, frames: two layers half a
-period apart, each shown alone for most of its half and reset to the screen grid as it
-starts to fade in (its weight was 0 until then), so none distorts for more than 48 frames
-(two seconds at 24 fps)."""
-FADE_FRAMES = 8
-"""Frames over which one layer gives way to the other; only then are both evaluated."""
-LAYER_OFFSET = (1237.0, 2113.0)
-"""Noise-space step (cells) between layer generations: independent cells and even-thinning
-ranks (not multiples of the 64-cell rank tile), and p stays under 2¹⁵ cells (16 steps)."""
 """live_controls.frag's LIVE_DRIVE_STEPS: the drive table holds tones k/16, k = 0..16."""
-
-
-def layer_weight(age: int) -> float:
-    """The blend weight of an advected layer ``age`` frames into its period: it fades in over
-    FADE_FRAMES (a smoothstep: no kink at either end), is shown alone until half the period,
-    fades out as the other layer fades in (the two weights sum to 1), then waits, at 0, to be
-    reset."""
-    half = RENEW_FRAMES // 2
-
-    def rise(step: int) -> float:
-        s = (step + 0.5) / FADE_FRAMES
-        return s * s * (3.0 - 2.0 * s)
-
-    if age < FADE_FRAMES:
-        return rise(age)
-    if age < half:
-        return 1.0
-    if age < half + FADE_FRAMES:
-        return 1.0 - rise(age - half)
-    return 0.0
+RENEW_SHARE = 0.1
+"""Share of the frame stretched beyond :data:`RENEW_STRETCH` that renews the layer shown: the
+video path's 90th percentile (``live_renew.frag``)."""
+RENEW_SAMPLES = (32, 32)
+"""Pixels along x and y of the grid on which the stretch is counted, in one fragment: 1024
+samples put the share within ±0.01 (one standard deviation at 0.1) at any frame size."""
+GENERATION_STEP = (1237.0, 2113.0)
+"""Noise-space step (cells) between layer generations (0 to 15): independent cells and
+even-thinning ranks (not multiples of the 64-cell rank tile), and p stays under 2¹⁵ cells."""
+DISOCCLUSION_DEPTH = 0.05
+"""Relative change of distance beyond which the surface a motion vector points to in the
+frame before is taken for another one (a disocclusion, ``live_advect.frag``): a point of the
+sample scene moves by at most 2 % of its distance a frame (0.14 units at 6.5), the back of
+its torus lies 12 % behind the front."""
+UV_STEP_CELLS = 64.0
+"""Longest Jacobian column taken from a surface's uv, noise cells per pixel: 64 cells in a
+pixel filter to the noise's mean already (the far field), so a longer difference can only
+straddle a jump of the map, and the screen grid's step stands in for it."""
+_UV_STATE = (0.0, -1.0, 0.0, 0.0)
+"""The renewal state that the surface's uv is drawn with: layer 0 alone, generation 0."""
 
 
 def drive_table(renderer: Renderer, style: PhotoStyle, height: int) -> np.ndarray | None:
@@ -197,8 +190,9 @@ class FramePostProcessor:
         self.control_size = (max(1, round(width * control_scale)),
                              max(1, round(height * control_scale)))
         self._control_scale = control_scale
-        self._frames_advected = 0
-        self._generations = (-1, -1)
+        self._advected = 0
+        self._following = False
+        self._had_depth = False
         self._coords: list[moderngl.Texture] | None = None
         self._gpu = renderer.resources()
         try:
@@ -298,10 +292,12 @@ class FramePostProcessor:
         own pixel axes, as engines make for temporal anti-aliasing: the strokes move with
         the scene. ``uv_texture``: the surface's parameterization per pixel (RG, float;
         ``frequency`` is then cells per unit of it): the strokes are drawn on the surfaces.
-        At most one of them; without either, the strokes are fixed to the screen.
+        At most one of them; without either, the strokes are fixed to the screen. The first
+        frame with motion vectors, after one without them or after :meth:`restart_motion`,
+        lays the strokes on the screen grid afresh.
 
         Leaves the caller's enable flags and framebuffer binding as they were; texture units
-        0 to 4 hold this processor's textures afterwards.
+        0 to 5 hold this processor's textures afterwards.
         """
         if self._gpu.released:
             raise StylizeError("this FramePostProcessor was released")
@@ -320,9 +316,11 @@ class FramePostProcessor:
         with self._scope:
             coords = None
             if motion_texture is not None:
-                coords = self._advect(motion_texture)
+                coords = self._advect(motion_texture, depth_texture)
             elif uv_texture is not None:
-                coords = (uv_texture, (1.0, 0.0), ((0.0, 0.0), (0.0, 0.0)), False)
+                self._motion_objects()
+                coords = (uv_texture, self._uv_state, False)
+            self._following = motion_texture is not None
             self._analyse(color_texture, depth_texture, normal_texture)
             smoothing = max(1.0, (style.structure_sigma + 0.25 * style.structure_smoothing)
                             * self._control_scale)
@@ -403,34 +401,74 @@ class FramePostProcessor:
             self._controls["u_drive"].write(self._drive.tobytes())
         self._draw(self._controls, self._controls_fbo)
 
-    def _advect(self, motion: moderngl.Texture):
-        """Carry the two layers' coordinates along ``motion`` into the other coordinate
-        texture (made on first use); returns what ``_lay`` needs: (texture, weights,
-        offsets, screen-grid fallback)."""
+    def restart_motion(self) -> None:
+        """Lay the strokes on the screen grid afresh at the next frame with motion vectors
+        (a cut, a camera jump, another scene: motion vectors that do not join two frames)."""
+        self._following = False
+
+    def _motion_objects(self) -> None:
+        """The coordinate maps and renewal states of motion vectors, and the fixed state of
+        the surface's uv, made on first use."""
         if self._coords is None:
-            self._coords = [self._gpu.texture(self.size, 4, filter=moderngl.LINEAR, clamp=True)
+            gpu = self._gpu
+            self._coords = [gpu.texture(self.size, 4, filter=moderngl.LINEAR, clamp=True)
                             for _ in range(2)]
-            self._fbo.update({id(t): self._framebuffer(t) for t in self._coords})
+            self._states = [gpu.texture((1, 1), 4, filter=moderngl.NEAREST)
+                            for _ in range(2)]
+            self._uv_state = gpu.texture((1, 1), 4, np.float32(_UV_STATE),
+                                         filter=moderngl.NEAREST)
+            self._distances = [gpu.texture(self.size, 1, filter=moderngl.NEAREST, clamp=True)
+                               for _ in range(2)]
+            self._fbo.update({id(t): self._framebuffer(t) for t in self._states})
+            self._advect_fbos = [self._framebuffer(c, d)
+                                 for c, d in zip(self._coords, self._distances, strict=True)]
             self._advect_program = self.renderer.program("fullscreen.vert", "live_advect.frag")
-        t = self._frames_advected
-        half = RENEW_FRAMES // 2
-        generations = tuple((t + k * half) // RENEW_FRAMES for k in range(2))
-        weights = tuple(layer_weight((t + k * half) % RENEW_FRAMES) for k in range(2))
-        reset = tuple(int(g != old) for g, old in zip(generations, self._generations,
-                                                      strict=True))
-        source, target = self._coords[t % 2], self._coords[(t + 1) % 2]
-        source.use(0)
-        motion.use(1)
-        set_uniforms(self._advect_program, {
-            "t_previous": 0, "t_motion": 1, "u_reset": reset,
-            "u_frame_size": (float(self.size[0]), float(self.size[1])),
+            self._renew_program = self.renderer.program("fullscreen.vert", "live_renew.frag")
+
+    def _advect(self, motion: moderngl.Texture, depth: moderngl.Texture | None):
+        """Renew (live_renew.frag) and carry (live_advect.frag) the two layers' coordinates
+        along ``motion``, restarting disoccluded pixels where ``depth`` tells them; returns
+        what ``_lay`` needs: (coordinates, state, screen-grid fallback). Nothing is read
+        back: the renewal is decided on the GPU."""
+        self._motion_objects()
+        start = int(not self._following)
+        check_depth = int(depth is not None and self._had_depth and not start)
+        t = self._advected
+        previous, coords = self._coords[t % 2], self._coords[(t + 1) % 2]
+        old_state, state = self._states[t % 2], self._states[(t + 1) % 2]
+        width, height = self.size
+        old_state.use(0)
+        previous.use(1)
+        set_uniforms(self._renew_program, {
+            "t_state": 0, "t_coords": 1, "u_frame_size": (float(width), float(height)),
+            "u_samples": RENEW_SAMPLES, "u_screen_step": 1.0 / height,
+            "u_step_limit": STEP_LIMIT / height, "u_renew_stretch": RENEW_STRETCH,
+            "u_renew_share": RENEW_SHARE, "u_fade_frames": float(FADE_FRAMES),
+            "u_start": start,
         })
-        self._draw(self._advect_program, self._fbo[id(target)])
-        self._generations = generations
-        self._frames_advected += 1
-        offsets = tuple(tuple(((2 * g + k) % 16) * v for v in LAYER_OFFSET)
-                        for k, g in enumerate(generations))
-        return target, weights, offsets, True
+        self._draw(self._renew_program, self._fbo[id(state)])
+        previous.use(0)
+        motion.use(1)
+        state.use(2)
+        if depth is not None:
+            depth.use(3)
+            self._sampler.use(3)
+        else:
+            self._shape[1].use(3)  # unused, but a sampler needs a texture of its type
+        self._distances[t % 2].use(4)
+        set_uniforms(self._advect_program, {
+            "t_previous": 0, "t_motion": 1, "t_state": 2, "t_depth": 3,
+            "t_previous_distance": 4, "u_start": start, "u_has_depth": int(depth is not None),
+            "u_check_depth": check_depth, "u_depth_range": self._options["u_depth_range"],
+            "u_depth_tolerance": DISOCCLUSION_DEPTH,
+            "u_frame_size": (float(width), float(height)),
+        })
+        self._draw(self._advect_program, self._advect_fbos[(t + 1) % 2])
+        if depth is not None:
+            self._sampler.clear(3)
+        self._had_depth = depth is not None
+        self._advected += 1
+        return coords, state, True
 
     def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool,
              coords=None) -> None:
@@ -462,15 +500,16 @@ class FramePostProcessor:
             "u_srgb_output": self._srgb_output if last else 0,
         })
         if coords is not None:
-            texture, weights, offsets, screen = coords
+            texture, state, screen = coords
             texture.use(4)
+            state.use(5)
             set_uniforms(program, {
-                "t_coords": 4, "u_layer_weights": weights,
-                "u_layer_offset": np.asarray(offsets, dtype=np.float32),
-                "u_screen_step": 1.0 / height,
-                # The surface's uv has no screen grid to fall back on: every difference is
-                # taken as it is (the smaller side's, at a silhouette).
-                "u_step_limit": STEP_LIMIT / height if screen else 3.0e38,
+                "t_coords": 4, "t_state": 5, "u_fade_frames": float(FADE_FRAMES),
+                "u_generation_step": GENERATION_STEP, "u_screen_step": 1.0 / height,
+                # The surface's uv has no screen grid to stretch against: a difference is
+                # taken as it is (the smaller side's, at a silhouette) up to UV_STEP_CELLS,
+                # beyond which only a jump (a border pixel at a silhouette) can take it.
+                "u_step_limit": STEP_LIMIT / height if screen else UV_STEP_CELLS / f,
                 "u_spot_variation": ((layer.style.color_variation, layer.style.tint_variation)
                                      if layer.style.color == "photo" else (0.0, 0.0)),
             })

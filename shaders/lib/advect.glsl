@@ -59,3 +59,33 @@ vec2 advect_extend(vec2 at_edge, vec2 step_x, vec2 step_y, vec2 beyond)
 {
     return at_edge + step_x * beyond.x + step_y * beyond.y;
 }
+
+// How far a map has stretched or shrunk against the screen grid: max |log σᵢ| over the
+// singular values σᵢ of J / screen_step, J = (jx jy) its Jacobian (map units per pixel) and
+// screen_step the screen grid's uv per pixel (stylize.video.coherent.stretch). 0 for the
+// grid, a pan or a turn; log 1.5 for a map zoomed or squeezed by 1.5x along some direction.
+float advect_stretch(vec2 jx, vec2 jy, float screen_step)
+{
+    vec2 a = jx / screen_step;
+    vec2 b = jy / screen_step;
+    float frobenius = dot(a, a) + dot(b, b);
+    float det = abs(a.x * b.y - b.x * a.y);
+    float root = sqrt(max(frobenius * frobenius - 4.0 * det * det, 0.0));
+    float big = sqrt(max(0.5 * (frobenius + root), 1e-12));
+    float small = sqrt(max(0.5 * (frobenius - root), 1e-12));
+    return max(abs(log(big)), abs(log(small)));
+}
+
+// The two layers' blend weights from a renewal state (live_renew.frag: x the layer shown, 0
+// or 1; y frames into a fade, -1 when none): the layer fading in weighs
+// smoothstep((y + ½) / fade_frames), which never reaches 0 or 1 during the fade and has no
+// kink at either end, the one shown the rest; outside a fade the one shown weighs 1.
+vec2 advect_fade_weights(vec4 state, float fade_frames)
+{
+    float s = 0.0;
+    if (state.y >= 0.0) {
+        s = (state.y + 0.5) / fade_frames;
+        s = s * s * (3.0 - 2.0 * s);
+    }
+    return state.x < 0.5 ? vec2(1.0 - s, s) : vec2(s, 1.0 - s);
+}

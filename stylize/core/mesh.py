@@ -208,6 +208,12 @@ LIVE_MATERIAL = (0.6, 0.6, 0.6)
 """The live scene's plain grey surface: its shading alone drives the post-process."""
 
 
+LIVE_STROKES = ("motion", "uv", "screen")
+"""What the Live view's strokes follow: the mesh's exact motion vectors (the app's choice at
+first), its own uv, or the screen (fixed, the mesh sliding under them: a request that names
+none, as before the choice existed)."""
+
+
 LIVE_PRESET = "stipple"
 """The Live view's preset when a request names none: stippling, the cheapest photo look to
 keep moving on a software renderer."""
@@ -223,12 +229,14 @@ def default_live_preset() -> str:
 @dataclass(frozen=True)
 class LiveViewJob:
     """One frame of the Live view: the built-in ``mesh`` orbited to ``azimuth``, shaded
-    plain grey, then post-processed with ``preset`` as another program's frame would be."""
+    plain grey, then post-processed with ``preset`` as another program's frame would be,
+    its strokes following ``strokes`` (:data:`LIVE_STROKES`)."""
 
     preset: Preset
     mesh: str
     azimuth: float
     size: tuple[int, int]
+    strokes: str = "screen"
 
     def camera(self) -> CameraSpec:
         base, swing = LIVE_ELEVATION
@@ -237,8 +245,8 @@ class LiveViewJob:
                             f"{LIVE_DISTANCE:g}")
 
 
-def live_view_job(preset: Preset, *, mesh=None, azimuth=None, size=None, max_pixels: int
-                  ) -> LiveViewJob:
+def live_view_job(preset: Preset, *, mesh=None, azimuth=None, size=None, strokes=None,
+                  max_pixels: int) -> LiveViewJob:
     azimuth = 0.0 if azimuth is None else azimuth
     if isinstance(azimuth, bool) or not isinstance(azimuth, int | float) or not np.isfinite(
             azimuth):
@@ -246,8 +254,11 @@ def live_view_job(preset: Preset, *, mesh=None, azimuth=None, size=None, max_pix
     size = requested("size", parse_size, size if size is not None else list(LIVE_SIZE))
     if size[0] * size[1] > max_pixels:
         raise FieldError("size", f"{size[0]}x{size[1]} is over this server's limit", "request")
+    strokes = "screen" if strokes is None else strokes
+    if strokes not in LIVE_STROKES:
+        raise FieldError("strokes", f"expected one of {', '.join(LIVE_STROKES)}", "request")
     return LiveViewJob(preset, _builtin(mesh if mesh is not None else LIVE_MESH),
-                       float(azimuth), size)
+                       float(azimuth), size, strokes)
 
 
 def live_material() -> Preset:

@@ -92,8 +92,10 @@ def mesh_request(body: dict, max_pixels: int) -> MeshViewJob:
 
 
 def live_request(body: dict, max_pixels: int, default_preset: str) -> LiveViewJob:
-    """The Live view's request: ``mesh``, ``preset``, ``overrides``, ``azimuth``, ``size``."""
+    """The Live view's request: ``mesh``, ``preset``, ``overrides``, ``azimuth``, ``size``,
+    ``strokes``."""
     body = _body(body)
     preset = resolve_preset(body.get("preset"), body.get("overrides"), default=default_preset)
     return live_view_job(preset, mesh=body.get("mesh"), azimuth=body.get("azimuth"),
-                         size=body.get("size"), max_pixels=max_pixels)
+                         size=body.get("size"), strokes=body.get("strokes"),
+                         max_pixels=max_pixels)

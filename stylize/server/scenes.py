@@ -238,24 +238,74 @@ def mesh_job(worker, job: MeshViewJob, budgets: dict[str, int] | None = None,
     return run
 
 
+SKY_UV = 64.0
+"""uv offset of the Live view's background, which has no surface: screen-fixed coordinates
+far from the mesh's (whose uv spans a few frame heights at most)."""
+
+
+def camera_motion(distance: np.ndarray, world_from_camera: np.ndarray,
+                  previous_world_from_camera: np.ndarray, yfov: float) -> np.ndarray:
+    """(H, W, 2) exact motion vectors of a still scene seen by a moving perspective camera:
+    where each pixel's point (``distance`` along the view axis, 0 where no surface: there the
+    vector is 0) was in the frame before, minus where it is, in pixels along the image's
+    columns and rows (row 0 at the top, as the frame is uploaded). pyrender's camera: it
+    looks along its -z, y up, ``yfov`` the vertical field of view."""
+    height, width = distance.shape
+    tan = np.tan(0.5 * yfov)
+    aspect = width / height
+    columns = np.arange(width) + 0.5
+    rows = np.arange(height) + 0.5
+    x_ndc = np.broadcast_to(columns / width * 2.0 - 1.0, distance.shape)
+    y_ndc = np.broadcast_to((1.0 - rows / height * 2.0)[:, None], distance.shape)
+    points = np.stack([x_ndc * tan * aspect * distance, y_ndc * tan * distance, -distance,
+                       np.ones_like(distance)], axis=-1)
+    before = points @ (np.linalg.inv(previous_world_from_camera) @ world_from_camera).T
+    depth = -before[..., 2]
+    seen = (distance > 0) & (depth > 1e-9)
+    depth = np.where(seen, depth, 1.0)
+    x = (before[..., 0] / (depth * tan * aspect) + 1.0) * 0.5 * width
+    y = (1.0 - before[..., 1] / (depth * tan)) * 0.5 * height
+    motion = np.stack([x - columns[None, :], y - rows[:, None]], axis=-1)
+    return np.where(seen[..., None], motion, 0.0).astype(np.float32)
+
+
+def uv_length(mesh) -> float:
+    """World length per unit of the mesh's uv: sqrt(surface area / uv area) over its
+    triangles (1 where its uv covers no area)."""
+    corners = np.asarray(mesh.positions, np.float64)[np.asarray(mesh.indices).reshape(-1, 3)]
+    uvs = np.asarray(mesh.uvs, np.float64)[np.asarray(mesh.indices).reshape(-1, 3)]
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                         corners[:, 2] - corners[:, 0]), axis=1).sum()
+    du, dv = uvs[:, 1] - uvs[:, 0], uvs[:, 2] - uvs[:, 0]
+    uv_area = 0.5 * np.abs(du[:, 0] * dv[:, 1] - du[:, 1] * dv[:, 0]).sum()
+    return float(np.sqrt(area / uv_area)) if uv_area > 1e-12 else 1.0
+
+
 class _LiveEntry:
-    """One post-processor and the texture a scene frame is uploaded into."""
+    """One post-processor, the textures a scene frame is uploaded into (colour, linear
+    depth, motion vectors, uv) and the camera of the frame before."""
 
     def __init__(self, renderer, live, preset: Preset, size: tuple[int, int]):
         self.post = live.FramePostProcessor(renderer, preset, size)
         try:
             self._gpu = renderer.resources()
             self.frame: moderngl.Texture = self._gpu.texture(size)
+            self.depth: moderngl.Texture = self._gpu.texture(size, 1)
+            self.motion: moderngl.Texture = self._gpu.texture(size, 2)
+            self.uv: moderngl.Texture = self._gpu.texture(size, 2)
         except BaseException:
             self.post.release()
             raise
+        self.previous: tuple[str, np.ndarray] | None = None  # (mesh, world_from_camera)
 
     def nbytes(self) -> int:
         # The processor's float32 RGBA targets: two canvases at the frame's size and nine
-        # analysis textures at its control size (stylize.live.FramePostProcessor._build).
+        # analysis textures at its control size (stylize.live.FramePostProcessor._build),
+        # and, once motion vectors come, two coordinate maps (RGBA) and two distance maps.
         width, height = self.post.size
         control_w, control_h = self.post.control_size
-        return 16 * (2 * width * height + 9 * control_w * control_h) + self._gpu.nbytes()
+        return (16 * (4 * width * height + 9 * control_w * control_h) + 8 * width * height
+                + self._gpu.nbytes())
 
     def release(self) -> None:
         self.post.release()
@@ -285,8 +335,7 @@ class LiveFrames:
             entry = _LiveEntry(renderer, live, preset, size)
             return entry, entry.nbytes()
 
-        entry = self._entries.get_or_make(key, make)
-        return entry.post, entry.frame
+        return self._entries.get_or_make(key, make)
 
 
 def live_job(worker, job: LiveViewJob, budgets: dict[str, int] | None = None,
@@ -308,13 +357,52 @@ def live_job(worker, job: LiveViewJob, budgets: dict[str, int] | None = None,
                                                        shading=settings.shading,
                                                        progress=checkpoint)
         colour = shaded.image("lit", background=LIVE_BACKGROUND)
-        post, frame = frames.prepare(renderer, job.preset, job.size)
+        entry = frames.prepare(renderer, job.preset, job.size)
         rgba = np.dstack([colour, np.ones(colour.shape[:2], np.float32)])
-        frame.write(np.ascontiguousarray(rgba, np.float32).tobytes())
-        post.process(frame)
+        entry.frame.write(np.ascontiguousarray(rgba, np.float32).tobytes())
+        process_live(entry, scene, shaded, job)
+        post = entry.post
         width, height = job.size
         out = np.frombuffer(post.output_texture.read(), np.float32).reshape(height, width, -1)
         return Rendered(np.ascontiguousarray(out[..., :3]), (time.perf_counter() - started)
                         * 1000.0)
 
     return run
+
+
+def process_live(entry: _LiveEntry, scene, shaded, job: LiveViewJob) -> None:
+    """Post-process the uploaded frame as an engine would: with the depth (linear, 0 to 1 of
+    the camera's far plane) and, as ``job.strokes`` asks, the exact motion vectors of the
+    orbit since the frame before (the scene is still, only the camera moves) or the mesh's
+    uv, scaled so that one unit is a frame height at the orbit's distance (strokes of the
+    size they have on the screen)."""
+    node = next(n for n in scene.scene.camera_nodes if n.name == "camera")
+    pose = np.array(scene.scene.get_pose(node), np.float64)  # a copy: the node's moves on
+    camera = node.camera
+    distance = np.asarray(shaded.depth, np.float32)
+    covered = distance > 0
+    entry.depth.write(np.ascontiguousarray(
+        np.where(covered, distance / camera.zfar, 1.0), np.float32).tobytes())
+    extra = {}
+    if job.strokes == "motion":
+        previous = entry.previous
+        if previous is None or previous[0] != job.mesh:
+            entry.post.restart_motion()  # another mesh: no motion joins the two frames
+            before = pose
+        else:
+            before = previous[1]
+        entry.motion.write(camera_motion(distance, pose, before, camera.yfov).tobytes())
+        extra["motion_texture"] = entry.motion
+    elif job.strokes == "uv":
+        lo, hi = scene.mesh.bounds()
+        centre = 0.5 * (np.asarray(lo) + np.asarray(hi))
+        frame_height = 2.0 * np.linalg.norm(pose[:3, 3] - centre) * np.tan(0.5 * camera.yfov)
+        height, width = distance.shape
+        grid = np.stack(np.meshgrid((np.arange(width) + 0.5) / height,
+                                    (np.arange(height) + 0.5) / height), axis=-1)
+        uv = np.where(covered[..., None], shaded.uv * (uv_length(scene.mesh) / frame_height),
+                      grid + SKY_UV)
+        entry.uv.write(np.ascontiguousarray(uv, np.float32).tobytes())
+        extra["uv_texture"] = entry.uv
+    entry.previous = (job.mesh, pose) if job.strokes == "motion" else None
+    entry.post.process(entry.frame, depth_texture=entry.depth, **extra)

@@ -20,8 +20,10 @@ Client -> server (text, JSON):
   that ``POST /api/mesh`` answered for an uploaded GLB (lit by its own lights when it has
   some); ``"file"`` sees through that file's camera.
 * ``{"type": "live", "id": N, "mesh": .., "preset": PHOTO PRESET, "azimuth": DEGREES,
-  "size": [W, H]}``: the mesh orbited to ``azimuth``, shaded plain grey, post-processed
-  through :class:`stylize.live.FramePostProcessor` (the framebuffer API).
+  "size": [W, H], "strokes": "motion"|"uv"|"screen"}``: the mesh orbited to ``azimuth``,
+  shaded plain grey, post-processed through :class:`stylize.live.FramePostProcessor` (the
+  framebuffer API), its strokes carried along the orbit's exact motion vectors, drawn in the
+  mesh's uv, or fixed to the screen (without ``strokes``).
 * ``{"type": "ping", "id": N}`` -> ``{"type": "pong", "id": N}``.
 
 Server -> client:
@@ -29,7 +31,7 @@ Server -> client:
 * binary: ``uint32`` big-endian header length L, L bytes of UTF-8 JSON header
   ``{"type": "frame", "kind": "texture"|"mesh"|"live", "id", "width", "height",
   "render_ms", "encode_ms", ...}`` (texture: "filter", "view", "uv"; mesh: "mesh",
-  "filters", "shade", "camera"; live: "mesh", "azimuth", "preset"), then the JPEG (sRGB).
+  "filters", "shade", "camera"; live: "mesh", "azimuth", "preset", "strokes"), then the JPEG (sRGB).
 * text: ``{"type": "error", "id": N, "error": "..."}`` for a request that failed (``id``
   null when the message itself could not be read: not JSON, too large, nested too deeply,
   an id that is not a number or short text); ``"retry_after": S`` too when the server is
@@ -101,8 +103,8 @@ def frame_job(server, message: dict):
             "camera": camera, "uv_scale": request.uv_scale}, _pixels(request.size)
     request = live_request(message, limit, server.default_live_preset())
     return live_job(server.worker, request, budgets, checkpoint), {
-        "mesh": request.mesh, "azimuth": request.azimuth, "preset": request.preset.name
-    }, _pixels(request.size)
+        "mesh": request.mesh, "azimuth": request.azimuth, "preset": request.preset.name,
+        "strokes": request.strokes}, _pixels(request.size)
 
 
 def _pixels(size) -> int:

@@ -1,0 +1,166 @@
+"""The app's Live view and its strokes toggle: the server's live job carries the strokes along
+the orbit's exact motion vectors, draws them in the mesh's uv or fixes them to the screen as
+the request asks; the stream echoes and checks the choice; the page's control is named,
+reachable from the keyboard and changes what the stream renders."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from stylize.core.mesh import LIVE_STROKES, LiveViewJob
+from stylize.core.photo import photo_preset
+from stylize.presets import parse_assignment
+from stylize.video.synthetic import warping_error
+
+from .test_browser import browser, open_page, wait_attr  # noqa: F401  (fixtures)
+from .test_server import mesh_available, next_frame, server, worker, ws_url  # noqa: F401
+
+pytestmark = pytest.mark.skipif(not mesh_available(),
+                                reason="stylize.mesh / stylize.live not installed")
+
+SIZE = (96, 72)
+AZIMUTHS = (0.0, 5.0, 10.0, 15.0)
+"""Five degrees a frame: the torus's points move by one or two pixels."""
+SAME_SURFACE = 0.06
+"""Relative distance within which the frame before shows the same point: a 5° turn of the
+orbit moves a point of the torus (radius r, seen from 2.8 r) by at most 0.09 r, 5 % of the
+nearest points' distance (1.8 r)."""
+FREQUENCY = 24
+"""Stipple cells per frame height: dots of several pixels, so that the warping error
+measures how they move rather than the resampling of dots smaller than a pixel (the preset's
+300 cells are a quarter of a pixel here)."""
+
+
+class Resources:
+    """The render worker's ``resource`` for a job run on the test's own renderer."""
+
+    def __init__(self):
+        self.made = {}
+
+    def resource(self, name, make):
+        if name not in self.made:
+            self.made[name] = make()
+        return self.made[name]
+
+    def release(self):
+        for value in reversed(self.made.values()):
+            value.release()
+
+
+def orbit(renderer, strokes: str, monkeypatch, seen: list | None = None) -> list[np.ndarray]:
+    """The live job's frames along AZIMUTHS; ``seen`` collects each frame's (distance, motion
+    vectors) as the job computed them (motion mode only)."""
+    from stylize.server import scenes
+
+    if seen is not None:
+        exact = scenes.camera_motion
+
+        def recorded(distance, *args):
+            motion = exact(distance, *args)
+            seen.append((np.array(distance), motion))
+            return motion
+
+        monkeypatch.setattr(scenes, "camera_motion", recorded)
+    resources = Resources()
+    preset = photo_preset("stipple", [parse_assignment(f"frequency={FREQUENCY}")])
+    try:
+        return [scenes.live_job(resources, LiveViewJob(preset, "torus", a, SIZE, strokes))(
+            renderer).pixels for a in AZIMUTHS]
+    finally:
+        resources.release()
+        monkeypatch.undo()
+
+
+def masks_of(seen) -> list[np.ndarray]:
+    """Torus pixels whose point the frame before shows too: covered there, at the target of
+    the motion vector (nearest pixel), at the same distance."""
+    masks = [np.zeros(SIZE[::-1], bool)]
+    for (before, _), (now, motion) in zip(seen, seen[1:], strict=False):
+        height, width = now.shape
+        rows, columns = np.mgrid[0:height, 0:width]
+        x = np.round(columns + motion[..., 0]).astype(int)
+        y = np.round(rows + motion[..., 1]).astype(int)
+        inside = (x >= 0) & (x < width) & (y >= 0) & (y < height)
+        there = before[np.clip(y, 0, height - 1), np.clip(x, 0, width - 1)]
+        masks.append(inside & (now > 0) & (np.abs(there - now) <= SAME_SURFACE * now))
+    return masks
+
+
+def test_camera_motion_is_the_orbit_reprojected():
+    """A point in front of a camera that turns about it: its motion vector lands where the
+    previous camera projects it (checked against a projection written out here), and no
+    surface (distance 0) has none."""
+    from stylize.server.scenes import camera_motion
+
+    yfov, width, height = np.radians(40.0), 8, 6
+    turn = np.radians(3.0)
+    before = np.eye(4)
+    now = np.eye(4)
+    now[:3, :3] = [[np.cos(turn), 0, np.sin(turn)], [0, 1, 0], [-np.sin(turn), 0, np.cos(turn)]]
+    distance = np.full((height, width), 5.0, np.float32)
+    distance[0, 0] = 0.0
+    motion = camera_motion(distance, now, before, yfov)
+    row, column = 3, 5
+    tan, aspect = np.tan(yfov / 2), width / height
+    ndc = np.array([(column + 0.5) / width * 2 - 1, 1 - (row + 0.5) / height * 2])
+    point = now @ np.array([ndc[0] * tan * aspect * 5.0, ndc[1] * tan * 5.0, -5.0, 1.0])
+    x = (point[0] / (-point[2] * tan * aspect) + 1) / 2 * width
+    y = (1 - point[1] / (-point[2] * tan)) / 2 * height
+    assert motion[row, column] == pytest.approx([x - column - 0.5, y - row - 0.5], abs=1e-4)
+    assert abs(motion[row, column, 0]) > 0.1  # a 3° turn moves it by a fraction of a pixel
+    assert motion[0, 0].tolist() == [0.0, 0.0]
+
+
+def test_the_live_job_honours_the_strokes_toggle(renderer, monkeypatch):
+    """Along the orbit, the warping error over the torus (its exact flow: the motion
+    vectors the job computed) is at most 0.35x the screen-fixed strokes' with motion vectors
+    (the README's goal) and under the screen-fixed strokes' in the mesh's uv."""
+    seen = []
+    frames = {"motion": orbit(renderer, "motion", monkeypatch, seen)}
+    for strokes in ("uv", "screen"):
+        frames[strokes] = orbit(renderer, strokes, monkeypatch)
+    flows = [np.zeros((*SIZE[::-1], 2), np.float32)] + [m for _, m in seen[1:]]
+    masks = masks_of(seen)
+    assert all(m.mean() > 0.05 for m in masks[1:])  # the torus fills a good part of the frame
+    errors = {s: warping_error(frames[s], flows, masks) for s in LIVE_STROKES}
+    assert errors["motion"] <= 0.35 * errors["screen"], errors
+    assert errors["uv"] < errors["screen"], errors
+
+
+def test_the_stream_echoes_and_checks_the_strokes(server):  # noqa: F811
+    with connect(ws_url(server)) as ws:
+        for request_id, strokes in enumerate(LIVE_STROKES, 1):
+            ws.send(json.dumps({"type": "live", "id": request_id, "mesh": "torus",
+                                "strokes": strokes, "azimuth": 10.0, "size": [64, 48]}))
+            header, image = next_frame(ws)
+            assert header["strokes"] == strokes and image.shape == (48, 64, 3)
+        ws.send(json.dumps({"type": "live", "id": 9, "size": [64, 48]}))
+        header, _ = next_frame(ws)
+        assert header["strokes"] == "screen"  # as before the choice existed
+        ws.send(json.dumps({"type": "live", "id": 10, "strokes": "wobbly", "size": [64, 48]}))
+        reply = json.loads(ws.recv(timeout=10))
+        assert reply["type"] == "error" and "strokes" in reply["error"], reply
+
+
+def test_the_live_tab_toggle_is_named_reachable_and_streamed(browser, server):  # noqa: F811
+    page = open_page(browser, server, "#live", {"width": 760, "height": 480})
+    wait_attr(page, "body", "data-tab", lambda v: v == "live")
+    page.locator("#live-scale").select_option("0.25")  # small frames: a software renderer
+    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "motion", timeout=60)
+    toggle = page.get_by_role("combobox", name="strokes follow", exact=True)
+    assert toggle.count() == 1 and toggle.is_visible()
+    # From the keyboard: Tab reaches it from the control before it, an arrow picks the next
+    # option, and the frames that come are drawn so.
+    page.locator("#live-shape").focus()
+    page.keyboard.press("Tab")
+    assert page.evaluate("document.activeElement.id") == "live-strokes"
+    page.keyboard.press("ArrowDown")
+    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "uv", timeout=60)
+    toggle.select_option("screen")
+    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "screen", timeout=60)
+    assert page.problems == []
+    page.context.close()

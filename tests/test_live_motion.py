@@ -1,0 +1,244 @@
+"""Live frames whose strokes stick to what moves: a textured quad drawn by a small program of
+the test's own (as an engine would), with its exact motion vectors from the same pass, through
+stylize.live.FramePostProcessor; the renewal of the advected layers on stretch, decided on the
+GPU."""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+import pytest
+
+from stylize.images import read_image
+from stylize.live import FramePostProcessor
+from stylize.video.coherent import FADE_FRAMES, RENEW_STRETCH
+from stylize.video.synthetic import warping_error
+
+from .test_video import ROOT
+
+SIZE = (128, 96)
+QUAD = (64, 48)
+START = (16.0, 20.0)
+VELOCITY = (3.0, 1.0)
+"""Whole pixels a frame: the quad's texture is then sampled at the same points in every frame,
+and the warping error's bilinear resampling of the frame before is exact, so E measures the
+strokes alone (stylize.video.synthetic.MOTIONS)."""
+BACKGROUND = (0.7, 0.7, 0.7)
+
+QUAD_VERTEX = """
+#version 430
+uniform vec2 u_frame_size;
+uniform vec2 u_origin;      // the quad's lower corner this frame, pixels
+uniform vec2 u_quad_size;   // pixels
+in vec2 in_corner;          // 0..1
+out vec2 v_uv;
+void main()
+{
+    v_uv = in_corner;
+    gl_Position = vec4((u_origin + in_corner * u_quad_size) / u_frame_size * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+QUAD_FRAGMENT = """
+#version 430
+uniform sampler2D t_picture;
+uniform vec2 u_velocity;    // pixels a frame
+in vec2 v_uv;
+layout(location = 0) out vec4 out_color;
+layout(location = 1) out vec4 out_motion;
+void main()
+{
+    out_color = vec4(texture(t_picture, v_uv).rgb, 1.0);
+    out_motion = vec4(-u_velocity, 0.0, 0.0);  // previous position minus current
+}
+"""
+
+
+class QuadProgram:
+    """The caller's side: a quad textured with ``picture`` (or flat grey) moving at
+    ``velocity``, drawn into colour and motion-vector textures (RGBA32F, RG32F)."""
+
+    def __init__(self, ctx: moderngl.Context, picture: np.ndarray | None):
+        self.ctx = ctx
+        self.program = ctx.program(vertex_shader=QUAD_VERTEX, fragment_shader=QUAD_FRAGMENT)
+        corners = np.array([0, 0, 1, 0, 0, 1, 1, 1], np.float32)
+        self.vbo = ctx.buffer(corners.tobytes())
+        self.vao = ctx.vertex_array(self.program, [(self.vbo, "2f", "in_corner")])
+        if picture is None:
+            picture = np.full((4, 4, 3), 0.35, np.float32)
+        height, width = picture.shape[:2]
+        self.picture = ctx.texture((width, height), 3, np.ascontiguousarray(
+            picture, np.float32).tobytes(), dtype="f4")
+        self.color = ctx.texture(SIZE, 4, dtype="f4")
+        self.motion = ctx.texture(SIZE, 2, dtype="f4")
+        self.fbo = ctx.framebuffer(color_attachments=[self.color, self.motion])
+        self.color_fbo = ctx.framebuffer(color_attachments=[self.color])
+        self.motion_fbo = ctx.framebuffer(color_attachments=[self.motion])
+
+    def draw(self, t: int, velocity=VELOCITY) -> None:
+        # A clear fills every attachment alike: colour and motion are cleared one by one.
+        self.color_fbo.clear(*BACKGROUND, 1.0)
+        self.motion_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        self.fbo.use()
+        self.picture.use(0)
+        origin = (START[0] + t * velocity[0], START[1] + t * velocity[1])
+        for name, value in (("u_frame_size", tuple(map(float, SIZE))), ("u_origin", origin),
+                            ("u_quad_size", tuple(map(float, QUAD))), ("t_picture", 0),
+                            ("u_velocity", tuple(map(float, velocity)))):
+            self.program[name].value = value
+        self.vao.render(moderngl.TRIANGLE_STRIP)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.vbo, self.program, self.picture, self.fbo, self.color_fbo,
+                    self.motion_fbo, self.color, self.motion):
+            obj.release()
+
+
+def flows_and_masks(frames: int, velocity=VELOCITY):
+    """The clip's exact backward flow (stylize.video.synthetic's convention: where each pixel
+    was in the frame before, minus where it is) and the pixels seen in both frames: the quad
+    inside both quads, the background outside both."""
+    width, height = SIZE
+    xs, ys = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+
+    def inside(t):
+        x0, y0 = START[0] + t * velocity[0], START[1] + t * velocity[1]
+        return (xs > x0) & (xs < x0 + QUAD[0]) & (ys > y0) & (ys < y0 + QUAD[1])
+
+    flows, masks = [np.zeros((height, width, 2), np.float32)], [np.zeros((height, width), bool)]
+    for t in range(1, frames):
+        now, before = inside(t), inside(t - 1)
+        flow = np.zeros((height, width, 2), np.float32)
+        flow[now] = (-velocity[0], -velocity[1])
+        shifted = np.zeros_like(before)
+        dx, dy = int(velocity[0]), int(velocity[1])
+        shifted[dy:, dx:] = before[: height - dy, : width - dx]
+        flows.append(flow)
+        masks.append((now & shifted) | (~now & ~before))
+    return flows, masks
+
+
+def read(texture: moderngl.Texture) -> np.ndarray:
+    width, height = texture.size
+    return np.frombuffer(texture.read(), np.float32).reshape(height, width, -1)[..., :3].copy()
+
+
+def run(renderer, preset, frames: int, picture, follow: bool, velocity=VELOCITY,
+        states: list | None = None) -> list[np.ndarray]:
+    """The stylized frames of the quad program, with its motion vectors when ``follow``;
+    ``states`` collects the renewal state after each frame (read back for the test only)."""
+    quad = QuadProgram(renderer.ctx, picture)
+    out = []
+    try:
+        with FramePostProcessor(renderer, preset, SIZE) as post:
+            for t in range(frames):
+                quad.draw(t, velocity)
+                post.process(quad.color, motion_texture=quad.motion if follow else None)
+                out.append(read(post.output_texture))
+                if states is not None:
+                    states.append(np.frombuffer(post._states[post._advected % 2].read(),
+                                                np.float32).copy())
+    finally:
+        quad.release()
+    return out
+
+
+@pytest.fixture(scope="module")
+def preset():
+    from stylize.core.photo import photo_preset
+    from stylize.presets import parse_assignment
+
+    return photo_preset("stipple", [parse_assignment("frequency=40")])
+
+
+@pytest.fixture(scope="module")
+def picture():
+    return read_image(ROOT / "samples" / "photos" / "astronaut.png").rgb()[::4, ::4]
+
+
+def test_strokes_move_with_a_textured_quad(renderer, preset, picture):
+    """With the quad's motion vectors the strokes move with it: the warping error is at most
+    0.35x that of the screen-fixed strokes (the README's goal for live frames), which slide
+    over the moving picture."""
+    frames = 6
+    flows, masks = flows_and_masks(frames)
+    moving = warping_error(run(renderer, preset, frames, picture, True), flows, masks)
+    fixed = warping_error(run(renderer, preset, frames, picture, False), flows, masks)
+    assert moving <= 0.35 * fixed, (moving, fixed)
+
+
+def test_without_motion_vectors_strokes_stay_on_the_screen(renderer, preset):
+    """A flat grey quad moving: screen-fixed strokes stay where they are, so inside the quad
+    in both frames, away from its edges (the control maps' blur reaches a few control
+    texels), consecutive frames agree to rounding; with motion vectors the same pixels change
+    (the strokes moved by 3 pixels, about a stroke's radius at 40 cells a frame height)."""
+    frames = 3
+    fixed = run(renderer, preset, frames, None, False)
+    moving = run(renderer, preset, frames, None, True)
+    width, height = SIZE
+    margin = 12
+    x0, y0 = int(START[0] + VELOCITY[0] * (frames - 1)) + margin, int(START[1]) + margin
+    x1, y1 = int(START[0]) + QUAD[0] - margin, int(START[1] + VELOCITY[1]) + QUAD[1] - margin
+    assert x1 - x0 > 16 and y1 - y0 > 8
+
+    def change(out, t):
+        return np.abs(out[t] - out[t - 1])[y0:y1, x0:x1]
+
+    for t in range(1, frames):
+        assert change(fixed, t).max() <= 1e-5
+        assert change(moving, t).mean() >= 0.02, change(moving, t).mean()
+
+
+def test_a_still_scene_gives_still_frames(renderer, preset, picture):
+    """Motion vectors of a still scene (all zero) over 60 frames, more than two seconds: the
+    layers never stretch, so never renew, and every frame is the one before to within 2/255
+    (the README's bound for still frames, sRGB-encoded)."""
+    from stylize.images import srgb_encode
+
+    states = []
+    out = run(renderer, preset, 60, picture, True, velocity=(0.0, 0.0), states=states)
+    worst = max(float(np.abs(srgb_encode(b) - srgb_encode(a)).max())
+                for a, b in zip(out, out[1:], strict=False))
+    assert worst <= 2.0 / 255.0, worst
+    assert all(state[1] == -1.0 for state in states)
+
+
+ZOOM = 1.03
+"""Zoom per frame of the stretching test: the map shrinks by 1.03 a frame, so it passes the
+renewal stretch, 1.5x, after log 1.5 / log 1.03 = 13.7 frames."""
+
+
+def test_a_zoom_renews_the_layer_it_stretched(renderer, preset, picture):
+    """Motion vectors of a zoom about the frame's centre: the layer shown is renewed on the
+    first frame after its stretch passes log 1.5 over more than a tenth of the frame (it is
+    uniform here, so over all of it at once), fades in over FADE_FRAMES frames, then takes over."""
+    width, height = SIZE
+    centre = np.array([width / 2.0, height / 2.0])
+    xs, ys = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    pixels = np.stack([xs, ys], axis=2)
+    motion = ((pixels - centre) / ZOOM + centre - pixels).astype(np.float32)
+    ctx = renderer.ctx
+    texture = ctx.texture(SIZE, 2, np.ascontiguousarray(motion).tobytes(), dtype="f4")
+    color = ctx.texture(SIZE, 4, np.ascontiguousarray(np.dstack([
+        picture[:height, :width], np.ones((height, width))]), np.float32).tobytes(), dtype="f4")
+    states = []
+    try:
+        with FramePostProcessor(renderer, preset, SIZE) as post:
+            for _ in range(30):
+                post.process(color, motion_texture=texture)
+                states.append(np.frombuffer(post._states[post._advected % 2].read(),
+                                            np.float32).copy())
+    finally:
+        texture.release()
+        color.release()
+    first = next(t for t, state in enumerate(states) if state[1] == 0.0)
+    # Frame t carries the map t times (frame 0 lays it); its stretch is read at frame t + 1.
+    expected = math.floor(RENEW_STRETCH / math.log(ZOOM)) + 2
+    assert abs(first - expected) <= 1, (first, expected)
+    for step in range(FADE_FRAMES):
+        assert states[first + step][1] == step
+        assert states[first + step][0] == 0.0
+    after = states[first + FADE_FRAMES]
+    # Layer 1 shown alone, one generation on from layer 0's (a new noise offset).
+    assert after[0] == 1.0 and after[1] == -1.0 and after[3] == after[2] + 1.0
