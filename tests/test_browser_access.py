@@ -26,6 +26,15 @@ from .test_browser import (
 )
 from .test_server import channel_std, mesh_available, photo_available
 
+
+def video_available() -> bool:
+    """The Video tab shows when PyAV imports (the server's video feature)."""
+    try:
+        import av  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
 # The same module-scoped server and browser fixtures.
 server = test_browser.server
 browser = test_browser.browser
@@ -42,7 +51,8 @@ SMALL = {"width": 800, "height": 600}
 
 def preview_selector(page) -> str:
     return {"photo": "#photo-canvas", "texture": "#tex-canvas", "mesh": "#mesh-canvas",
-            "live": "#live-canvas"}[page.locator("body").get_attribute("data-tab")]
+            "live": "#live-canvas", "video": "#video-stage",
+            }[page.locator("body").get_attribute("data-tab")]
 
 
 def close(page) -> None:
@@ -67,10 +77,12 @@ def picture(image: np.ndarray) -> np.ndarray:
 
 # -- narrow layouts -------------------------------------------------------------------------
 @pytest.mark.parametrize("viewport", [PHONE, SMALL], ids=["390x844", "800x600"])
-@pytest.mark.parametrize("tab", ["photo", "texture", "mesh"])
+@pytest.mark.parametrize("tab", ["photo", "texture", "mesh", "live", "video"])
 def test_narrow_windows_keep_the_preview_wide_and_never_scroll_sideways(
         browser, server, artifacts, viewport, tab):
-    if tab == "photo" and not photo_available() or tab == "mesh" and not mesh_available():
+    needs = {"photo": photo_available(), "mesh": mesh_available(), "live": mesh_available(),
+             "video": photo_available() and video_available()}
+    if not needs.get(tab, True):
         pytest.skip(f"no {tab} tab on this server")
     page = open_page(browser, server, "#" + tab, viewport)
     wait_attr(page, "body", "data-tab", lambda v: v == tab)
