@@ -66,19 +66,25 @@ def _gradient(y: np.ndarray, amplitude, mean, cov) -> np.ndarray:
     return -g[..., None] * (e @ inverse)
 
 
-def _quadrature_moments(amplitude, mean, cov, footprint, x):
-    """(E_P[∇g∇gᵀ], E_P[∇g]) by the trapezoid rule in the footprint's whitened coordinates."""
+def _whitened_grid(footprint, sharpest_cov):
+    """(L, z grid, trapezoid weights times φ(z)) over z ∈ [-8, 8]², L Lᵀ = Σ_P, the step a
+    quarter of the smallest standard deviation of φ(z) times a Gaussian of covariance
+    ``sharpest_cov`` at x + L z (at most 0.02)."""
     lower = np.linalg.cholesky(footprint)
-    # g² in z has precision Lᵀ (Σ/2)⁻¹ L; times φ's identity, the product's smallest std:
-    precision = np.eye(2) + lower.T @ np.linalg.inv(0.5 * cov) @ lower
-    s_min = 1.0 / math.sqrt(np.linalg.eigvalsh(precision).max())
-    step = min(s_min / 4.0, 0.02)
+    precision = np.eye(2) + lower.T @ np.linalg.inv(sharpest_cov) @ lower
+    step = min(1.0 / math.sqrt(np.linalg.eigvalsh(precision).max()) / 4.0, 0.02)
     n = int(math.ceil(16.0 / step)) + 1
     assert n <= 2401, "case too sharp for the test grid"
     z = np.linspace(-8.0, 8.0, n)
     h = z[1] - z[0]
     zz = np.stack(np.meshgrid(z, z, indexing="ij"), -1)
-    weight = np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * h * h
+    return lower, zz, np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * h * h
+
+
+def _quadrature_moments(amplitude, mean, cov, footprint, x):
+    """(E_P[∇g∇gᵀ], E_P[∇g]) by the trapezoid rule in the footprint's whitened coordinates."""
+    # g² in z has precision Lᵀ (Σ/2)⁻¹ L; times φ's identity, the product's smallest std.
+    lower, zz, weight = _whitened_grid(footprint, 0.5 * cov)
     gradient = _gradient(x + zz @ lower.T, amplitude, mean, cov)
     second = np.einsum("ij,ija,ijb->ab", weight, gradient, gradient)
     first = np.einsum("ij,ija->a", weight, gradient)
@@ -317,15 +323,7 @@ def test_pair_constants_are_the_product_of_two_gaussians():
 def _quadrature_fourth(amplitude, mean, cov, footprint, x):
     """``E_P|∇g|⁴`` and ``E_P|∇g - E_P∇g|⁴`` by the trapezoid rule of
     :func:`_quadrature_moments`, the step set by g⁴ (covariance Σ/4), the sharpest factor."""
-    lower = np.linalg.cholesky(footprint)
-    precision = np.eye(2) + lower.T @ np.linalg.inv(0.25 * cov) @ lower
-    step = min(1.0 / math.sqrt(np.linalg.eigvalsh(precision).max()) / 4.0, 0.02)
-    n = int(math.ceil(16.0 / step)) + 1
-    assert n <= 2401, "case too sharp for the test grid"
-    z = np.linspace(-8.0, 8.0, n)
-    h = z[1] - z[0]
-    zz = np.stack(np.meshgrid(z, z, indexing="ij"), -1)
-    weight = np.exp(-0.5 * np.sum(zz * zz, -1)) / (2 * math.pi) * h * h
+    lower, zz, weight = _whitened_grid(footprint, 0.25 * cov)
     gradient = _gradient(x + zz @ lower.T, amplitude, mean, cov)
     mean_gradient = np.einsum("ij,ija->a", weight, gradient)
     raw = np.sum(weight * np.sum(gradient * gradient, -1) ** 2)

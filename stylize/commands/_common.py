@@ -17,6 +17,34 @@ if TYPE_CHECKING:
     from ..model import Preset
 
 
+def whole_number(minimum: int):
+    """An argparse ``type`` for whole numbers of at least ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected {minimum} or more, not {value}")
+        return value
+
+    return parse
+
+
+def check_cluster_options(args: argparse.Namespace, flags: tuple[str, ...]) -> None:
+    """The cluster options (``flags``, as argparse names them) need ``--ray``, and ``--ray``
+    needs Ray: one line and status 2 before any work otherwise."""
+    if getattr(args, "ray", None) is None:
+        for flag in flags:
+            if getattr(args, flag, None) not in (None, False):
+                raise StylizeError(f"--{flag.replace('_', '-')} needs --ray")
+        return
+    from ..cluster import import_ray
+
+    import_ray()
+
+
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE",

@@ -20,11 +20,13 @@ from ..progress import Progress
 from ._common import (
     add_overwrite_argument,
     add_set_argument,
+    check_cluster_options,
     check_output,
     check_writes,
     cli_message,
     native_stderr_dropped,
     preset_read,
+    whole_number,
 )
 
 if TYPE_CHECKING:
@@ -73,7 +75,7 @@ def register(subparsers) -> None:
                          help="spread the batch over a Ray cluster's workers: auto (the "
                               "default) joins RAY_ADDRESS's cluster or starts one on this "
                               "machine; an address joins that cluster")
-    cluster.add_argument("--workers", type=_positive, metavar="N",
+    cluster.add_argument("--workers", type=whole_number(1), metavar="N",
                          help="workers, each with its own renderer (default one per GPU, "
                               "else one per two CPU cores)")
     cluster.add_argument("--gather", action="store_true",
@@ -83,29 +85,6 @@ def register(subparsers) -> None:
                          help="skip the files OUTPUT's manifest (.stylize-manifest.jsonl) "
                               "records done with the same parameters")
     p.set_defaults(run=run)
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected 1 or more, not {value}")
-    return value
-
-
-def _check_cluster_options(args) -> None:
-    """The cluster options need --ray, and --ray needs Ray: one line and status 2 before
-    any work otherwise."""
-    if getattr(args, "ray", None) is None:
-        for flag in ("workers", "gather", "resume"):
-            if getattr(args, flag, None):
-                raise StylizeError(f"--{flag} needs --ray")
-        return
-    from ..cluster import import_ray
-
-    import_ray()
 
 
 def _bits(source: Path, requested: int | None) -> int:
@@ -171,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     from ..presets import parse_assignment
     from ..renderer import Renderer
 
-    _check_cluster_options(args)
+    check_cluster_options(args, ("workers", "gather", "resume"))
     if args.preset is None:
         args.preset = default_photo_preset()
     preset = photo_preset(args.preset, [parse_assignment(t) for t in args.overrides],

@@ -18,9 +18,11 @@ from ..progress import Progress
 from ._common import (
     add_overwrite_argument,
     add_set_argument,
+    check_cluster_options,
     check_writes,
     native_stderr_dropped,
     preset_read,
+    whole_number,
 )
 
 
@@ -54,7 +56,7 @@ def register(subparsers) -> None:
                         "instead of the input video's")
     p.add_argument("--start", type=_non_negative, default=0.0, metavar="S",
                    help="start S seconds into the clip")
-    p.add_argument("--frames", type=_positive_int, metavar="N",
+    p.add_argument("--frames", type=whole_number(1), metavar="N",
                    help="stylize at most N frames")
     p.add_argument("--format", dest="extension", metavar="EXT",
                    help="frame format in an OUTPUT folder (exr, png, tif, jpg; default the "
@@ -72,42 +74,19 @@ def register(subparsers) -> None:
                          help="cut the clip into chunks stylized by a Ray cluster's workers: "
                               "auto (the default) joins RAY_ADDRESS's cluster or starts one "
                               "on this machine; an address joins that cluster")
-    cluster.add_argument("--workers", type=_positive_int, metavar="N",
+    cluster.add_argument("--workers", type=whole_number(1), metavar="N",
                          help="workers, each with its own renderer (default one per GPU, "
                               "else one per two CPU cores); one chunk each")
     cluster.add_argument("--gather", action="store_true",
                          help="workers send frames back and this process writes them "
                               "(default: workers write beside OUTPUT, which they must share)")
-    cluster.add_argument("--warmup", type=_non_negative_int, metavar="N",
+    cluster.add_argument("--warmup", type=whole_number(0), metavar="N",
                          help="frames stylized and discarded before each chunk, so that "
                               "the smoothed control maps match the unchunked run's "
                               f"(default {WARMUP})")
-    cluster.add_argument("--chunk-frames", type=_positive_int, metavar="N",
+    cluster.add_argument("--chunk-frames", type=whole_number(1), metavar="N",
                          help="chunks of N frames instead of one per worker")
     p.set_defaults(run=run)
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected 0 or more, not {value}")
-    return value
-
-
-def _check_cluster_options(args) -> None:
-    """The cluster options need --ray, and --ray needs Ray: one line and status 2 before
-    any work otherwise."""
-    if getattr(args, "ray", None) is None:
-        for flag in ("workers", "gather", "warmup", "chunk_frames"):
-            if getattr(args, flag, None) not in (None, False):
-                raise StylizeError(f"--{flag.replace('_', '-')} needs --ray")
-        return
-    from ..cluster import import_ray
-
-    import_ray()
 
 
 def _number(text: str) -> float:
@@ -134,16 +113,6 @@ def _non_negative(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected 1 or more, not {value}")
-    return value
-
-
 def run(args: argparse.Namespace) -> int:
     from ..core.fields import requested
     from ..core.photo import default_photo_preset, output_size, photo_preset
@@ -152,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     from ..presets import parse_assignment
     from ..video.io import FrameSource
 
-    _check_cluster_options(args)
+    check_cluster_options(args, ("workers", "gather", "warmup", "chunk_frames"))
     if args.preset is None:
         args.preset = default_photo_preset()
     preset = photo_preset(args.preset, [parse_assignment(t) for t in args.overrides],
