@@ -126,9 +126,9 @@ def load_scene_for(job: MeshJob, quiet: bool):
         print(f"stylize: {job.mesh} has no UVs: using box-projected UVs (seams where the "
               f"dominant axis changes)", file=sys.stderr)
     if "composite" in job.preset.extra and not quiet:
-        print(f"stylize: {job.preset.name} is a composite texture: meshes are shaded with its "
-              f"mask's spot noise only (stylize texture renders the whole composite)",
-              file=sys.stderr)
+        print(f"stylize: {job.preset.name} is a composite texture: meshes shade a "
+              f"{job.bake_size}² bake of it, mip-mapped (the mipmap filter), and the "
+              f"reference point-samples its mask alone", file=sys.stderr)
     return scene
 
 

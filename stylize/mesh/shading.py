@@ -114,6 +114,12 @@ def pixel_filter_offsets(
     return offsets
 
 
+def is_composite(preset: Preset) -> bool:
+    """Whether ``preset`` is a composite texture (a ``composite`` section): meshes shade its
+    bake, whatever the filter asked for, since only its mask has a footprint closed form."""
+    return "composite" in preset.extra
+
+
 class MeshRenderer:
     """Draws :class:`MeshScene`s with a borrowed :class:`Renderer`; releases what it makes.
 
@@ -246,7 +252,12 @@ class MeshRenderer:
         key = (id(preset), window, bump, self.bake_size)
         if key not in self._bakes:
             size = (self.bake_size, self.bake_size)
-            flat = self.renderer.render_texture(preset, size=size, uv=window)
+            if is_composite(preset):
+                from ..composite_render import render_composite
+
+                flat = render_composite(self.renderer, preset, size, window)
+            else:
+                flat = self.renderer.render_texture(preset, size=size, uv=window)
             normals = flat.normals(bump)
             textures = []
             for rgb in (flat.albedo, normals):
@@ -289,6 +300,10 @@ class MeshRenderer:
         if filter not in MESH_FILTERS:
             raise StylizeError(f"filter: {filter!r} is not one of {', '.join(MESH_FILTERS)}")
         mode = "reference" if spp is not None or offsets is not None else filter
+        if mode == "analytic" and is_composite(preset):
+            # A composite's layers (by-example noise, other presets) have no closed form at a
+            # mesh's footprints: it is baked by its own joint filter and mip-mapped.
+            mode = "mipmap"
         if offsets is None:
             offsets = (pixel_filter_offsets(spp) if spp is not None
                        else np.array([pixel_offset or (0.0, 0.0)], float))
