@@ -300,9 +300,10 @@ class MeshRenderer:
         if filter not in MESH_FILTERS:
             raise StylizeError(f"filter: {filter!r} is not one of {', '.join(MESH_FILTERS)}")
         mode = "reference" if spp is not None or offsets is not None else filter
-        if mode == "analytic" and is_composite(preset):
-            # A composite's layers (by-example noise, other presets) have no closed form at a
-            # mesh's footprints: it is baked by its own joint filter and mip-mapped.
+        if mode in ("analytic", "none") and is_composite(preset):
+            # A composite's layers (by-example noise, other presets) have neither a closed form
+            # at a mesh's footprints nor a point-sampled shader: it is baked by its own joint
+            # filter and mip-mapped.
             mode = "mipmap"
         if offsets is None:
             offsets = (pixel_filter_offsets(spp) if spp is not None
