@@ -30,6 +30,7 @@ export class VideoTab {
     this.link = document.getElementById("video-download");
     this.clip = null; // what the server said of the clip on show
     this.preview = null; // {bitmap, frames, width, height, rows, first}
+    this.lastPreviewMs = 0; // the last preview's server time, the next one's estimate
     this.job = null; // the render under way or last finished
     this.inFlight = false;
     this.dirty = false;
@@ -89,9 +90,21 @@ export class VideoTab {
     this.inFlight = true;
     this.dirty = false;
     const done = busy(this.busy);
-    this.busy.textContent = "rendering…";
+    // Seconds so far, and the last preview's time as the estimate: frames and size are fixed,
+    // so it is the same work but for the preset (a first preview has no estimate yet).
+    const started = performance.now();
+    const expected = this.lastPreviewMs;
+    const elapsed = () => {
+      const seconds = Math.round((performance.now() - started) / 1000);
+      this.busy.textContent = expected
+        ? `rendering ${FRAMES} frames both ways… ${seconds} s of about ${Math.max(1, Math.round(expected / 1000))} s`
+        : `rendering ${FRAMES} frames both ways… ${seconds} s`;
+    };
+    elapsed();
+    const ticker = setInterval(elapsed, 500);
     try {
       const response = await postJSON("/api/video/preview", body, { "X-Stylize-Preview": clientId });
+      this.lastPreviewMs = +response.headers.get("X-Render-Ms") || this.lastPreviewMs;
       const bitmap = await createImageBitmap(await response.blob());
       if (clip !== this.clip) { bitmap.close(); return; } // another clip was opened meanwhile
       const [width, height] = response.headers.get("X-Frame-Size").split("x").map(Number);
@@ -111,6 +124,7 @@ export class VideoTab {
       if (err instanceof HttpError && err.status === 409) return; // superseded: dirty re-sends
       showError(`video preview: ${err.message}`);
     } finally {
+      clearInterval(ticker);
       this.inFlight = false;
       done();
       this.busy.hidden = true;
