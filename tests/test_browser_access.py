@@ -90,8 +90,9 @@ def test_narrow_windows_keep_the_preview_wide_and_never_scroll_sideways(
         "[document.documentElement.scrollWidth, window.innerWidth]")
     assert scroll_width <= inner_width, "nothing is wider than the window"
     preview = page.locator(preview_selector(page)).bounding_box()
-    # The preview comes first and takes nearly the whole width; the editor follows below.
-    assert preview["width"] >= 0.8 * viewport["width"]
+    # The preview comes first and takes nearly the whole width (on a phone at least 90 %);
+    # the editor follows below.
+    assert preview["width"] >= (0.9 if viewport is PHONE else 0.8) * viewport["width"]
     assert preview["height"] >= 0.3 * viewport["height"]
     panel = page.locator("#panel").bounding_box()
     if viewport is PHONE:
