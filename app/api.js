@@ -89,6 +89,24 @@ export async function postForm(url, form, headers = {}) {
   return response;
 }
 
+// A file picked with `input` or dropped on `stage` goes to `open` (a promise; its failure is
+// shown as an error). The input is cleared so that picking the same file again is a change.
+export function openFilesFrom(input, stage, open) {
+  const take = (file) => { if (file) open(file).catch((err) => showError(err.message)); };
+  input.addEventListener("change", (e) => {
+    const file = e.target.files[0];
+    e.target.value = "";
+    take(file);
+  });
+  stage.addEventListener("dragover", (e) => { e.preventDefault(); stage.classList.add("dragging"); });
+  stage.addEventListener("dragleave", () => stage.classList.remove("dragging"));
+  stage.addEventListener("drop", (e) => {
+    e.preventDefault();
+    stage.classList.remove("dragging");
+    take(e.dataTransfer.files[0]);
+  });
+}
+
 export function download(blob, filename) {
   const url = URL.createObjectURL(blob);
   const a = document.createElement("a");

@@ -4,7 +4,7 @@
 // X-Stylize-Preview, so the server also keeps only this tab's newest. Downloads send the
 // original file and get the full-size result.
 
-import { busy, clientId, download, HttpError, postForm, setStatus, showError } from "./api.js";
+import { busy, clientId, download, HttpError, postForm, setStatus, showError, openFilesFrom } from "./api.js";
 import { arrowSteps } from "./sliders.js";
 
 // Preview size: the first preview of a photo is FIRST_SIDE pixels long, later ones as long as
@@ -264,19 +264,7 @@ export class PhotoTab {
     this.canvas.addEventListener("pointerdown", (e) => { dragging = true; this.canvas.setPointerCapture(e.pointerId); setSplit(e); });
     this.canvas.addEventListener("pointermove", (e) => { if (dragging) setSplit(e); });
     this.canvas.addEventListener("pointerup", () => { dragging = false; });
-    document.getElementById("photo-file").addEventListener("change", (e) => {
-      const file = e.target.files[0];
-      e.target.value = "";
-      if (file) this.open(file).catch((err) => showError(err.message));
-    });
-    this.stage.addEventListener("dragover", (e) => { e.preventDefault(); this.stage.classList.add("dragging"); });
-    this.stage.addEventListener("dragleave", () => this.stage.classList.remove("dragging"));
-    this.stage.addEventListener("drop", (e) => {
-      e.preventDefault();
-      this.stage.classList.remove("dragging");
-      const file = e.dataTransfer.files[0];
-      if (file) this.open(file).catch((err) => showError(err.message));
-    });
+    openFilesFrom(document.getElementById("photo-file"), this.stage, (file) => this.open(file));
     document.getElementById("photo-png").addEventListener("click", () => this.save("png"));
     document.getElementById("photo-exr").addEventListener("click", () => this.save("exr"));
     document.getElementById("control-file").addEventListener("change", (e) => {

@@ -5,7 +5,7 @@
 // its digest); previews and renders name it. A file the server refuses leaves the clip and
 // the preview on show as they were.
 
-import { busy, clientId, HttpError, msText, postForm, postJSON, getJSON, setStatus, showError } from "./api.js";
+import { busy, clientId, HttpError, msText, postForm, postJSON, getJSON, setStatus, showError, openFilesFrom } from "./api.js";
 
 // Preview: FRAMES consecutive frames (motion shows between neighbours) at a long side of
 // PREVIEW_SIDE, and the job's progress asked for every POLL_MS (the server cancels a job
@@ -295,19 +295,7 @@ export class VideoTab {
       }, PLAY_MS);
     });
     document.getElementById("video-start").addEventListener("change", () => this.refresh());
-    document.getElementById("video-file").addEventListener("change", (e) => {
-      const file = e.target.files[0];
-      e.target.value = "";
-      if (file) this.open(file).catch((err) => showError(err.message));
-    });
-    this.stage.addEventListener("dragover", (e) => { e.preventDefault(); this.stage.classList.add("dragging"); });
-    this.stage.addEventListener("dragleave", () => this.stage.classList.remove("dragging"));
-    this.stage.addEventListener("drop", (e) => {
-      e.preventDefault();
-      this.stage.classList.remove("dragging");
-      const file = e.dataTransfer.files[0];
-      if (file) this.open(file).catch((err) => showError(err.message));
-    });
+    openFilesFrom(document.getElementById("video-file"), this.stage, (file) => this.open(file));
     this.renderButton.addEventListener("click", () => this.render());
     this.cancelButton.addEventListener("click", () => this.cancel());
   }

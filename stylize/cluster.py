@@ -147,24 +147,21 @@ class Manifest:
 
 
 # -- the worker ------------------------------------------------------------------------------
-class PhotoWorker:
-    """A Ray actor's body (wrapped by ``ray.remote`` at run time, so that importing this
-    module needs no Ray): one renderer for its life, files stylized a batch at a time."""
+class RendererWorker:
+    """What every Ray actor body shares (wrapped by ``ray.remote`` at run time, so that
+    importing this module needs no Ray): one renderer for its life, on the GPU Ray assigned
+    it or on llvmpipe, a scratch folder for gathered outputs, and :meth:`describe`."""
 
     def __init__(self, index: int, preset: Preset, options: argparse.Namespace,
                  delay: float = 0.0):
         import ray
 
         from . import gl
-        from .commands.photo import _control
         from .renderer import Renderer
 
         started = time.perf_counter()
         self.index = index
-        # The control image is read here from its path, as the inputs are: constructor
-        # arguments stay small, so Ray can restart the actor from them at any time.
-        self.preset, self.options, self.control = preset, options, _control(options)
-        self.delay = delay
+        self.preset, self.options, self.delay = preset, options, delay
         self.gpus = [str(g) for g in ray.get_gpu_ids()]
         if not self.gpus and getattr(options, "threads", None):
             # llvmpipe starts a rendering thread per core; workers sharing a machine would
@@ -182,6 +179,24 @@ class PhotoWorker:
                 "gpus": self.gpus, "device": self.device,
                 "renderer": self.renderer.info["renderer"],
                 "start_seconds": self.start_seconds}
+
+    def __del__(self):
+        shutil.rmtree(getattr(self, "_scratch", ""), ignore_errors=True)
+
+
+class PhotoWorker(RendererWorker):
+    """Photos, a batch of files at a time."""
+
+    def __init__(self, index: int, preset: Preset, options: argparse.Namespace,
+                 delay: float = 0.0):
+        from .commands.photo import _control
+
+        started = time.perf_counter()
+        # The control image is read here from its path, as the inputs are: constructor
+        # arguments stay small, so Ray can restart the actor from them at any time.
+        self.control = _control(options)
+        super().__init__(index, preset, options, delay)
+        self.start_seconds = time.perf_counter() - started
 
     def run(self, items: list[tuple[int, str, str]], gather: bool) -> list[dict]:
         """Stylize each (number, input, output); a bad input is reported, not raised.
@@ -212,9 +227,6 @@ class PhotoWorker:
             result["seconds"] = round(time.perf_counter() - started, 4)
             results.append(result)
         return results
-
-    def __del__(self):
-        shutil.rmtree(getattr(self, "_scratch", ""), ignore_errors=True)
 
 
 # -- the driver ------------------------------------------------------------------------------

@@ -36,7 +36,6 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 import time
 from collections import Counter, deque
 from pathlib import Path
@@ -48,6 +47,7 @@ from .cluster import (
     MAX_ATTEMPTS,
     TEST_DELAY_VARIABLE,
     Manifest,
+    RendererWorker,
     _connect,
     _start_pool,
     _worker_lost,
@@ -159,36 +159,8 @@ def _chunk_key(output: VideoOutput, first: int, end: int | None) -> str:
 
 
 # -- the worker ------------------------------------------------------------------------------
-class VideoWorker:
-    """A Ray actor's body (wrapped by ``ray.remote`` at run time): one renderer for its life,
-    a chunk of a clip at a time."""
-
-    def __init__(self, index: int, preset: Preset, options: argparse.Namespace,
-                 delay: float = 0.0):
-        import ray
-
-        from . import gl
-        from .renderer import Renderer
-
-        started = time.perf_counter()
-        self.index = index
-        self.preset, self.options, self.delay = preset, options, delay
-        self.gpus = [str(g) for g in ray.get_gpu_ids()]
-        if not self.gpus and getattr(options, "threads", None):
-            os.environ.setdefault("LP_NUM_THREADS", str(options.threads))  # as for photos
-        device = gl.egl_device_for_gpu(self.gpus[0]) if self.gpus else None
-        self.renderer = Renderer(device=device)
-        self.device = device
-        self._scratch = tempfile.mkdtemp(prefix="stylize-gather-")
-        self.start_seconds = time.perf_counter() - started
-
-    def describe(self) -> dict:
-        import socket
-
-        return {"index": self.index, "pid": os.getpid(), "host": socket.gethostname(),
-                "gpus": self.gpus, "device": self.device,
-                "renderer": self.renderer.info["renderer"],
-                "start_seconds": self.start_seconds}
+class VideoWorker(RendererWorker):
+    """A chunk of a clip at a time."""
 
     def run(self, chunk: dict, gather: bool, tally=None) -> dict:
         """Stylize frames [first, end) of the clip (``end`` None: to its end) after tracking
@@ -256,9 +228,6 @@ class VideoWorker:
         result["frames"] = written
         result["seconds"] = round(time.perf_counter() - started, 4)
         return result
-
-    def __del__(self):
-        shutil.rmtree(getattr(self, "_scratch", ""), ignore_errors=True)
 
 
 class _Tally:

@@ -234,21 +234,13 @@ def render_composite_reference(renderer, preset: Preset, size: tuple[int, int],
     """The brute-force composite: point sampled at ``factor``x (plus ``margin`` pixels each
     side), then filtered by the Gaussian pixel filter of σ = ½ pixel, as
     ``Renderer.render_texture_reference`` does for a plain noise."""
-    from .reference import downsample, gaussian_downsample_matrix
+    from .reference import supersampled
 
-    width, height = size
-    u0, v0, u1, v1 = uv
-    du, dv = (u1 - u0) / width, (v1 - v0) / height
-    wide = (u0 - margin * du, v0 - margin * dv, u1 + margin * du, v1 + margin * dv)
-    large = render_composite(renderer, preset,
-                             ((width + 2 * margin) * factor, (height + 2 * margin) * factor),
-                             wide, filter="none")
-    wx = gaussian_downsample_matrix(width, factor, margin)
-    wy = gaussian_downsample_matrix(height, factor, margin)
+    large, filtered = supersampled(
+        lambda large_size, wide: render_composite(renderer, preset, large_size, wide,
+                                                  filter="none"),
+        size, uv, factor, margin)
     return CompositeResult(
-        albedo=downsample(large.albedo, wy, wx).astype(np.float32),
-        height=downsample(large.height, wy, wx).astype(np.float32),
-        dhdu=downsample(large.dhdu, wy, wx).astype(np.float32),
-        dhdv=downsample(large.dhdv, wy, wx).astype(np.float32),
-        weight=downsample(large.weight, wy, wx).astype(np.float32),
-        mask_variance=np.zeros((height, width), np.float32))
+        albedo=filtered(large.albedo), height=filtered(large.height),
+        dhdu=filtered(large.dhdu), dhdv=filtered(large.dhdv), weight=filtered(large.weight),
+        mask_variance=np.zeros((size[1], size[0]), np.float32))

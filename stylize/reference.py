@@ -319,6 +319,22 @@ def downsample(image: np.ndarray, wy: np.ndarray, wx: np.ndarray) -> np.ndarray:
     return np.stack([wy @ image[..., c] @ wx.T for c in range(image.shape[2])], axis=-1)
 
 
+def supersampled(render, size: tuple[int, int], uv: tuple[float, float, float, float],
+                 factor: int, margin: int):
+    """A brute-force pixel filter around ``render(large_size, wide_uv)``, a point-sampled
+    render of the window ``uv`` widened by ``margin`` pixels each side at ``factor``x:
+    (that render, ``filtered``) where ``filtered(image)`` is one of its (H, W[, C]) arrays
+    through :func:`gaussian_downsample_matrix`, as float32 at ``size``."""
+    width, height = size
+    u0, v0, u1, v1 = uv
+    du, dv = (u1 - u0) / width, (v1 - v0) / height
+    wide = (u0 - margin * du, v0 - margin * dv, u1 + margin * du, v1 + margin * dv)
+    large = render(((width + 2 * margin) * factor, (height + 2 * margin) * factor), wide)
+    wx = gaussian_downsample_matrix(width, factor, margin)
+    wy = gaussian_downsample_matrix(height, factor, margin)
+    return large, lambda image: downsample(image, wy, wx).astype(np.float32)
+
+
 def impulses(preset: Preset, first: tuple[int, int], last: tuple[int, int]
              ) -> tuple[np.ndarray, np.ndarray]:
     """Every candidate impulse of the cells ``first`` … ``last`` (inclusive, noise space) with

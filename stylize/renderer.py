@@ -456,21 +456,11 @@ class Renderer:
         Exact only where the large render is itself well sampled; the tests choose such
         windows. Costs ``factor``² point-sampled renders' worth of pixels.
         """
-        from .reference import downsample, gaussian_downsample_matrix
+        from .reference import supersampled
 
-        width, height = size
-        u0, v0, u1, v1 = uv
-        du, dv = (u1 - u0) / width, (v1 - v0) / height
-        wide = (u0 - margin * du, v0 - margin * dv, u1 + margin * du, v1 + margin * dv)
-        large = self.render_texture(
-            preset, size=((width + 2 * margin) * factor, (height + 2 * margin) * factor),
-            uv=wide, filter="none",
-        )
-        wx = gaussian_downsample_matrix(width, factor, margin)
-        wy = gaussian_downsample_matrix(height, factor, margin)
-        return TextureResult(
-            albedo=downsample(large.albedo, wy, wx).astype(np.float32),
-            height=downsample(large.height, wy, wx).astype(np.float32),
-            dhdu=downsample(large.dhdu, wy, wx).astype(np.float32),
-            dhdv=downsample(large.dhdv, wy, wx).astype(np.float32),
-        )
+        large, filtered = supersampled(
+            lambda large_size, wide: self.render_texture(preset, size=large_size, uv=wide,
+                                                         filter="none"),
+            size, uv, factor, margin)
+        return TextureResult(albedo=filtered(large.albedo), height=filtered(large.height),
+                             dhdu=filtered(large.dhdu), dhdv=filtered(large.dhdv))

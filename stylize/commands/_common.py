@@ -32,6 +32,27 @@ def whole_number(minimum: int):
     return parse
 
 
+def add_cluster_arguments(parser: argparse.ArgumentParser, note: str, spread: str,
+                          workers_more: str, what: str) -> argparse._ArgumentGroup:
+    """``--ray``, ``--workers`` and ``--gather`` in an "on a Ray cluster" group, which is
+    returned for a command's own cluster options: ``note`` ends the group's description,
+    ``spread`` says what the workers share out, ``workers_more`` ends ``--workers``' help and
+    ``what`` names what ``--gather`` brings back."""
+    cluster = parser.add_argument_group(
+        "on a Ray cluster", "needs the cluster extra: pip install 'stylize[cluster]'" + note)
+    cluster.add_argument("--ray", nargs="?", const="auto", metavar="ADDRESS",
+                         help=f"{spread}: auto (the default) joins RAY_ADDRESS's cluster or "
+                              "starts one on this machine; an address joins that cluster")
+    cluster.add_argument("--workers", type=whole_number(1), metavar="N",
+                         help="workers, each with its own renderer (default one per GPU, "
+                              f"else one per two CPU cores){workers_more}")
+    cluster.add_argument("--gather", action="store_true",
+                         help=f"workers send {what} back and this process writes them "
+                              "(default: the workers write them where OUTPUT says, which "
+                              "they must share)")
+    return cluster
+
+
 def check_cluster_options(args: argparse.Namespace, flags: tuple[str, ...]) -> None:
     """The cluster options (``flags``, as argparse names them) need ``--ray``, and ``--ray``
     needs Ray: one line and status 2 before any work otherwise."""

@@ -18,6 +18,7 @@ from ..errors import StylizeError
 from ..files import FileUse
 from ..progress import Progress
 from ._common import (
+    add_cluster_arguments,
     add_overwrite_argument,
     add_set_argument,
     check_cluster_options,
@@ -26,7 +27,6 @@ from ._common import (
     cli_message,
     native_stderr_dropped,
     preset_read,
-    whole_number,
 )
 
 if TYPE_CHECKING:
@@ -69,18 +69,8 @@ def register(subparsers) -> None:
                         "else 8)")
     add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    cluster = p.add_argument_group(
-        "on a Ray cluster", "needs the cluster extra: pip install 'stylize[cluster]'")
-    cluster.add_argument("--ray", nargs="?", const="auto", metavar="ADDRESS",
-                         help="spread the batch over a Ray cluster's workers: auto (the "
-                              "default) joins RAY_ADDRESS's cluster or starts one on this "
-                              "machine; an address joins that cluster")
-    cluster.add_argument("--workers", type=whole_number(1), metavar="N",
-                         help="workers, each with its own renderer (default one per GPU, "
-                              "else one per two CPU cores)")
-    cluster.add_argument("--gather", action="store_true",
-                         help="workers send results back and this process writes them "
-                              "(default: workers write into OUTPUT, which they must share)")
+    cluster = add_cluster_arguments(p, "", "spread the batch over a Ray cluster's workers", "",
+                                    "results")
     cluster.add_argument("--resume", action="store_true",
                          help="skip the files OUTPUT's manifest (.stylize-manifest.jsonl) "
                               "records done with the same parameters")

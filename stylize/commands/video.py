@@ -16,6 +16,7 @@ from ..errors import StylizeError
 from ..files import FileUse
 from ..progress import Progress
 from ._common import (
+    add_cluster_arguments,
     add_overwrite_argument,
     add_set_argument,
     check_cluster_options,
@@ -67,19 +68,10 @@ def register(subparsers) -> None:
                    help="frame outputs: keep the frames already written and do the rest")
     add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    cluster = p.add_argument_group(
-        "on a Ray cluster", "needs the cluster extra: pip install 'stylize[cluster]'; "
-                            "--resume then applies to video outputs too, by chunk")
-    cluster.add_argument("--ray", nargs="?", const="auto", metavar="ADDRESS",
-                         help="cut the clip into chunks stylized by a Ray cluster's workers: "
-                              "auto (the default) joins RAY_ADDRESS's cluster or starts one "
-                              "on this machine; an address joins that cluster")
-    cluster.add_argument("--workers", type=whole_number(1), metavar="N",
-                         help="workers, each with its own renderer (default one per GPU, "
-                              "else one per two CPU cores); one chunk each")
-    cluster.add_argument("--gather", action="store_true",
-                         help="workers send frames back and this process writes them "
-                              "(default: workers write beside OUTPUT, which they must share)")
+    cluster = add_cluster_arguments(
+        p, "; --resume then applies to video outputs too, by chunk",
+        "cut the clip into chunks stylized by a Ray cluster's workers", "; one chunk each",
+        "frames")
     cluster.add_argument("--warmup", type=whole_number(0), metavar="N",
                          help="frames stylized and discarded before each chunk, so that "
                               "the smoothed control maps match the unchunked run's "

@@ -57,10 +57,12 @@ async def read_json(request: Request, timeout: float | None = None) -> object:
     return parse_json(body, "the body")
 
 
-async def read_form(request: Request, limit: int, timeout: float | None = None):
-    """Multipart form data, the whole body bounded by ``limit`` before it is parsed."""
+async def read_form(request: Request, limit: int, timeout: float | None = None,
+                    field: str = "image"):
+    """Multipart form data, the whole body bounded by ``limit`` before it is parsed;
+    ``field`` names the file field the route wants, for the error."""
     if not request.headers.get("content-type", "").startswith("multipart/form-data"):
-        raise StylizeError("expected multipart/form-data with a field 'image'")
+        raise StylizeError(f"expected multipart/form-data with a file field {field!r}")
     body = await read_body(request, limit, "upload", timeout)
     delivered = False
 
@@ -72,6 +74,14 @@ async def read_form(request: Request, limit: int, timeout: float | None = None):
         return {"type": "http.request", "body": body, "more_body": False}
 
     return await Request(request.scope, replay).form(max_files=2, max_fields=8)
+
+
+def file_field(form, name: str):
+    """The form's uploaded file ``name``; an error when it is missing or text."""
+    upload = form.get(name)
+    if upload is None or isinstance(upload, str):
+        raise StylizeError(f"the form has no file field {name!r}")
+    return upload
 
 
 def text_field(form, name: str) -> str | None:

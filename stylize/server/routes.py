@@ -43,7 +43,7 @@ from .params import (
     resolve_preset,
     texture_request,
 )
-from .request_bodies import read_form, read_json, text_field
+from .request_bodies import file_field, read_form, read_json, text_field
 from .scenes import SceneUnavailable, mesh_modules, read_upload
 from .video import VideoRoutes
 from .worker import RenderWorker
@@ -278,9 +278,7 @@ class StylizeServer:
     async def stylize(self, request: Request) -> Response:
         stylize_photo = self.photo()
         form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout)
-        upload = form.get("image")
-        if upload is None or isinstance(upload, str):
-            raise StylizeError("the form has no file field 'image'")
+        upload = file_field(form, "image")
         params = parse_params_text(text_field(form, "params"))
         fmt = text_field(form, "format") or "png"
         if fmt not in ("png", "exr"):
@@ -326,12 +324,9 @@ class StylizeServer:
         """A GLB file for the mesh tab (multipart field ``mesh``): checked, kept by its
         content digest, answered with its name for stream requests and what it holds."""
         self.require_meshes()
-        if not request.headers.get("content-type", "").startswith("multipart/form-data"):
-            raise StylizeError("expected multipart/form-data with a file field 'mesh'")
-        form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout)
-        upload = form.get("mesh")
-        if upload is None or isinstance(upload, str):
-            raise StylizeError("the form has no file field 'mesh'")
+        form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout,
+                               field="mesh")
+        upload = file_field(form, "mesh")
         data = await upload.read()
         if not data:
             raise StylizeError("mesh: the file is empty")

@@ -40,7 +40,7 @@ from .caches import ByteLRU
 from .imaging import UploadTooLarge, display_name, encode_image
 from .jobs import PhotoUnavailable
 from .params import resolve_preset
-from .request_bodies import read_form, read_json
+from .request_bodies import file_field, read_form, read_json
 from .worker import Busy, WorkerStopped
 
 PREVIEW_FRAMES = 4
@@ -280,12 +280,9 @@ class VideoRoutes:
     # -- upload ----------------------------------------------------------------------------
     async def upload(self, request: Request) -> JSONResponse:
         self.require()
-        if not request.headers.get("content-type", "").startswith("multipart/form-data"):
-            raise StylizeError("expected multipart/form-data with a file field 'video'")
-        form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout)
-        upload = form.get("video")
-        if upload is None or isinstance(upload, str):
-            raise StylizeError("the form has no file field 'video'")
+        form = await read_form(request, self.config.max_upload_bytes, self.config.body_timeout,
+                               field="video")
+        upload = file_field(form, "video")
         data = await upload.read()
         known = self.clips.get(hashlib.sha256(data).hexdigest())
         if known is None or not known.path.exists():
