@@ -435,14 +435,7 @@ def run_photo_cluster(args: argparse.Namespace, jobs: list[PhotoFile], batch: bo
                     record(n, None, "failed", 0.0, error)
     finally:
         manifest.close()
-        if pool is not None:
-            for handle in pool.actors:  # no worker writes any more after this
-                try:
-                    ray.kill(handle, no_restart=True)
-                except Exception:  # noqa: BLE001 - gone already
-                    pass
-        if started_cluster:
-            ray.shutdown()
+        stop_pool(ray, pool, started_cluster)
         remove_stray_temporaries(jobs)
     if not args.quiet:
         elapsed = time.perf_counter() - started
@@ -462,6 +455,19 @@ def run_photo_cluster(args: argparse.Namespace, jobs: list[PhotoFile], batch: bo
               + (f"; {sum(pool.deaths.values())} worker restarts"
                  if pool.deaths else ""), file=sys.stderr)
     return 1 if failed else 0
+
+
+def stop_pool(ray, pool: _Pool | None, started_cluster: bool) -> None:
+    """End a run's actors, so that no worker writes after it (each one killed for good, one
+    already gone let be), and the cluster too when this run started it."""
+    if pool is not None:
+        for handle in pool.actors:
+            try:
+                ray.kill(handle, no_restart=True)
+            except Exception:  # noqa: BLE001 - gone already
+                pass
+    if started_cluster:
+        ray.shutdown()
 
 
 def _worker_lost(ray, pool: _Pool, worker: int, exc: BaseException, bar,

@@ -52,6 +52,7 @@ from .cluster import (
     _start_pool,
     _worker_lost,
     import_ray,
+    stop_pool,
     worker_count,
 )
 from .errors import StylizeError
@@ -451,14 +452,7 @@ def run_video_cluster(args: argparse.Namespace, source: FrameSource, output: Vid
             shutil.rmtree(chunks_folder, ignore_errors=True)
     finally:
         manifest.close()
-        if pool is not None:
-            for handle in pool.actors:  # no worker writes any more after this
-                try:
-                    ray.kill(handle, no_restart=True)
-                except Exception:  # noqa: BLE001 - gone already
-                    pass
-        if started_cluster:
-            ray.shutdown()
+        stop_pool(ray, pool, started_cluster)
         if frames_folder.is_dir():
             _remove_strays(frames_folder, strays)
         if chunks_folder is not None and chunks_folder.is_dir() and not any(

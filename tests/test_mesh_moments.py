@@ -126,19 +126,25 @@ def test_a_wide_footprint_hides_the_spots_whole_slope_energy():
                                rtol=2e-3)
 
 
-@pytest.mark.parametrize("cov, amplitude", [(CASES[0][0], 1.3), (CASES[2][0], -1.1)])
-def test_slope_energy_matches_quadrature(cov, amplitude):
-    # ±8 standard deviations of g along its widest axis (g² is narrower), step a quarter of
-    # g²'s (covariance Σ/2) narrowest standard deviation.
+def _plane_gradient(amplitude, cov, power_scale):
+    """(∇g on a grid, the grid's cell area) over ±8 standard deviations of g along its widest
+    axis, the step a quarter of the narrowest standard deviation of the power of g being
+    integrated (covariance ``power_scale`` Σ: ½ for g², ¼ for g⁴)."""
     eigenvalues = np.linalg.eigvalsh(cov)
-    step = math.sqrt(0.5 * eigenvalues.min()) / 4.0
+    step = math.sqrt(power_scale * eigenvalues.min()) / 4.0
     half = 8.0 * math.sqrt(eigenvalues.max())
     n = int(math.ceil(2 * half / step)) + 1
     t = np.linspace(-half, half, n)
     h = t[1] - t[0]
     grid = np.stack(np.meshgrid(t, t, indexing="ij"), -1)
-    gradient = _gradient(grid, amplitude, np.zeros(2), cov)
-    energy = np.einsum("ija,ijb->ab", gradient, gradient) * h * h
+    return _gradient(grid, amplitude, np.zeros(2), cov), h * h
+
+
+@pytest.mark.parametrize("cov, amplitude", [(CASES[0][0], 1.3), (CASES[2][0], -1.1)])
+def test_slope_energy_matches_quadrature(cov, amplitude):
+    # g² has covariance Σ/2.
+    gradient, area = _plane_gradient(amplitude, cov, 0.5)
+    energy = np.einsum("ija,ijb->ab", gradient, gradient) * area
     np.testing.assert_allclose(slope_energy(amplitude, cov), energy, rtol=1e-9,
                                atol=1e-9 * np.abs(energy).max())
 
@@ -353,16 +359,9 @@ def test_fourth_moment_of_a_point_footprint_is_the_slope_to_the_fourth():
 
 @pytest.mark.parametrize("cov, amplitude", [(CASES[0][0], 1.3), (CASES[2][0], -1.1)])
 def test_quartic_slope_energy_matches_quadrature(cov, amplitude):
-    # As test_slope_energy_matches_quadrature, the step a quarter of g⁴'s narrowest std.
-    eigenvalues = np.linalg.eigvalsh(cov)
-    step = math.sqrt(0.25 * eigenvalues.min()) / 4.0
-    half = 8.0 * math.sqrt(eigenvalues.max())
-    n = int(math.ceil(2 * half / step)) + 1
-    t = np.linspace(-half, half, n)
-    h = t[1] - t[0]
-    grid = np.stack(np.meshgrid(t, t, indexing="ij"), -1)
-    gradient = _gradient(grid, amplitude, np.zeros(2), cov)
-    energy = np.sum(np.sum(gradient * gradient, -1) ** 2) * h * h
+    # g⁴ has covariance Σ/4.
+    gradient, area = _plane_gradient(amplitude, cov, 0.25)
+    energy = np.sum(np.sum(gradient * gradient, -1) ** 2) * area
     np.testing.assert_allclose(quartic_slope_energy(amplitude, cov), energy, rtol=1e-9)
 
 
