@@ -9,6 +9,8 @@ tests/test_video.py (stipple at frequency 60).
 
 from __future__ import annotations
 
+import asyncio
+import threading
 import time
 from fractions import Fraction
 from pathlib import Path
@@ -215,9 +217,20 @@ def test_preview_errors(client, uploaded):
 
 
 # -- render jobs -----------------------------------------------------------------------------
-def test_render_reports_progress_and_downloads_an_mp4(client, uploaded, tmp_path):
+def test_render_reports_progress_and_downloads_an_mp4(client, uploaded, worker, tmp_path,
+                                                      monkeypatch):
     from stylize.video.io import read_video_params
 
+    # Each frame's render waits for the test to let it through, so every count of finished
+    # frames is observable however fast the machine renders a 96x64 frame.
+    gate = threading.Semaphore(0)
+    run = worker.run
+
+    async def gated_run(*args, **kwargs):
+        await asyncio.to_thread(gate.acquire)
+        return await run(*args, **kwargs)
+
+    monkeypatch.setattr(worker, "run", gated_run)
     response = client.post("/api/video/render", json={"video": uploaded["video"], **PRESET})
     assert response.status_code == 202, response.text
     job = response.json()
@@ -226,14 +239,15 @@ def test_render_reports_progress_and_downloads_an_mp4(client, uploaded, tmp_path
     deadline = time.monotonic() + 120
     while True:
         state = client.get(f"/api/video/jobs/{job['job']}").json()
-        seen.append(state["done"])
+        if not seen or state["done"] != seen[-1]:
+            seen.append(state["done"])
+            gate.release()
         if state["state"] not in ("queued", "running"):
             break
         assert time.monotonic() < deadline
-        time.sleep(0.05)
+        time.sleep(0.02)
     assert state["state"] == "done", state
-    assert seen == sorted(seen) and seen[-1] == FRAMES
-    assert len(set(seen)) > 2, "progress was reported between the first and the last frame"
+    assert seen == list(range(FRAMES + 1)), "progress was reported after every frame"
     result = client.get(state["result"])
     assert result.status_code == 200
     assert result.headers["content-type"] == "video/mp4"
