@@ -6,8 +6,11 @@ modes on the grazing plane, at two bumps.
 
 Per preset and bump: the lit RMSE (linear RGB, pixels fully covered in the reference) of one
 point sample (``none``), the mipmapped bake, mean slopes (the paper's shading), the hidden
-variance in one Gaussian lobe and the default two-part lobe, beside the reference's own
-noise, and the seconds the default mode took. ``-o`` gets ``results.json`` and
+variance in one Gaussian lobe, the default two-part lobe and the same with the cross terms
+between spots (``--slope-pairs``), beside the reference's own noise, and the seconds the
+default and the pairs took. Composites are measured on their mask (the preset without its
+``composite`` section): meshes shade a composite from its bake, and the mask's relief is what
+the filtered normals shade. ``-o`` gets ``results.json`` and
 ``results.md`` (the table, goals marked: the default at most half the mipmapped bake's and
 never above mean slopes'). The camera, light and uv scale are ``stylize compare``'s defaults
 with ``--uv-scale 4``, as the README's figures.
@@ -24,28 +27,39 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-COLUMNS = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic")
-HEADERS = ("none", "mipmap", "mean slopes", "one lobe", "two-part", "ref. noise",
-           "two-part / mipmap", "seconds")
+COLUMNS = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic",
+           "spot_pairs")
+HEADERS = ("none", "mipmap", "mean slopes", "one lobe", "two-part", "with pairs", "ref. noise",
+           "two-part / mipmap", "seconds", "with pairs, seconds")
 
 
 def measure(meshes, preset_name: str, bump: float, size, spp: int) -> dict:
+    from dataclasses import replace
+
     from stylize.cli import build_parser
     from stylize.commands.mesh import cli_mesh_job, load_scene_for
     from stylize.core.mesh import COMPARE_DEFAULTS
-    from stylize.mesh.comparison import compare
+    from stylize.mesh.comparison import compare, rmse
+    from stylize.model import preset_from_dict
 
     args = build_parser().parse_args(
         ["compare", "plane", "-o", "unused.png", "--preset", preset_name, "--bump", str(bump),
          "--size", f"{size[0]}x{size[1]}", "--uv-scale", "4", "--quiet"])
     args.spp = None
     job = cli_mesh_job(args, COMPARE_DEFAULTS)
+    if "composite" in job.preset.extra:
+        mask = {key: value for key, value in job.preset.to_dict().items() if key != "composite"}
+        job = replace(job, preset=preset_from_dict(mask))
     scene = load_scene_for(job, True)
-    metrics = compare(meshes, scene, job.preset, job.settings.size, spp,
-                      job.settings.shading).metrics
-    row = {mode: metrics["modes"][mode]["lit_rmse"] for mode in COLUMNS}
+    comparison = compare(meshes, scene, job.preset, job.settings.size, spp,
+                         job.settings.shading)
+    metrics = comparison.metrics
+    row = {mode: metrics["modes"][mode]["lit_rmse"] for mode in COLUMNS[:-1]}
+    pairs = meshes.render(scene, job.preset, job.settings.size,
+                          shading=replace(job.settings.shading, slope_pairs=True))
+    row["spot_pairs"] = rmse(pairs.lit, comparison.reference.lit, comparison.mask)
     row.update(preset=preset_name, bump=bump, noise=metrics["reference_noise"]["lit"],
-               seconds=metrics["modes"]["analytic"]["seconds"])
+               seconds=metrics["modes"]["analytic"]["seconds"], pairs_seconds=pairs.seconds)
     return row
 
 
@@ -56,9 +70,9 @@ def markdown(rows: list[dict]) -> str:
         ratio = row["analytic"] / row["mipmap"]
         met = ratio <= 0.5 and row["analytic"] <= row["analytic_mean_slopes"]
         cells = [f"{row[mode]:.3f}" for mode in COLUMNS]
-        cells[-1] = f"**{cells[-1]}**"
+        cells[-2] = f"**{cells[-2]}**"
         cells += [f"{row['noise']:.3f}", f"{ratio:.2f}" + ("" if met else " (missed)"),
-                  f"{row['seconds']:.2f}"]
+                  f"{row['seconds']:.2f}", f"{row['pairs_seconds']:.2f}"]
         lines.append(f"| {row['preset']} | {row['bump']:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -90,7 +104,8 @@ def main() -> int:
                 rows.append(row)
                 print(f"{name:<14} bump {bump:<6g} mipmap {row['mipmap']:.3f}  mean slopes "
                       f"{row['analytic_mean_slopes']:.3f}  one lobe "
-                      f"{row['analytic_gaussian_lobe']:.3f}  two-part {row['analytic']:.3f}",
+                      f"{row['analytic_gaussian_lobe']:.3f}  two-part {row['analytic']:.3f}  "
+                      f"with pairs {row['spot_pairs']:.3f}",
                       flush=True)
     (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
     (out / "results.md").write_text(markdown(rows))

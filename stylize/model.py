@@ -146,6 +146,10 @@ class Preset:
         data.update(copy.deepcopy(self.extra))
         return data
 
+    def canonical_json(self) -> str:
+        """:meth:`to_dict` as JSON with sorted keys: equal for equal presets, a cache key."""
+        return json.dumps(self.to_dict(), sort_keys=True)
+
     def gaussian_colors(self) -> np.ndarray:
         """(N, 3) linear colour of every Gaussian (the preset's ``color`` where unset)."""
         return np.array([g.color or self.color for g in self.kernel], dtype=np.float64)

@@ -45,12 +45,14 @@ def test_mesh_without_uvs_to_exr_says_so_and_keeps_linear_channels(tmp_path):
 def test_png_settings_round_trip_through_info(tmp_path):
     first = tmp_path / "a.png"
     stylize("mesh", "plane", "-o", str(first), "--size", "48x36", "--camera", "grazing",
-            "--uv-scale", "3", "--bump", "0.005", "--set", "mesh.roughness=0.4", "--quiet")
+            "--uv-scale", "3", "--bump", "0.005", "--set", "mesh.roughness=0.4", "--slope-pairs",
+            "--quiet")
     params = read_params(first)  # what `stylize info` prints
 
     assert params["bump"] == 0.005 and params["filter_reach"] == 4.0
     assert params["mesh"]["camera"] == "grazing" and params["mesh"]["uv_scale"] == 3.0
     assert params["mesh"]["roughness"] == 0.4 and params["mesh"]["size"] == [48, 36]
+    assert params["mesh"]["slope_pairs"] is True
     preset = tmp_path / "p.json"
     preset.write_text(json.dumps(params))
     again = tmp_path / "b.png"

@@ -27,12 +27,16 @@ import pytest
 from stylize import load_preset, preset_from_dict
 from stylize.gaussmath import covariance
 from stylize.mesh.moments import (
+    _gaussian_ball_probability,
+    excess_scale,
     filtered_slope_covariance,
     kernel_pair_constants,
     kernel_slope_covariance,
     kernel_slope_energy,
     lobe_share,
     noise_slope_covariance,
+    peak_share,
+    plane_slope_variance_unit,
     quartic_slope_energy,
     slope_cross_energy,
     slope_cross_moment,
@@ -421,3 +425,66 @@ def test_stationary_excess_matches_the_sum_over_spots_far_away():
     intensity = preset.impulses_per_cell * preset.density
     expected = intensity * stationary_slope_excess_unit(preset) / preset.scale**2
     assert np.mean(sums) == pytest.approx(expected, rel=0.12)
+
+
+def test_gaussian_ball_probability_matches_closed_form_and_sampling():
+    # Isotropic: P(|x|² < t) = 1 - exp(-t / 2v) exactly; anisotropic against 400,000 samples
+    # (binomial error 8e-4 at 4 sigma).
+    assert _gaussian_ball_probability(np.array([0.3, 0.3]), 0.5) == pytest.approx(
+        1.0 - math.exp(-0.5 / 0.6), rel=1e-12)
+    variances = np.array([0.05, 2.0])
+    x = np.random.default_rng(3).normal(size=(400_000, 2)) * np.sqrt(variances)
+    sampled = np.mean(np.sum(x * x, axis=1) < 0.4)
+    assert _gaussian_ball_probability(variances, 0.4) == pytest.approx(sampled, abs=3e-3)
+
+
+def test_peak_share_recovers_the_mixture_it_models():
+    """Slopes drawn from the two-part lobe itself, (1 - q) flat facets and q a Gaussian of
+    covariance K/q, give back q: 40,000 samples and a base far narrower than K, so the only
+    error is sampling (~1 %). One Gaussian gives 1."""
+    rng = np.random.default_rng(5)
+    wide = np.array([[3.0, 0.8], [0.8, 1.0]])
+    for q in (0.15, 0.5, 0.9):
+        spread = rng.random(40_000) < q
+        slopes = np.where(spread[:, None],
+                          rng.multivariate_normal([0, 0], wide / q, 40_000), 0.0)
+        assert peak_share(slopes, 1e-3) == pytest.approx(q, rel=0.05, abs=0.01)
+    assert peak_share(rng.multivariate_normal([0, 0], wide, 40_000), 1e-3) == 1.0
+    assert peak_share(slopes, 1e3) is None  # a base roughness that hides them all
+
+
+def test_excess_scale_makes_the_far_field_share_the_peak_share():
+    """The far field's share with the scaled excess, G(C)/(G(C) + scale ρ excess_unit / s²),
+    is the peak share of the slopes it was measured on, whatever they are."""
+    from stylize.mesh.moments import _gaussian_fourth
+
+    preset = load_preset("sparkles")
+    rng = np.random.default_rng(6)
+    slopes = np.where((rng.random(20_000) < 0.3)[:, None],
+                      rng.normal(0.0, 2.0, (20_000, 2)), 0.0)
+    scale = excess_scale(preset, slopes, 0.01)
+    g = _gaussian_fourth(np.cov(slopes.T, bias=True))
+    far = scale * stationary_slope_excess_unit(preset) * preset.impulses_per_cell * (
+        preset.density) / preset.scale**2
+    assert g / (g + far) == pytest.approx(peak_share(slopes, 0.01), rel=1e-9)
+    assert excess_scale(preset, slopes, math.inf) == 1.0  # no bump: nothing to calibrate
+
+
+def test_plane_slope_variance_is_campbells_where_spots_do_not_overlap():
+    """Sparse, isolated spots: no cross terms between spots, so the variance measured over the
+    plane is Campbell's (4,096 samples of a heavy-tailed slope: ~6 % sampling error at 3
+    sigma, and 3 % for the jittered grid's count per cell). On hive, whose spots overlap,
+    the measured variance is 1.2 to 1.5 times Campbell's: the cross terms it leaves out."""
+    sparse = preset_from_dict({
+        "frequency": 1, "impulses_per_cell": 1, "density": 1.0, "jitter": 0.4,
+        "weights": [1, 1], "seed": 3,
+        "kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.07], "angle": 0.3}],
+    })
+    points = np.random.default_rng(2).uniform(0.0, 64.0, (4096, 2))
+    slopes = evaluate(sparse, points)["slope"]
+    assert plane_slope_variance_unit(sparse, slopes) == pytest.approx(
+        stationary_slope_variance_unit(sparse), rel=0.09)
+    hive = load_preset("hive")
+    ratio = (plane_slope_variance_unit(hive, evaluate(hive, points)["slope"])
+             / stationary_slope_variance_unit(hive))
+    assert 1.2 < ratio < 1.5

@@ -333,3 +333,57 @@ def test_a_mesh_without_uvs_renders_with_box_projection(meshes, tmp_path):
     # ~12 cells across: a few hundred pixels average the noise to within ~25% of its mean.
     assert abs(albedo.mean() - expected) < 0.25 * expected
     assert albedo.std() > 0.1 * expected
+
+
+@pytest.mark.parametrize("pairs", [False, True])
+@pytest.mark.parametrize("uv_scale", [0.6, 1.8])
+def test_slope_covariance_with_spot_pairs_matches_float64(meshes, pairs, uv_scale):
+    """lib/lcsn_pairs.glsl on the GPU against moments.noise_slope_covariance in float64, on
+    hive's overlapping spots (5 a cell): with LCSN_SPOT_PAIRS the exact covariance, without it
+    each spot's own. The front view of the plane is affine, so each pixel's footprint is
+    Σ_P = σ² J Jᵀ with J from the uv of its neighbours (σ = ½ pixel, as mesh.frag), 0.11 and
+    0.32 cells. The two differ by 0.3 to 0.5 of the covariance on hive; measured agreement
+    1e-5 to 1e-4, bounded at 1e-3 for float32 sums of ~100 terms that partly cancel."""
+    from stylize.mesh.moments import noise_slope_covariance
+
+    preset = load_preset("hive")
+    scene = load_scene("plane", "front")
+    shading = Shading(bump=preset.bump, uv_scale=uv_scale, slope_pairs=pairs)
+    result = meshes.render(scene, preset, SIZE, shading=shading)
+    p = result.uv.astype(np.float64) * preset.frequency
+    to_surface2 = (preset.bump * preset.frequency) ** 2
+    rng = np.random.default_rng(4)
+    gpu, cpu, other = [], [], []
+    for row, column in zip(rng.integers(8, SIZE[1] - 8, 12), rng.integers(8, SIZE[0] - 8, 12),
+                           strict=True):
+        jacobian = np.stack([p[row, column + 1] - p[row, column],
+                             p[row + 1, column] - p[row, column]], axis=1)
+        footprint = 0.25 * jacobian @ jacobian.T
+        gpu.append(result.slope_covariance[row, column] / to_surface2)
+        exact = noise_slope_covariance(preset, p[row, column], footprint, between_spots=pairs)
+        cpu.append([exact[0, 0], exact[0, 1], exact[1, 1]])
+        alternative = noise_slope_covariance(preset, p[row, column], footprint,
+                                             between_spots=not pairs)
+        other.append([alternative[0, 0], alternative[0, 1], alternative[1, 1]])
+    gpu, cpu, other = np.array(gpu), np.array(cpu), np.array(other)
+    scale = np.abs(cpu[:, [0, 2]]).mean()
+    assert np.abs(gpu - cpu).max() < 1e-3 * scale, (gpu, cpu)
+    assert np.abs(other - cpu).mean() > 0.1 * scale  # the test tells the two apart
+
+
+def test_plane_slopes_are_the_noise_point_sampled_over_the_plane(meshes):
+    """MeshRenderer.plane_slopes against the float64 reference at the same points: pixel
+    (c, r) of its window is at noise position spacing (c + 1, r + 1). float32 slopes of hive
+    (up to ~20 per noise unit) agree to 1e-3 of their spread."""
+    from stylize.mesh.moments import STATIONARY_SLOPE_WINDOW
+
+    preset = load_preset("hive")
+    side, spacing = STATIONARY_SLOPE_WINDOW
+    slopes = meshes.plane_slopes(preset)
+    assert slopes.shape == (side * side, 2)
+    index = np.random.default_rng(1).choice(side * side, 200, replace=False)
+    rows, columns = np.divmod(index, side)
+    points = spacing * np.stack([columns + 1.0, rows + 1.0], axis=1)
+    expected = evaluate(preset, points)["slope"]
+    assert np.abs(slopes[index] - expected).max() < 1e-3 * expected.std()
+    assert meshes.plane_slopes(preset) is slopes  # measured once

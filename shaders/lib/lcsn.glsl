@@ -36,6 +36,9 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
         return lcsn_far_field_mean(far_field);
     }
     vec3 clamped = far_field.clamped;
+#if LCSN_SPOT_PAIRS
+    lcsn_pairs_begin();
+#endif
 
     // The window: every cell whose impulses can reach p. Impulses stay inside their cell
     // (jitter <= 1), and a filtered Gaussian reaches at most s(|μ| + 4.5σ) + 4.5 sqrt(Σ_P,xx)
@@ -165,5 +168,18 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
         }
     }
 
+#if LCSN_SPOT_PAIRS
+    near.slope_covariance += lcsn_pairs_covariance(near.slope, clamped);
+#endif
+#if LCSN_LOBE_SHARE
+    // The excesses add as for independently placed spots: exact for the few spots a narrow
+    // footprint holds, whatever their arrangement; a wide one samples the arrangement itself,
+    // whose measured limit the scale gives. Between the two, by the footprint's expected
+    // impulse count n (its effective area 4π√|Σ_P| times the intensity): n / (1 + n).
+    float footprint_spots = far_field.intensity * 4.0 * LCSN_PI * sqrt(max(gauss_det(footprint),
+                                                                           0.0));
+    near.slope_excess *= mix(1.0, u_slope_excess_scale,
+                             footprint_spots / (1.0 + footprint_spots));
+#endif
     return lcsn_far_field_blend(far_field, near);
 }

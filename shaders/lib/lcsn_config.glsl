@@ -15,6 +15,10 @@
 //   LCSN_MOMENTS  1: also the slope covariance the footprint hides (LcsnSample.slope_covariance)
 //                 for filtered normal shading (default 0); needs LCSN_SLOPES, and is 0
 //                 unless LCSN_FILTER (a point footprint hides nothing)
+//   LCSN_LOBE_SHARE 1: with LCSN_MOMENTS, also the fourth moments behind the two-part lobe's
+//                 share (LcsnSample.slope_excess; default 1, 0 for one Gaussian lobe)
+//   LCSN_SPOT_PAIRS 1: with LCSN_MOMENTS, also the slope cross terms between overlapping spots
+//                 (lib/lcsn_pairs.glsl; default 0: each spot's own covariance only)
 //   LCSN_ADVECTED 1: noise sampled at coordinates carried along a video's motion: the entry
 //                 point sets, per pixel, the affine map from noise space to control uv and
 //                 the turn added to the rotation map (lcsn_control_matrix, _offset, _turn in
@@ -48,11 +52,20 @@
 #ifndef LCSN_ADVECTED
 #define LCSN_ADVECTED 0
 #endif
+#ifndef LCSN_SPOT_PAIRS
+#define LCSN_SPOT_PAIRS 0
+#endif
+#ifndef LCSN_LOBE_SHARE
+#define LCSN_LOBE_SHARE LCSN_MOMENTS
+#endif
 #if (LCSN_MAX_GAUSSIANS & (LCSN_MAX_GAUSSIANS - 1)) != 0
 #error "LCSN_MAX_GAUSSIANS must be a power of two (the Gaussian loop masks its index with it)"
 #endif
 #if LCSN_MOMENTS && !LCSN_SLOPES
 #error "LCSN_MOMENTS needs LCSN_SLOPES"
+#endif
+#if (LCSN_SPOT_PAIRS || LCSN_LOBE_SHARE) && !LCSN_MOMENTS
+#error "LCSN_SPOT_PAIRS and LCSN_LOBE_SHARE need LCSN_MOMENTS"
 #endif
 
 // A Gaussian's support ends at 4.5 standard deviations: what is cut is below
@@ -126,6 +139,10 @@ uniform float u_slope_moment_unit;
 // Far-field Σ_i G(C_i)(1/a_i - 1) (LcsnSample.slope_excess) per unit impulse intensity at scale 1
 // (stylize.mesh.moments.stationary_slope_excess_unit; set by the caller).
 uniform float u_slope_excess_unit;
+// Measured over modelled excess (stylize.mesh.moments.MeasuredSlopes.excess_scale): the window's
+// sum of independently placed spots' excesses is scaled by it, so that it tends to the noise's
+// own fourth moment far away, whatever the arrangement of the impulses.
+uniform float u_slope_excess_scale;
 #endif
 
 // Even thinning's void-and-cluster ranks 0..TILE²-1 (stylize.thinning), row by row, two 16-bit

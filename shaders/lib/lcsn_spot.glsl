@@ -13,6 +13,9 @@
 #include "lib/lcsn_config.glsl"
 #include "lib/lcsn_controls.glsl"
 #include "lib/lcsn_impulses.glsl"
+#if LCSN_SPOT_PAIRS
+#include "lib/lcsn_pairs.glsl"
+#endif
 
 #if LCSN_MOMENTS
 // Per pair a < b of the kernel's Gaussians, at a·LCSN_MAX_GAUSSIANS + b: (S, c), (μ_ab, 0, 0).
@@ -184,9 +187,11 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
         spot_second += lcsn_slope_second_moment(
             e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
             footprint_q);
+#if LCSN_LOBE_SHARE
         spot_fourth += lcsn_slope_fourth_moment(
             e, mean_amp.z, u_gauss_cov[j].xyz, u_gauss_inv[j].xyz, u_gauss_inv[j].w,
             footprint_q);
+#endif
         reached |= 1u << uint(j);
 #endif
 #else
@@ -236,9 +241,33 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
                            - vec3(spot_gradient.x * spot_gradient.x,
                                   spot_gradient.x * spot_gradient.y,
                                   spot_gradient.y * spot_gradient.y);
-    // Spots assumed not to overlap: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i².
+    // Each spot's own: Cov_p = Σ_i w_i² R(φ_i) Cov_q R(φ_i)ᵀ / s_i², exact where spots do not
+    // overlap; LCSN_SPOT_PAIRS adds what overlapping ones share (lib/lcsn_pairs.glsl).
     float spot_weight = w * w * inv_s * inv_s;
     near.slope_covariance += spot_weight * gauss_rotate(spot_covariance, cs);
+#if LCSN_SPOT_PAIRS
+    vec2 spot_slope = w * inv_s * vec2(cs.x * spot_gradient.x - cs.y * spot_gradient.y,
+                                       cs.y * spot_gradient.x + cs.x * spot_gradient.y);
+    lcsn_pair_own_mean += vec3(spot_slope.x * spot_slope.x, spot_slope.x * spot_slope.y,
+                               spot_slope.y * spot_slope.y);
+    // This spot's Gaussians in noise space: mean - p = s R(φ)(μ_j - q), Σ' = s² R Σ_j Rᵀ.
+    uint gathering = reached;
+    while (gathering != 0u && lcsn_pair_count < LCSN_PAIR_TERMS) {
+        int j = findLSB(gathering);
+        gathering &= gathering - 1u;
+        vec2 e = u_gauss_mean_amp[j].xy - q;
+        LcsnPairTerm term;
+        term.offset = s * vec2(cs.x * e.x - cs.y * e.y, cs.y * e.x + cs.x * e.y);
+        term.cov = (s * s) * gauss_rotate(u_gauss_cov[j].xyz, cs);
+        term.inverse = gauss_rotate(u_gauss_inv[j].xyz, cs) * (inv_s * inv_s);
+        term.amplitude = w * u_gauss_mean_amp[j].z;
+        term.sigma2 = s * s * u_gauss_cov[j].w;
+        term.spot = lcsn_pair_spots;
+        lcsn_pair_terms[lcsn_pair_count++] = term;
+    }
+    ++lcsn_pair_spots;
+#endif
+#if LCSN_LOBE_SHARE
     // How far the spot's slopes are from one Gaussian (moments.spot_slope_excess): they fill
     // a share a = G(M)/E_P|∇k|⁴ of the footprint (M = E_P[∇k∇kᵀ], both per Gaussian; a point
     // footprint gives 1), and as a Gaussian of covariance C/a there and flat elsewhere their
@@ -248,5 +277,6 @@ void lcsn_add_spot(inout LcsnSample near, LcsnImpulse impulse, vec2 d, vec3 clam
         near.slope_excess += spot_weight * spot_weight * gauss_fourth_moment(spot_covariance)
                              * (1.0 / share - 1.0);
     }
+#endif
 #endif
 }

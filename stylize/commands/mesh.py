@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from ..core.mesh import MeshJob
 
 _SETTINGS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
-             "slope_variance", "slope_lobe")
+             "slope_variance", "slope_lobe", "slope_pairs")
 """The flags that are mesh settings (``stylize.mesh.settings.KEYS``)."""
 
 
@@ -92,6 +92,11 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="analytic: how that variance shapes the highlight: two-part "
                         "(default: on the share of the pixel the spots fill, a flat rest "
                         "beside it) or gaussian (one lobe, LEAN mapping's)")
+    p.add_argument("--slope-pairs", dest="slope_pairs", action="store_const",
+                   const=True, default=None,
+                   help="analytic: the exact slope covariance, with the cross terms of every "
+                        "pair of overlapping spots in reach (about 2x the shading time; "
+                        "default: each spot's own)")
     p.set_defaults(run=run)
 
 

@@ -48,6 +48,7 @@ class Shading:
     ambient: float = 0.1  # radiance per unit albedo from the surroundings
     slope_variance: bool = True  # analytic only: hidden slope variance widens the lobe
     slope_lobe: str = "two-part"  # one of SLOPE_LOBES
+    slope_pairs: bool = False  # analytic: also the slope cross terms between overlapping spots
 
     def validate(self) -> None:
         for name, (low, high) in SHADING_RANGES.items():
@@ -61,7 +62,7 @@ DEFAULT_SIZE = (640, 480)
 SHADING_DEFAULTS = Shading(bump=0.0)
 """Where the material defaults live (the bump always comes from the preset)."""
 KEYS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
-        "specular", "ambient", "slope_variance", "slope_lobe")
+        "specular", "ambient", "slope_variance", "slope_lobe", "slope_pairs")
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,7 @@ class MeshSettings:
             "ambient": self.shading.ambient,
             "slope_variance": self.shading.slope_variance,
             "slope_lobe": self.shading.slope_lobe,
+            "slope_pairs": self.shading.slope_pairs,
         }
         if self.spp is not None:
             data["spp"] = self.spp
@@ -137,11 +139,12 @@ def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> Mesh
                for key in ("uv_scale", "roughness", "specular", "ambient")}
     slope_variance = get("slope_variance", _flag, True)
     slope_lobe = get("slope_lobe", lambda v, w: choice(v, w, SLOPE_LOBES), "two-part")
+    slope_pairs = get("slope_pairs", _flag, False)
     if spp is not None and given.get("filter") not in (None, "none"):
         raise FieldError("spp", "renders the point-sampled reference: it cannot be combined "
                                 f"with {{other}} {given['filter']}", "request", other="filter")
     shading = Shading(bump=preset.bump, slope_variance=slope_variance, slope_lobe=slope_lobe,
-                      **numbers)
+                      slope_pairs=slope_pairs, **numbers)
     return MeshSettings(size=size, camera=camera, light=light, filter=filter_, spp=spp,
                         shade=shade, shading=shading)
 

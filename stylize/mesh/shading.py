@@ -25,6 +25,7 @@ own) and releases what it made. The plain settings (filters, shades, :class:`Sha
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -41,7 +42,10 @@ from ..renderer import TILE, Renderer, noise_defines
 from ..resources import set_uniforms
 from .geometry import MeshArrays
 from .moments import (
+    STATIONARY_SLOPE_WINDOW,
+    excess_scale,
     kernel_pair_constants,
+    plane_slope_variance_unit,
     stationary_slope_excess_unit,
     stationary_slope_variance_unit,
 )
@@ -143,6 +147,8 @@ class MeshRenderer:
             OrderedDict())
         self.bake_evictions = 0
         self._textures: dict[int, tuple[np.ndarray, moderngl.Texture]] = {}
+        self._plane_slopes: OrderedDict[str, np.ndarray] = OrderedDict()
+        self._far_limits: OrderedDict[tuple[str, float], tuple[float, float]] = OrderedDict()
 
     def __enter__(self) -> MeshRenderer:
         return self
@@ -204,6 +210,42 @@ class MeshRenderer:
             self._textures[key] = (image, texture)
         return self._textures[key][1]
 
+    def plane_slopes(self, preset: Preset) -> np.ndarray:
+        """(N, 2) noise-space slopes of the preset point-sampled over the plane
+        (:data:`~stylize.mesh.moments.STATIONARY_SLOPE_WINDOW`): the far field's limit,
+        measured once per preset (one small render, ~50 ms on llvmpipe) and kept for the 32
+        presets used last."""
+        return self._plane_slopes_by_key(preset.canonical_json(), preset)
+
+    def _plane_slopes_by_key(self, key: str, preset: Preset) -> np.ndarray:
+        if key not in self._plane_slopes:
+            side, spacing = STATIONARY_SLOPE_WINDOW
+            # Noise space p = uv f; the window starts off the cell corners.
+            start = 0.5 * spacing / preset.frequency
+            end = start + side * spacing / preset.frequency
+            texture = self.renderer.render_texture(preset, (side, side), (start, start, end, end),
+                                                   filter="none")
+            slopes = np.stack([texture.dhdu, texture.dhdv], axis=-1).reshape(-1, 2)
+            self._plane_slopes[key] = (slopes / preset.frequency).astype(np.float64)
+            while len(self._plane_slopes) > 32:
+                self._plane_slopes.popitem(last=False)
+        self._plane_slopes.move_to_end(key)
+        return self._plane_slopes[key]
+
+    def far_limits(self, preset: Preset, base: float) -> tuple[float, float]:
+        """(the plane's slope variance per unit intensity, the excess scale) for the base
+        roughness ``base`` in noise units (:func:`~stylize.mesh.moments.excess_scale`), kept
+        for the 64 (preset, base) pairs used last: ~30 ms of numpy each."""
+        key = (preset.canonical_json(), float(base))
+        if key not in self._far_limits:
+            slopes = self._plane_slopes_by_key(key[0], preset)
+            self._far_limits[key] = (plane_slope_variance_unit(preset, slopes),
+                                     excess_scale(preset, slopes, base))
+            while len(self._far_limits) > 64:
+                self._far_limits.popitem(last=False)
+        self._far_limits.move_to_end(key)
+        return self._far_limits[key]
+
     def forget_texture(self, image: np.ndarray) -> None:
         entry = self._textures.pop(id(image), None)
         if entry is not None:
@@ -219,9 +261,13 @@ class MeshRenderer:
             self.bake_evictions += 1
 
     # -- resources ------------------------------------------------------------------------
-    def _program(self, mode: str, slope_variance: bool) -> moderngl.Program:
+    def _program(self, mode: str, shading: Shading) -> moderngl.Program:
         defines = noise_defines("analytic" if mode == "analytic" else "none")
-        defines["LCSN_MOMENTS"] = int(mode == "analytic" and slope_variance)
+        moments = mode == "analytic" and shading.slope_variance
+        defines["LCSN_MOMENTS"] = int(moments)
+        defines["LCSN_SPOT_PAIRS"] = int(moments and shading.slope_pairs)
+        # One Gaussian lobe needs no fourth moments (5 to 7 % of the slope-variance time).
+        defines["LCSN_LOBE_SHARE"] = int(moments and shading.slope_lobe == "two-part")
         defines["MESH_BAKED"] = int(mode == "mipmap")
         return self.renderer.program("mesh.vert", "mesh.frag", defines)
 
@@ -309,7 +355,7 @@ class MeshRenderer:
             offsets = (pixel_filter_offsets(spp) if spp is not None
                        else np.array([pixel_offset or (0.0, 0.0)], float))
         start = time.perf_counter()
-        program = self._program(mode, shading.slope_variance)
+        program = self._program(mode, shading)
         draws = [(self._vao(program, draw.mesh), self._draw_values(draw, preset, mode, shading))
                  for draw in scene.mesh_draws()]
         self._bind(program, scene, size, shading)
@@ -406,12 +452,25 @@ class MeshRenderer:
             "t_base_color": 4,
             "u_frequency": preset.frequency,
             "u_bump": bump,
-            "u_slope_moment_unit": stationary_slope_variance_unit(preset),
-            "u_slope_excess_unit": stationary_slope_excess_unit(preset),
         }
         if mode == "analytic" and shading.slope_variance:
             pair_product, pair_mean = kernel_pair_constants(preset, MAX_GAUSSIANS)
             values.update(u_pair_product=pair_product, u_pair_mean=pair_mean)
+            # The far field's limits from the noise's own slopes over the plane: with the cross
+            # terms between spots the window's covariance tends to the measured variance, which
+            # Campbell's theorem gives only for a Poisson process; without them, to the
+            # modelled sum. The two-part lobe's excesses are scaled so that far away its share
+            # holds the plane's measured mass of facets that reflect like the base
+            # (moments.peak_share), in noise units: base = ½α² / (bump f)².
+            roughness = values["u_roughness"]
+            to_surface = bump * preset.frequency
+            base = 0.5 * roughness * roughness / to_surface**2 if to_surface > 0 else math.inf
+            plane_variance, scale = self.far_limits(preset, base)
+            values.update(
+                u_slope_moment_unit=(plane_variance if shading.slope_pairs
+                                     else stationary_slope_variance_unit(preset)),
+                u_slope_excess_unit=stationary_slope_excess_unit(preset) * scale,
+                u_slope_excess_scale=scale)
         if mode == "mipmap":
             u0, v0, u1, v1 = draw.mesh.uv_bounds(shading.uv_scale)
             # Baked here, before the render's framebuffer is bound (a bake draws too).

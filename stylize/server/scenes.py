@@ -15,7 +15,6 @@ released before the worker's renderer.
 from __future__ import annotations
 
 import hashlib
-import json
 import tempfile
 import time
 from collections.abc import Callable
@@ -201,7 +200,7 @@ class SceneCache:
         """One Preset object per distinct preset: the mesh renderer keys its mipmap bakes
         by the object, so an orbit with an unchanged preset reuses the bake. (A preset
         dropped here leaves its bakes to age out of the renderer's own budget.)"""
-        key = json.dumps(preset.to_dict(), sort_keys=True)
+        key = preset.canonical_json()
         return self._presets.get_or_make(key, lambda: (preset, 2 * len(key) + 2048))
 
     def mesh_renderer(self, renderer):
@@ -329,7 +328,7 @@ class LiveFrames:
 
     def prepare(self, renderer, preset: Preset, size: tuple[int, int]):
         _, _, _, live = mesh_modules()
-        key = (json.dumps(preset.to_dict(), sort_keys=True), tuple(size))
+        key = (preset.canonical_json(), tuple(size))
 
         def make():
             entry = _LiveEntry(renderer, live, preset, size)
