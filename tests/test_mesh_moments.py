@@ -488,3 +488,11 @@ def test_plane_slope_variance_is_campbells_where_spots_do_not_overlap():
     ratio = (plane_slope_variance_unit(hive, evaluate(hive, points)["slope"])
              / stationary_slope_variance_unit(hive))
     assert 1.2 < ratio < 1.5
+
+
+def test_no_impulses_leave_nothing_to_measure():
+    """Density 0 (a slider at its end in the app): a flat plane, no variance, no calibration."""
+    empty = load_preset("hive", ["density=0"])
+    flat = np.zeros((64, 2))
+    assert plane_slope_variance_unit(empty, flat) == 0.0
+    assert excess_scale(empty, flat, 0.5) == 1.0

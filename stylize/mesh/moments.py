@@ -462,10 +462,14 @@ def plane_slope_variance_unit(preset: Preset, slopes: ArrayLike) -> float:
     :func:`stationary_slope_variance_unit` models with Campbell's theorem, measured. The two
     agree for a Poisson process; on the bundled jittered grids the noise's own is 0.3
     (stipple, even thinning) to 1.4 (hive, weave) times the model, the share of the cross terms
-    between spots. Sampling error with 16,384 samples: about 2 %."""
+    between spots. Sampling error with 16,384 samples: about 2 %. 0 without impulses (density
+    0), as the model's ρ-proportional variance is."""
+    intensity = preset.impulses_per_cell * preset.density
+    if intensity <= 0.0:
+        return 0.0
     s = np.asarray(slopes, np.float64).reshape(-1, 2)
     s = s - s.mean(axis=0)
-    return 0.5 * float(np.sum(s * s)) / len(s) / (preset.impulses_per_cell * preset.density)
+    return 0.5 * float(np.sum(s * s)) / len(s) / intensity
 
 
 def _gaussian_ball_probability(variances: NDArray[np.float64], radius2: float) -> float:
