@@ -17,11 +17,25 @@ pass; and how many times the advected layers were renewed. ``floor`` is E of str
 move exactly by a fraction of a pixel (:func:`resampling_floor`): what resampling the frame
 before at fractional motion puts under E whatever the strokes do; ``input``, E of the
 scene's own frames.
+
+Every E is given twice, both by :func:`stylize.video.synthetic.warping_error`: with the
+metric's bilinear resampling of the frame before (the columns ``E``) and with bicubic
+resampling (``E°``, ``cv2.INTER_CUBIC``), for every method and the floor alike. A stroke
+about a pixel wide, moved by a fraction of a pixel, is smeared by bilinear
+resampling far more than by bicubic, so ``E°`` shows more of what the strokes do and less of
+the resampler. The time of the motion-vector frames is also split into those that evaluate
+one layer and those in a fade (two layers), each against the screen-fixed time of the same
+frames, with the share of the latter. ``stretch`` is how far the strokes drawn with motion
+vectors are distorted: per frame, the 90th percentile over the pixels seen in both frames of
+max |log σ| of each layer's map against the screen grid (:func:`stylize.video.coherent.stretch`,
+the quantity the renewal bounds), averaged over the layers with their blend weights, as a
+factor; the mean and the largest over the frames.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
@@ -41,6 +55,7 @@ from stylize.live import FramePostProcessor  # noqa: E402
 from stylize.model import parse_size  # noqa: E402
 from stylize.presets import load_preset  # noqa: E402
 from stylize.renderer import Renderer  # noqa: E402
+from stylize.video.coherent import stretch  # noqa: E402
 from stylize.video.flow import sample_grid  # noqa: E402
 from stylize.video.synthetic import warping_error  # noqa: E402
 
@@ -78,11 +93,18 @@ SHIFT = (0.4, 0.3)
 """Sub-pixel shift of the resampling floor, pixels: about the demo's motion per frame."""
 
 
-def resampling_floor(ctx, renderer, preset, scene: Scene, size) -> float:
+def errors(outputs, flows, masks) -> tuple[float, float]:
+    """(E, E°) in 1/255: bilinear and bicubic resampling of the frame before."""
+    return (warping_error(outputs, flows, masks) * 255,
+            warping_error(outputs, flows, masks, cv2.INTER_CUBIC) * 255)
+
+
+def resampling_floor(ctx, renderer, preset, scene: Scene, size) -> tuple[float, float]:
     """E (1/255) of strokes that move exactly: the scene's current frame stylized through a
     uv of the screen grid, then through that uv shifted by SHIFT pixels (the strokes move by
-    SHIFT, the frame and its control maps stay). What remains is the metric's bilinear
-    resampling of the frame before at fractional motion, a floor under E for any method."""
+    SHIFT, the frame and its control maps stay). What remains is the metric's resampling of
+    the frame before at that fractional motion, which no method escapes where the scene moves
+    by about as much (it moves by less in places, the sky not at all); (E, E°)."""
     from stylize.video.coherent import screen_coords
 
     width, height = size
@@ -98,7 +120,25 @@ def resampling_floor(ctx, renderer, preset, scene: Scene, size) -> float:
     flow = np.full((height, width, 2), [-SHIFT[0], -SHIFT[1]], np.float32)
     seen = np.zeros((height, width), bool)
     seen[1:, 1:] = True  # x - SHIFT lies inside the frame
-    return warping_error(outputs, [flow, flow], [seen, seen]) * 255
+    return errors(outputs, [flow, flow], [seen, seen])
+
+
+def fade_weights(state: np.ndarray) -> tuple[float, float]:
+    """The two layers' blend weights of a renewal state (its two texels, live_renew.frag;
+    lib/advect.glsl's advect_fade_weights)."""
+    s = 0.0
+    if state[1] >= 0.0:
+        s = (state[1] + 0.5) / state[5]
+        s = s * s * (3.0 - 2.0 * s)
+    return (1.0 - s, s) if state[0] < 0.5 else (s, 1.0 - s)
+
+
+def drawn_stretch(post: FramePostProcessor, state: np.ndarray, seen: np.ndarray) -> float:
+    """The blend-weighted 90th percentile of the advected layers' stretch (a factor)."""
+    coords = read(post._coords[post._advected % 2])
+    height = post.size[1]
+    return math.exp(sum(w * stretch(coords[..., 2 * k:2 * k + 2], height, seen)
+                        for k, w in enumerate(fade_weights(state)) if w > 0.0))
 
 
 def evaluate(ctx, renderer, preset_name: str, size, frames: int, step: float) -> dict:
@@ -111,6 +151,8 @@ def evaluate(ctx, renderer, preset_name: str, size, frames: int, step: float) ->
     flows, masks = [], []
     depth_before = None
     renewals = 0
+    fading = []
+    stretches = []
     try:
         scene.render(0.0)
         floor = resampling_floor(ctx, renderer, preset, scene, size)
@@ -136,16 +178,27 @@ def evaluate(ctx, renderer, preset_name: str, size, frames: int, step: float) ->
             state = np.frombuffer(posts["motion"]._states[posts["motion"]._advected % 2]
                                   .read(), np.float32)
             renewals += int(state[1] == 0.0)
+            fading.append(bool(state[1] >= 0.0))
+            if frame > 0:
+                stretches.append(drawn_stretch(posts["motion"], state, masks[-1]))
     finally:
         for post in posts.values():
             post.release()
         scene.release()
+    timed = list(zip(spent["motion"][1:], spent["screen"][1:], fading[1:], strict=True))
     return {
-        "errors": {s: warping_error(out[s], flows, masks) * 255 for s in out},
+        "errors": {s: errors(out[s], flows, masks) for s in out},
         "times": {s: statistics.mean(v[1:]) for s, v in spent.items()},
         "seen": float(np.mean([m.mean() for m in masks[1:]])),
         "floor": floor,
         "renewals": renewals,
+        # Mean time of the motion-vector frames with one layer (False) and in a fade (True),
+        # and of the screen-fixed ones on the same frames.
+        "layers": {kind: (statistics.mean([m for m, _, f in timed if f == kind] or [np.nan]),
+                          statistics.mean([s for _, s, f in timed if f == kind] or [np.nan]))
+                   for kind in (False, True)},
+        "fade_share": float(np.mean([f for _, _, f in timed])),
+        "stretch": (statistics.mean(stretches), max(stretches)),
     }
 
 
@@ -164,20 +217,31 @@ def main(argv=None) -> int:
             print(f"renderer: {renderer.info.get('renderer', '?')}; {size[0]}x{size[1]}, "
                   f"{args.frames} frames; E in 1/255, time per frame in ms")
             print("| preset | E floor | E input | E screen | E motion (ratio) | E uv (ratio) | "
-                  "ms screen | ms motion (ratio) | ms uv (ratio) | ms scene pass | renewals | "
+                  "E° floor | E° screen | E° motion (ratio) | E° uv (ratio) | "
+                  "ms screen | ms motion (ratio) | ms uv (ratio) | ms motion, one layer | "
+                  "ms motion, fade | fade share | stretch mean, max | ms scene pass | renewals | "
                   "seen |")
-            print("|---" * 12 + "|")
+            print("|---" * 20 + "|")
             for name in args.preset.split(","):
                 r = evaluate(ctx, renderer, name, size, args.frames, args.step)
                 e, t = r["errors"], r["times"]
-                print(f"| {name} | {r['floor']:.2f} | {e['input']:.2f} | {e['screen']:.2f} | "
-                      f"{e['motion']:.2f} "
-                      f"({e['motion'] / e['screen']:.2f}x) | {e['uv']:.2f} "
-                      f"({e['uv'] / e['screen']:.2f}x) | {t['screen'] * 1000:.0f} | "
-                      f"{t['motion'] * 1000:.0f} ({t['motion'] / t['screen']:.2f}x) | "
-                      f"{t['uv'] * 1000:.0f} ({t['uv'] / t['screen']:.2f}x) | "
-                      f"{t['scene'] * 1000:.1f} | {r['renewals']} | {r['seen']:.2f} |",
-                      flush=True)
+                cells = [name]
+                for k in (0, 1):  # bilinear, then bicubic
+                    cells += [f"{r['floor'][k]:.2f}"]
+                    if k == 0:
+                        cells += [f"{e['input'][k]:.2f}"]
+                    cells += [f"{e['screen'][k]:.2f}"] + [
+                        f"{e[s][k]:.2f} ({e[s][k] / e['screen'][k]:.2f}x)"
+                        for s in ("motion", "uv")]
+                cells += [f"{t['screen'] * 1000:.0f}"] + [
+                    f"{t[s] * 1000:.0f} ({t[s] / t['screen']:.2f}x)" for s in ("motion", "uv")]
+                cells += [f"{r['layers'][kind][0] * 1000:.0f} "
+                          f"({r['layers'][kind][0] / r['layers'][kind][1]:.2f}x)"
+                          if np.isfinite(r["layers"][kind][0]) else "-" for kind in (False, True)]
+                cells += [f"{r['fade_share']:.2f}",
+                          "{:.2f}x, {:.2f}x".format(*r["stretch"]), f"{t['scene'] * 1000:.1f}",
+                          str(r["renewals"]), f"{r['seen']:.2f}"]
+                print("| " + " | ".join(cells) + " |", flush=True)
     finally:
         gl.collect(ctx)
         ctx.release()

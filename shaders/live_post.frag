@@ -30,8 +30,8 @@ layout(location = 0) out vec4 out_color;
 #include "lib/footprint.glsl"
 uniform sampler2D t_coords;     // RG, BA: the layers' coordinates, uv (frame heights) or the
                                 // surface's own uv
-uniform sampler2D t_state;      // renewal state (live_renew.frag): weights, generations
-uniform float u_fade_frames;    // frames of a fade, >= 1
+uniform sampler2D t_state;      // renewal state (live_renew.frag): weights, generations in
+                                // texel 0, the fade's length in texel 1's y
 uniform vec2 u_generation_step; // noise-space shift between generations, cells
 uniform float u_screen_step;    // uv per pixel of the screen grid, 1 / H
 uniform float u_step_limit;     // longest Jacobian column taken from the map, uv per pixel
@@ -70,7 +70,8 @@ LcsnSample layer_sample(int layer, bool blending, out LcsnFarField local)
 // 1 / sqrt(Σ w²): mean and variance of one layer kept (stylize.video.coherent.blend).
 LcsnSample blended_sample()
 {
-    vec2 w = advect_fade_weights(texelFetch(t_state, ivec2(0), 0), u_fade_frames);
+    vec2 w = advect_fade_weights(texelFetch(t_state, ivec2(0), 0),
+                                 texelFetch(t_state, ivec2(1, 0), 0).y);
     LcsnFarField local0;
     LcsnFarField local1;
     if (w.y <= 0.0) {

@@ -35,7 +35,9 @@ stretched, as in :mod:`stylize.video.coherent`, so a still or rigidly moving sce
 strokes and gives still frames; with a depth texture, disoccluded pixels start afresh) or the
 surface's own parameterization (``uv_texture``: the strokes are drawn in the surface's uv,
 exactly coherent). Both keep the analytic filter right: the footprint comes from the
-coordinates' Jacobian (``LCSN_ADVECTED`` in ``live_post.frag``).
+coordinates' Jacobian (``LCSN_ADVECTED`` in ``live_post.frag``); and both read the control
+maps resampled bilinearly to the frame's resolution (``live_upsample.frag``), one texel fetch
+per lookup.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ import numpy as np
 from .control_maps import (
     FLAG_COLOR,
     FLAG_DENSITY,
+    FLAG_JITTER,
     FLAG_RANDOMNESS,
     FLAG_ROTATION,
     FLAG_SCALE,
@@ -97,7 +100,12 @@ UV_STEP_CELLS = 64.0
 """Longest Jacobian column taken from a surface's uv, noise cells per pixel: 64 cells in a
 pixel filter to the noise's mean already (the far field), so a longer difference can only
 straddle a jump of the map, and the screen grid's step stands in for it."""
-_UV_STATE = (0.0, -1.0, 0.0, 0.0)
+SHORTEST_FADE = 4
+"""Fewest frames of a fade (live_renew.frag): a renewal fades in over half the life of the
+layer it replaces, rounded, from this up to :data:`~stylize.video.coherent.FADE_FRAMES` (the
+video path's 8) frames. Over 4 frames the layer fading in gains at most 0.37 of its weight
+in a frame (the smoothstep's steepest slope, 1.5, over 4 frames), over 8 at most 0.19."""
+_UV_STATE = ((0.0, -1.0, 0.0, 0.0), (0.0, float(FADE_FRAMES), 0.0, 0.0))
 """The renewal state that the surface's uv is drawn with: layer 0 alone, generation 0."""
 
 
@@ -215,8 +223,8 @@ class FramePostProcessor:
         self._color = self._texture(control)
         self._shape = [self._texture(control) for _ in range(2)]
         self._base = [self._texture(control, moderngl.LINEAR) for _ in range(2)]
-        # Linear filtering serves only the advected variant's lookups (lcsn_control_filtered);
-        # the screen-fixed one reads them with texelFetch, which ignores the filter.
+        # Linear filtering serves only their resampling for moving strokes (_fine_controls);
+        # the screen-fixed noise reads them with texelFetch, which ignores the filter.
         self._params = self._texture(control, moderngl.LINEAR)
         self._spot = self._texture(control, moderngl.LINEAR)
         self._canvas = [self._texture(self.size) for _ in range(2)]
@@ -413,9 +421,9 @@ class FramePostProcessor:
             gpu = self._gpu
             self._coords = [gpu.texture(self.size, 4, filter=moderngl.LINEAR, clamp=True)
                             for _ in range(2)]
-            self._states = [gpu.texture((1, 1), 4, filter=moderngl.NEAREST)
+            self._states = [gpu.texture((2, 1), 4, filter=moderngl.NEAREST)
                             for _ in range(2)]
-            self._uv_state = gpu.texture((1, 1), 4, np.float32(_UV_STATE),
+            self._uv_state = gpu.texture((2, 1), 4, np.float32(_UV_STATE),
                                          filter=moderngl.NEAREST)
             self._distances = [gpu.texture(self.size, 1, filter=moderngl.NEAREST, clamp=True)
                                for _ in range(2)]
@@ -423,6 +431,11 @@ class FramePostProcessor:
             self._advect_fbos = [self._framebuffer(c, d)
                                  for c, d in zip(self._coords, self._distances, strict=True)]
             self._advect_program = self.renderer.program("fullscreen.vert", "live_advect.frag")
+            # The control maps at the frame's resolution, for moving strokes (_fine_controls).
+            self._fine = [gpu.texture(self.size, 4, filter=moderngl.NEAREST, clamp=True)
+                          for _ in range(2)]
+            self._fbo.update({id(t): self._framebuffer(t) for t in self._fine})
+            self._upsample = self.renderer.program("fullscreen.vert", "live_upsample.frag")
             self._renew_program = self.renderer.program("fullscreen.vert", "live_renew.frag")
 
     def _advect(self, motion: moderngl.Texture, depth: moderngl.Texture | None):
@@ -443,7 +456,8 @@ class FramePostProcessor:
             "t_state": 0, "t_coords": 1, "u_frame_size": (float(width), float(height)),
             "u_samples": RENEW_SAMPLES, "u_screen_step": 1.0 / height,
             "u_step_limit": STEP_LIMIT / height, "u_renew_stretch": RENEW_STRETCH,
-            "u_renew_share": RENEW_SHARE, "u_fade_frames": float(FADE_FRAMES),
+            "u_renew_share": RENEW_SHARE,
+            "u_fade_frames": (float(SHORTEST_FADE), float(FADE_FRAMES)),
             "u_start": start,
         })
         self._draw(self._renew_program, self._fbo[id(state)])
@@ -470,6 +484,25 @@ class FramePostProcessor:
         self._advected += 1
         return coords, state, True
 
+    def _fine_controls(self, layer: _Layer) -> None:
+        """The layer's control maps resampled bilinearly to the frame's resolution
+        (live_upsample.frag), for moving strokes to read with their nearest texel: an impulse
+        reads the bilinear interpolant at the pixel centre nearest to it, so its density and
+        colour change by the interpolant's step over one pixel as it moves, not by a control
+        texel's jump, and one texel fetch per lookup replaces the four of a bilinear one (on
+        llvmpipe those four made most of the advected noise's extra cost). Only the maps the
+        layer reads are resampled."""
+        size = tuple(float(v) for v in self.size)
+        maps = ((self._params, FLAG_ROTATION | FLAG_SCALE | FLAG_DENSITY | FLAG_RANDOMNESS,
+                 int((layer.flags & FLAG_ROTATION) != 0)),
+                (self._spot, FLAG_COLOR | FLAG_JITTER, 0))
+        for (source, flags, angle), target in zip(maps, self._fine, strict=True):
+            if layer.flags & flags:
+                source.use(0)
+                set_uniforms(self._upsample, {"t_source": 0, "u_target_size": size,
+                                              "u_angle": angle})
+                self._draw(self._upsample, self._fbo[id(target)])
+
     def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool,
              coords=None) -> None:
         filter_ = layer.noise.filter or "analytic"
@@ -485,8 +518,15 @@ class FramePostProcessor:
         # bind_noise bound neutral maps (no controls given): these come from the GPU instead.
         program["u_control_flags"].value = layer.flags
         program["u_scale_max"].value = layer.scale_max
-        self._params.use(0)
-        self._spot.use(1)
+        if coords is not None:
+            # Moving strokes read the maps resampled to the frame, nearest texel (the lookup
+            # lcsn_control_filtered makes is then one fetch); fixed ones the maps themselves.
+            self._fine_controls(layer)
+            self._fine[0].use(0)
+            self._fine[1].use(1)
+        else:
+            self._params.use(0)
+            self._spot.use(1)
         self._canvas[(index - 1) % 2].use(2)
         base.use(3)
         style = self.style
@@ -504,7 +544,7 @@ class FramePostProcessor:
             texture.use(4)
             state.use(5)
             set_uniforms(program, {
-                "t_coords": 4, "t_state": 5, "u_fade_frames": float(FADE_FRAMES),
+                "t_coords": 4, "t_state": 5,
                 "u_generation_step": GENERATION_STEP, "u_screen_step": 1.0 / height,
                 # The surface's uv has no screen grid to stretch against: a difference is
                 # taken as it is (the smaller side's, at a silhouette) up to UV_STEP_CELLS,

@@ -11,8 +11,9 @@ import moderngl
 import numpy as np
 import pytest
 
+from stylize.control_maps import FLAG_ROTATION
 from stylize.images import read_image
-from stylize.live import FramePostProcessor
+from stylize.live import SHORTEST_FADE, FramePostProcessor
 from stylize.video.coherent import FADE_FRAMES, RENEW_STRETCH
 from stylize.video.synthetic import warping_error
 
@@ -119,9 +120,13 @@ def flows_and_masks(frames: int, velocity=VELOCITY):
     return flows, masks
 
 
-def read(texture: moderngl.Texture) -> np.ndarray:
+def read_all(texture: moderngl.Texture) -> np.ndarray:
     width, height = texture.size
-    return np.frombuffer(texture.read(), np.float32).reshape(height, width, -1)[..., :3].copy()
+    return np.frombuffer(texture.read(), np.float32).reshape(height, width, -1).copy()
+
+
+def read(texture: moderngl.Texture) -> np.ndarray:
+    return read_all(texture)[..., :3]
 
 
 def run(renderer, preset, frames: int, picture, follow: bool, velocity=VELOCITY,
@@ -209,15 +214,14 @@ ZOOM = 1.03
 renewal stretch, 1.5x, after log 1.5 / log 1.03 = 13.7 frames."""
 
 
-def test_a_zoom_renews_the_layer_it_stretched(renderer, preset, picture):
-    """Motion vectors of a zoom about the frame's centre: the layer shown is renewed on the
-    first frame after its stretch passes log 1.5 over more than a tenth of the frame (it is
-    uniform here, so over all of it at once), fades in over FADE_FRAMES frames, then takes over."""
+def zoom_states(renderer, preset, picture, zoom: float, frames: int) -> list[np.ndarray]:
+    """The renewal state after each of ``frames`` frames whose motion vectors zoom about the
+    frame's centre by ``zoom`` a frame (its two texels, eight floats)."""
     width, height = SIZE
     centre = np.array([width / 2.0, height / 2.0])
     xs, ys = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
     pixels = np.stack([xs, ys], axis=2)
-    motion = ((pixels - centre) / ZOOM + centre - pixels).astype(np.float32)
+    motion = ((pixels - centre) / zoom + centre - pixels).astype(np.float32)
     ctx = renderer.ctx
     texture = ctx.texture(SIZE, 2, np.ascontiguousarray(motion).tobytes(), dtype="f4")
     color = ctx.texture(SIZE, 4, np.ascontiguousarray(np.dstack([
@@ -225,20 +229,111 @@ def test_a_zoom_renews_the_layer_it_stretched(renderer, preset, picture):
     states = []
     try:
         with FramePostProcessor(renderer, preset, SIZE) as post:
-            for _ in range(30):
+            for _ in range(frames):
                 post.process(color, motion_texture=texture)
                 states.append(np.frombuffer(post._states[post._advected % 2].read(),
                                             np.float32).copy())
     finally:
         texture.release()
         color.release()
+    return states
+
+
+def fade_length(life: int) -> int:
+    """live_renew.frag's fade: half the life of the layer replaced, rounded, within
+    SHORTEST_FADE..FADE_FRAMES frames."""
+    return min(max(math.floor(0.5 * life + 0.5), SHORTEST_FADE), FADE_FRAMES)
+
+
+def test_a_zoom_renews_the_layer_it_stretched(renderer, preset, picture):
+    """Motion vectors of a zoom about the frame's centre: the layer shown is renewed on the
+    first frame after its stretch passes log 1.5 over more than a tenth of the frame (it is
+    uniform here, so over all of it at once), fades in over FADE_FRAMES frames (half the 15
+    frames the layer lived, rounded), then takes over."""
+    states = zoom_states(renderer, preset, picture, ZOOM, 30)
     first = next(t for t, state in enumerate(states) if state[1] == 0.0)
     # Frame t carries the map t times (frame 0 lays it); its stretch is read at frame t + 1.
     expected = math.floor(RENEW_STRETCH / math.log(ZOOM)) + 2
     assert abs(first - expected) <= 1, (first, expected)
+    assert fade_length(first) == FADE_FRAMES
+    assert states[first][5] == FADE_FRAMES
     for step in range(FADE_FRAMES):
         assert states[first + step][1] == step
         assert states[first + step][0] == 0.0
     after = states[first + FADE_FRAMES]
     # Layer 1 shown alone, one generation on from layer 0's (a new noise offset).
     assert after[0] == 1.0 and after[1] == -1.0 and after[3] == after[2] + 1.0
+
+
+FAST_ZOOM = 1.1
+"""A zoom that stretches a layer past 1.5x within log 1.5 / log 1.1 = 4.3 frames."""
+
+
+def test_a_fast_zoom_fades_over_half_the_layers_life(renderer, preset, picture):
+    """Where the motion stretches a layer within fewer frames than the longest fade, each
+    fade lasts half the life of the layer it replaces (counted from its own renewal), and no
+    fewer than SHORTEST_FADE frames: every fade is a fade of SHORTEST_FADE frames here, shorter
+    than the video path's FADE_FRAMES, and each renewed layer is shown alone before the next
+    renewal."""
+    states = zoom_states(renderer, preset, picture, FAST_ZOOM, 24)
+    renewals = [t for t, state in enumerate(states) if state[1] == 0.0]
+    assert len(renewals) >= 3, renewals
+    lives = np.diff([0, *renewals])
+    for t, life in zip(renewals, lives, strict=True):
+        assert states[t][5] == fade_length(int(life)) == SHORTEST_FADE < FADE_FRAMES
+        assert [states[t + k][1] for k in range(SHORTEST_FADE)] == list(range(SHORTEST_FADE))
+        assert states[t + SHORTEST_FADE][1] == -1.0
+        assert life > SHORTEST_FADE
+
+
+def bilinear_at_pixels(coarse: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """The texture unit's bilinear filter (clamped at the edges) of ``coarse`` (rows, columns,
+    channels) at the centres of a grid of ``size`` = (W, H) pixels covering the same frame."""
+    rows, columns = coarse.shape[:2]
+
+    def taps(count, extent):
+        c = (np.arange(count) + 0.5) / count * extent - 0.5
+        low = np.floor(c)
+        return (np.clip(low, 0, extent - 1).astype(int),
+                np.clip(low + 1, 0, extent - 1).astype(int), (c - low)[:, None])
+
+    x0, x1, fx = taps(size[0], columns)
+    y0, y1, fy = taps(size[1], rows)
+    along_x = coarse[:, x0] * (1 - fx) + coarse[:, x1] * fx
+    return along_x[y0] * (1 - fy[:, :, None]) + along_x[y1] * fy[:, :, None]
+
+
+@pytest.mark.parametrize("name", ["stipple", "hatching"])
+def test_moving_strokes_read_the_control_maps_resampled_to_the_frame(renderer, picture, name):
+    """The control maps that moving strokes read, one texel a pixel: the bilinear interpolant
+    of the control maps at the pixel centres, to the texture unit's weight precision (at least
+    8 fractional bits: each axis's weight off by 2⁻⁸ moves the value by 2⁻⁸ of the largest
+    difference between neighbouring texels along it, plus float32 rounding), and the rotation
+    (hatching's, an angle) the nearest control texel exactly."""
+    from stylize.core.photo import photo_preset
+    from stylize.presets import parse_assignment
+
+    preset = photo_preset(name, [parse_assignment("frequency=40")])
+    quad = QuadProgram(renderer.ctx, picture)
+    try:
+        with FramePostProcessor(renderer, preset, SIZE) as post:
+            quad.draw(0, (0.0, 0.0))
+            post.process(quad.color, motion_texture=quad.motion)
+            width, height = post.control_size
+            coarse = np.frombuffer(post._params.read(), np.float32).reshape(height, width, 4)
+            fine = read_all(post._fine[0])
+            rotation = bool(post._layers[-1].flags & FLAG_ROTATION)
+    finally:
+        quad.release()
+    assert fine.shape == (SIZE[1], SIZE[0], 4)
+    expected = bilinear_at_pixels(coarse, SIZE)
+    step = max(float(np.abs(np.diff(coarse, axis=axis)).max()) for axis in (0, 1))
+    filtered = slice(1, 4) if rotation else slice(0, 4)
+    rounding = 1e-6 * float(np.abs(coarse).max())
+    assert np.abs(fine[..., filtered] - expected[..., filtered]).max() <= (
+        2 * step / 256 + rounding)
+    assert rotation == (name == "hatching")
+    if rotation:
+        xs = np.minimum((np.arange(SIZE[0]) + 0.5) * width // SIZE[0], width - 1).astype(int)
+        ys = np.minimum((np.arange(SIZE[1]) + 0.5) * height // SIZE[1], height - 1).astype(int)
+        assert np.array_equal(fine[..., 0], coarse[ys][:, xs, 0])

@@ -29,11 +29,12 @@ ivec2 lcsn_control_texel(sampler2D map, vec2 p)
 
 #if LCSN_ADVECTED
 // Advected noise moves across the maps by fractions of a texel from frame to frame: the maps
-// are read with the texture unit's bilinear filter (the caller binds them filtering linearly,
-// clamped at the edges), so a spot's density and colour change by a fraction too instead of
-// jumping at texel edges; each impulse still reads one value, so every spot stays whole. The
-// rotation, an angle modulo π that must not be averaged across its wrap, keeps the nearest
-// texel.
+// are read through the texture unit's filter, bilinear where the caller binds them filtering
+// linearly, clamped at the edges (video frames), or the nearest texel of maps it resampled
+// bilinearly to the frame's resolution (live frames, live_upsample.frag: one fetch). Either
+// way a spot's density and colour change by a fraction instead of jumping at texel edges;
+// each impulse still reads one value, so every spot stays whole. The rotation, an angle
+// modulo π that must not be averaged across its wrap, keeps the nearest texel.
 vec4 lcsn_control_filtered(sampler2D map, vec2 p, bool angle)
 {
     vec2 uv = lcsn_control_matrix * p + lcsn_control_offset;

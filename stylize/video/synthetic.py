@@ -96,14 +96,16 @@ def synthetic_clip(source: np.ndarray, size: tuple[int, int], frames: int, motio
 
 
 def warping_error(outputs: list[np.ndarray], flows: list[np.ndarray],
-                  masks: list[np.ndarray]) -> float:
-    """E of the module docstring for linear RGB ``outputs`` and the clip's exact flows."""
+                  masks: list[np.ndarray], interpolation: int = cv2.INTER_LINEAR) -> float:
+    """E of the module docstring for linear RGB ``outputs`` and the clip's exact flows; the
+    frame before is resampled bilinearly, or with ``interpolation`` (an OpenCV flag:
+    ``cv2.INTER_CUBIC`` smears strokes about a pixel wide less)."""
     errors = []
     for t in range(1, len(outputs)):
         now = srgb_encode(outputs[t])
         before = srgb_encode(outputs[t - 1])
         map_x, map_y = sample_grid(flows[t])
-        carried = cv2.remap(before, map_x, map_y, cv2.INTER_LINEAR,
+        carried = cv2.remap(before, map_x, map_y, interpolation,
                             borderMode=cv2.BORDER_REPLICATE)
         difference = np.abs(now - carried).mean(axis=2)
         errors.append(float(difference[masks[t]].mean()))
