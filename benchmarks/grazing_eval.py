@@ -7,19 +7,18 @@ modes on the grazing plane, at two bumps.
 Per preset and bump: the lit RMSE (linear RGB, pixels fully covered in the reference) of one
 point sample (``none``), the mipmapped bake, mean slopes (the paper's shading), the hidden
 variance in one Gaussian lobe, the default two-part lobe and the same with the cross terms
-between spots (``--slope-pairs``), beside the reference's own noise, and the seconds the
-default and the pairs took. Composites are measured on their mask (the preset without its
-``composite`` section): meshes shade a composite from its bake, and the mask's relief is what
-the filtered normals shade. ``-o`` gets ``results.json`` and
-``results.md`` (the table, goals marked: the default at most half the mipmapped bake's and
-never above mean slopes'). The camera, light and uv scale are ``stylize compare``'s defaults
-with ``--uv-scale 4``, as the README's figures.
+between spots (``--slope-pairs``), beside the reference's own noise, and the seconds the default
+and the pairs took. Composites are measured on their mask (the preset without its ``composite``
+section): the mask's relief is what the filtered normals shade, and
+``benchmarks/composite_mesh_eval.py`` measures the composites' layers. ``-o`` gets
+``results.json`` and ``results.md`` (the table, goals marked: the default at most half the
+mipmapped bake's and never above mean slopes'). The camera, light and uv scale are ``stylize
+compare``'s defaults with ``--uv-scale 4``, as the README's figures.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -78,6 +77,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main() -> int:
+    from stylize.benchmark.report import write_results
     from stylize.mesh.shading import MeshRenderer
     from stylize.model import parse_size
     from stylize.presets import bundled_preset_names
@@ -107,9 +107,7 @@ def main() -> int:
                       f"{row['analytic_gaussian_lobe']:.3f}  two-part {row['analytic']:.3f}  "
                       f"with pairs {row['spot_pairs']:.3f}",
                       flush=True)
-    (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
-    (out / "results.md").write_text(markdown(rows))
-    print(f"wrote {out / 'results.md'} ({time.perf_counter() - start:.0f} s)")
+    write_results(out, rows, markdown(rows), start)
     return 0
 
 

@@ -1,10 +1,16 @@
 """Regenerate samples/composite/ (run from the repo root):
 
-    .venv/bin/python scripts/make_composite_samples.py [--quick]
+    .venv/bin/python scripts/make_composite_samples.py [--quick] [--meshes-only]
 
 - NAME.png: each bundled composite preset, its albedo and the albedo lit through its normals;
 - filtering.png: a zoomed-out composite four ways: point sampled, each layer filtered on its
   own (the paper), the joint filter, and the 8 x 8 supersampled reference;
+- cobblestones_sphere.png: ``stylize mesh sphere --preset cobblestones --size 480x360``, the
+  composite evaluated per pixel by the joint filter;
+- grazing.png: the cobblestones on ``stylize compare``'s grazing plane (``--uv-scale 4``,
+  320x200), albedo above and lit below: the 128-sample reference, one point sample, the
+  mipmapped 2048² bake, each layer filtered on its own at the pixel's footprint (the paper),
+  and the joint filter (numbers: ``benchmarks/composite_mesh_eval.py``);
 - measurements.json: the relative RMSE (RMSE over the reference's RMS) of the three against the
   reference on a zoom-out sweep and on 16:1 anisotropic footprints (a flat stand-in for a
   grazing plane): threshold and smoothstep masks between black and white, the bundled
@@ -15,6 +21,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -142,9 +149,44 @@ def pictures(renderer) -> None:
                                                   for label, image in panels]))
 
 
+def meshes() -> None:
+    """The composite on meshes: a sphere by the CLI (its settings in the file's metadata) and
+    the grazing plane in every mode."""
+    from stylize.core.mesh import BACKGROUND, mesh_preset
+    from stylize.mesh.scene import load_scene
+    from stylize.mesh.settings import Shading
+    from stylize.mesh.shading import MeshRenderer
+
+    subprocess.run([sys.executable, "-m", "stylize", "mesh", "sphere", "--preset", "cobblestones",
+                    "--size", "480x360", "-o", str(OUT / "cobblestones_sphere.png"), "--quiet"],
+                   check=True)
+    preset = mesh_preset("cobblestones")
+    scene = load_scene("plane", "grazing")
+    shading = Shading(bump=preset.bump, uv_scale=4.0)
+    size = (320, 200)
+    with Renderer() as renderer, MeshRenderer(renderer) as renderers:
+        panels = [
+            ("reference 128 spp", renderers.render(scene, preset, size, spp=128, shading=shading)),
+            ("point sampled", renderers.render(scene, preset, size, filter="none",
+                                               shading=shading)),
+            ("mipmapped bake", renderers.render(scene, preset, size, filter="mipmap",
+                                                shading=shading)),
+            ("layers filtered (paper)", renderers.render(scene, preset, size, shading=shading,
+                                                         hierarchy="layers")),
+            ("joint filter", renderers.render(scene, preset, size, shading=shading)),
+        ]
+    # Albedo and lit radiance share one exposure: the lit row is clipped where it glints.
+    rows = [np.hstack([labelled(np.clip(result.image(shade, BACKGROUND), 0.0, 1.0), label)
+                       for label, result in panels]) for shade in ("albedo", "lit")]
+    write_image(OUT / "grazing.png", np.vstack(rows))
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     OUT.mkdir(parents=True, exist_ok=True)
+    meshes()
+    if "--meshes-only" in sys.argv:
+        return
     with Renderer() as renderer:
         pictures(renderer)
         report = {"relative_rmse": sweep(renderer, quick), "time_s": timing(renderer, quick)}

@@ -17,33 +17,10 @@
 #include "lib/composite_mask.glsl"
 #endif
 
-#define COMPOSITE_MAX_LAYERS 4
-#define COMPOSITE_COLOR 0
-#define COMPOSITE_EXEMPLAR 1
-#define COMPOSITE_PRESET 2
-
 uniform vec2 u_uv_origin;
 uniform vec2 u_uv_per_pixel;
 uniform vec2 u_tile_origin;   // pixel offset of this tile in the whole image
 uniform float u_frequency;    // cells per unit of uv
-
-uniform int u_layer_count;
-uniform int u_layer_kind[COMPOSITE_MAX_LAYERS];
-uniform vec3 u_layer_color[COMPOSITE_MAX_LAYERS];   // the colour, or an exemplar's tint
-uniform vec3 u_layer_mean[COMPOSITE_MAX_LAYERS];    // exemplar: mean linear rgb
-uniform mat3 u_layer_basis[COMPOSITE_MAX_LAYERS];   // exemplar: rgb = mean + basis y
-uniform float u_layer_tiles[COMPOSITE_MAX_LAYERS];  // exemplar repetitions per unit of uv
-uniform float u_layer_size[COMPOSITE_MAX_LAYERS];   // exemplar side, texels
-uniform float u_layer_levels[COMPOSITE_MAX_LAYERS]; // exemplar mip levels
-uniform uint u_layer_seed[COMPOSITE_MAX_LAYERS];
-uniform int u_layer_transfer[COMPOSITE_MAX_LAYERS]; // COMPOSITE_THRESHOLD or _SMOOTHSTEP
-uniform vec2 u_layer_edges[COMPOSITE_MAX_LAYERS];
-uniform float u_layer_relief[COMPOSITE_MAX_LAYERS]; // preset layers: height added
-uniform float u_layer_plane_weight[COMPOSITE_MAX_LAYERS]; // E[T(h)] over the plane
-// Exemplar: the Gaussianized exemplar and its inverse tables; preset: the layer's render at
-// this image's pixels, (albedo, height) and (dh/du, dh/dv).
-uniform sampler2D t_layer_image[COMPOSITE_MAX_LAYERS];
-uniform sampler2D t_layer_table[COMPOSITE_MAX_LAYERS];
 
 layout(location = 0) out vec4 out_albedo_height; // linear rgb albedo, height
 layout(location = 1) out vec4 out_slopes;        // dh/du, dh/dv, weight of layer 1, mask variance
@@ -86,7 +63,7 @@ void main()
                                             uv * u_layer_tiles[i], 0.0, u_layer_levels[i],
                                             u_layer_size[i], u_layer_seed[i]);
 #endif
-            layer_albedo *= u_layer_mean[i] + u_layer_basis[i] * y;
+            layer_albedo = composite_exemplar_albedo(i, y);
         } else if (u_layer_kind[i] == COMPOSITE_PRESET) {
             vec4 image = texelFetch(t_layer_image[i], texel, 0);
             layer_albedo = image.rgb;
@@ -96,12 +73,8 @@ void main()
         float weight = 1.0;
         if (i > 0) {
 #if COMPOSITE_JOINT
-            // Exact at the clamped footprint, then blended to the plane's average as the far
-            // field blends the height (c = 1, no blend, for footprints within its limit).
-            float clamped = distribution.contrast == 0.0 ? 0.0 : composite_expected_transfer(
-                u_layer_transfer[i], u_layer_edges[i], distribution.mean,
-                distribution.variance);
-            weight = mix(u_layer_plane_weight[i], clamped, distribution.contrast);
+            weight = composite_joint_weight(u_layer_transfer[i], u_layer_edges[i],
+                                            u_layer_plane_weight[i], distribution);
 #else
             weight = composite_transfer(u_layer_transfer[i], u_layer_edges[i], mask.height);
 #endif

@@ -11,6 +11,17 @@
 // hides widens the specular lobe (lib/brdf.glsl); MESH_BAKED replaces the noise by a baked,
 // mip-mapped albedo and normal map sampled by the hardware (the `mipmap` mode).
 //
+// MESH_COMPOSITE evaluates a composite texture at the pixel as shaders/composite.frag does for
+// flat textures: the noise is the mask (its slopes, with their hidden covariance, shade the
+// normals), and its layers (colours, by-example noises; u_layer_count 0: none, the noise's
+// albedo) are laid over one another by weights from the mask. With LCSN_FILTER each exemplar
+// is filtered over the footprint's principal axes (byexample_filtered_footprint), and with
+// COMPOSITE_JOINT 1 each weight is the expectation of its transfer function under the mask's
+// distribution over this pixel's footprint (lib/composite_mask.glsl); COMPOSITE_JOINT 0: the
+// transfer function of the filtered mask (the paper's per-layer filter) or, with LCSN_FILTER
+// 0, of the point-sampled mask, every exemplar point sampled too. Composites with a spot-noise
+// preset layer are shaded from their bake instead (stylize.mesh.shading).
+//
 // Lights are a short list (MESH_MAX_LIGHTS) in pyrender's units, all through the same BRDF:
 // directional lights give their irradiance at normal incidence (lux), point and spot lights
 // their intensity (candela) over the squared distance, spots times pyrender's smooth cone
@@ -25,6 +36,19 @@
 #endif
 #ifndef MESH_MAX_LIGHTS
 #define MESH_MAX_LIGHTS 8
+#endif
+#ifndef MESH_COMPOSITE
+#define MESH_COMPOSITE 0
+#endif
+#if MESH_COMPOSITE
+#include "lib/byexample.glsl"
+#include "lib/composite.glsl"
+#ifndef COMPOSITE_JOINT
+#define COMPOSITE_JOINT LCSN_FILTER
+#endif
+#if COMPOSITE_JOINT
+#include "lib/composite_mask.glsl"
+#endif
 #endif
 
 in vec3 v_position;
@@ -58,6 +82,52 @@ uniform int u_two_part_lobe;      // 1: the hidden covariance in a two-part lobe
 uniform sampler2D t_albedo;        // linear rgb, mip-mapped, anisotropic
 uniform sampler2D t_normal;        // tangent-space normal normalize(-α∇h, 1), same sampler
 uniform vec4 u_texture_from_uv;    // st = uv · xy + zw (the bake's uv window to [0, 1]²)
+#endif
+
+#if MESH_COMPOSITE
+// The composite's linear albedo at uv (p = uv · frequency) for the footprint Σ_P (noise
+// units², σ = ½ pixel) and the mask's height there (filtered or point sampled, as LCSN_FILTER).
+vec3 mesh_composite_albedo(vec2 uv, vec2 p, vec3 footprint, float mask_height)
+{
+#if COMPOSITE_JOINT
+    CompositeMask distribution = composite_mask(p, footprint);
+#endif
+    vec3 albedo = vec3(0.0);
+    for (int i = 0; i < COMPOSITE_MAX_LAYERS; ++i) {
+        if (i >= u_layer_count) {
+            break;
+        }
+        vec3 layer_albedo = u_layer_color[i];
+        if (u_layer_kind[i] == COMPOSITE_EXEMPLAR) {
+            vec2 at = uv * u_layer_tiles[i];
+#if LCSN_FILTER
+            // The footprint in the exemplar's level-0 texels: texel = p · tiles · size / f.
+            float texels_per_unit = u_layer_tiles[i] * u_layer_size[i] / u_frequency;
+            vec3 y = byexample_filtered_footprint(
+                t_layer_image[i], t_layer_table[i], at,
+                footprint * (texels_per_unit * texels_per_unit), u_layer_levels[i],
+                u_layer_size[i], u_layer_seed[i]);
+#else
+            vec3 y = byexample_decorrelated(t_layer_image[i], t_layer_table[i], at, 0.0,
+                                            u_layer_levels[i], u_layer_size[i],
+                                            u_layer_seed[i]);
+#endif
+            layer_albedo = composite_exemplar_albedo(i, y);
+        }
+        float weight = 1.0;
+        if (i > 0) {
+#if COMPOSITE_JOINT
+            weight = composite_joint_weight(u_layer_transfer[i], u_layer_edges[i],
+                                            u_layer_plane_weight[i], distribution);
+#else
+            weight = composite_transfer(u_layer_transfer[i], u_layer_edges[i], mask_height);
+#endif
+        }
+        // Over: each layer covers what lies under it by its weight (the base by 1).
+        albedo = mix(albedo, layer_albedo, weight);
+    }
+    return albedo;
+}
 #endif
 
 layout(location = 0) out vec4 out_lit;              // linear rgb radiance, coverage 1
@@ -110,6 +180,11 @@ void main()
     vec3 footprint = footprint_covariance(dpdx, dpdy);
     LcsnSample s = lcsn_evaluate(p, footprint);
     albedo = s.albedo;
+#if MESH_COMPOSITE
+    if (u_layer_count > 0) {
+        albedo = mesh_composite_albedo(uv, p, footprint, s.height);
+    }
+#endif
     float to_surface = u_bump * u_frequency;
     slope = to_surface * s.slope;
 #if LCSN_MOMENTS

@@ -393,6 +393,49 @@ def stationary_weights(preset, composite: Composite) -> list[float]:
             for layer in composite.layers]
 
 
+MAX_MASK_TERMS = 128
+"""Gaussians one pixel's mask moments gather at most (``COMPOSITE_MAX_TERMS`` of
+``composite_mask.glsl``); the rest are dropped, which biases the moments."""
+
+
+MIN_MASK_REACH = 0.25
+"""The narrowest footprint reach of the mask's moments (the model's smallest ``filter_reach``):
+a mask so dense that even it overflows the cap drops Gaussians rather than evaluate nothing."""
+
+
+def mask_footprint_limit(preset) -> float:
+    """σ_c² (noise units²) up to which the mask's moments are evaluated exactly
+    (``composite_mask.glsl``; beyond it the weight is blended to the plane's as the far field
+    blends the height): the preset's own far-field limit (``filter_reach`` / 4.5)², narrowed
+    where its window would gather more than :data:`MAX_MASK_TERMS` Gaussians.
+
+    A spot's Gaussian j, of largest standard deviation σ_j s (s the impulse's scale), is
+    gathered within √((4.5 σ_j s)² + R²) of the point, R = 4.5 σ_c the footprint's reach, so by
+    stationarity a point gathers on average E(R) = ρ Σ_j π ((4.5 σ_j s)² + R²) of them, ρ the
+    impulses per unit cell (``impulses_per_cell`` × ``density``; s the largest scale, an upper
+    bound). R is the largest at which E + 4 √E (four standard
+    deviations of a Poisson count, more than a jittered grid's) stays within the cap. For the
+    bundled composites that is 2.56 (cobblestones), 1.54 (leopard fur) and 1.97 (rust on metal)
+    cells: their flat textures (``filter_reach`` 1.5) keep their own limit; on meshes
+    (``filter_reach`` 4) leopard fur would gather about 540 at 4."""
+    from .model import REACH_SIGMAS
+
+    intensity = preset.impulses_per_cell * preset.density
+    scale = preset.scale * 2.0**preset.scale_randomness
+    spots = sum((REACH_SIGMAS * scale) ** 2 * float(np.linalg.eigvalsh(g.covariance()).max())
+                for g in preset.kernel)
+    most = (math.sqrt(MAX_MASK_TERMS + 4.0) - 2.0) ** 2  # E + 4 √E = MAX_MASK_TERMS
+    reach_squared = (most / (math.pi * max(intensity, 1e-12)) - spots) / len(preset.kernel)
+    reach = min(preset.filter_reach, math.sqrt(max(reach_squared, 0.0)))
+    return (max(reach, MIN_MASK_REACH) / REACH_SIGMAS) ** 2
+
+
+def has_preset_layer(composite: Composite) -> bool:
+    """Whether a layer is another spot-noise preset: the flat pass renders it beforehand at
+    the image's pixels; a mesh pass has no per-pixel evaluation of a second noise."""
+    return any(layer.kind == "preset" for layer in composite.layers)
+
+
 def check_composite(preset) -> Composite:
     """The composite of ``preset``, or a :class:`StylizeError` when it has none."""
     composite = preset_composite(preset)

@@ -26,6 +26,7 @@ from .composite import (
     MAX_LAYERS,
     Composite,
     check_composite,
+    mask_footprint_limit,
     stationary_mask_variance,
     stationary_weights,
 )
@@ -36,7 +37,7 @@ from .resources import GpuResources, set_uniforms
 HIERARCHIES = ("joint", "layers")
 _KINDS = {"color": 0, "exemplar": 1, "preset": 2}
 _TRANSFERS = {"threshold": 0, "smoothstep": 1}
-_FIRST_UNIT = 2
+FIRST_UNIT = 2
 """Texture units 0 and 1 are the control maps' (Renderer.bind_noise); each layer takes two."""
 
 
@@ -58,8 +59,8 @@ def _edges(layer) -> tuple[float, float]:
     return transfer.edges
 
 
-def _upload_exemplar(scope: GpuResources, tables: byexample.ExemplarTables
-                     ) -> tuple[moderngl.Texture, moderngl.Texture]:
+def upload_exemplar(scope: GpuResources, tables: byexample.ExemplarTables
+                    ) -> tuple[moderngl.Texture, moderngl.Texture]:
     """The Gaussianized exemplar with the mip levels of the tables (not the driver's, so the
     GPU reads what the float64 reference reads), and the inverse tables, one row a level."""
     side = tables.size
@@ -75,7 +76,10 @@ def _upload_exemplar(scope: GpuResources, tables: byexample.ExemplarTables
     return image, table
 
 
-def _layer_uniforms(composite: Composite) -> dict:
+def layer_uniforms(composite: Composite, first_unit: int = FIRST_UNIT) -> dict:
+    """The ``u_layer_*`` uniforms of ``lib/composite.glsl``; layer i's two textures (exemplar
+    image and table, or a preset layer's render) are read from units ``first_unit + 2i`` and
+    ``first_unit + 2i + 1``."""
     count = len(composite.layers)
     pad = MAX_LAYERS - count
     kinds, colors, means, bases, tiles, sizes, levels, seeds = [], [], [], [], [], [], [], []
@@ -114,10 +118,23 @@ def _layer_uniforms(composite: Composite) -> dict:
                                   + [(0.0, 0.0)] * pad, f32).tobytes(),
         "u_layer_relief": np.array([layer.relief for layer in composite.layers] + [0.0] * pad,
                                    f32).tobytes(),
-        "t_layer_image": np.array([_FIRST_UNIT + 2 * i for i in range(MAX_LAYERS)],
+        "t_layer_image": np.array([first_unit + 2 * i for i in range(MAX_LAYERS)],
                                   np.int32).tobytes(),
-        "t_layer_table": np.array([_FIRST_UNIT + 2 * i + 1 for i in range(MAX_LAYERS)],
+        "t_layer_table": np.array([first_unit + 2 * i + 1 for i in range(MAX_LAYERS)],
                                   np.int32).tobytes(),
+    }
+
+
+def joint_uniforms(preset: Preset, composite: Composite) -> dict:
+    """The joint filter's uniforms (``lib/composite_mask.glsl``): the mask's variance and each
+    layer's weight over the plane (their far-field limits), and the footprint up to which the
+    mask's moments are exact."""
+    weights = stationary_weights(preset, composite)
+    return {
+        "u_mask_variance": stationary_mask_variance(preset),
+        "u_layer_plane_weight": np.array(weights + [0.0] * (MAX_LAYERS - len(weights)),
+                                         np.float32).tobytes(),
+        "u_mask_footprint_limit": mask_footprint_limit(preset),
     }
 
 
@@ -163,13 +180,10 @@ def render_composite_bands(renderer, preset: Preset, size: tuple[int, int],
     with renderer.resources() as exemplars:
         textures = {}
         for name in set(composite.exemplars()):
-            textures[name] = _upload_exemplar(exemplars, byexample.bundled_tables(name))
-        uniforms = _layer_uniforms(composite)
+            textures[name] = upload_exemplar(exemplars, byexample.bundled_tables(name))
+        uniforms = layer_uniforms(composite)
         if joint:
-            uniforms["u_mask_variance"] = stationary_mask_variance(preset)
-            weights = stationary_weights(preset, composite)
-            uniforms["u_layer_plane_weight"] = np.array(
-                weights + [0.0] * (MAX_LAYERS - len(weights)), np.float32).tobytes()
+            uniforms.update(joint_uniforms(preset, composite))
         for done, y0 in enumerate(bands, start=1):
             rows = min(band_rows, height - y0)
             window = _sub_window(uv, size, y0, rows)
@@ -203,8 +217,8 @@ def _draw(renderer, program, vao, preset, composite, size, uv, textures, uniform
                                       filter=moderngl.NEAREST)
             else:
                 continue
-            image.use(_FIRST_UNIT + 2 * i)
-            table.use(_FIRST_UNIT + 2 * i + 1)
+            image.use(FIRST_UNIT + 2 * i)
+            table.use(FIRST_UNIT + 2 * i + 1)
         tile_w, tile_h = min(TILE, width), min(TILE, height)
         fbo = scope.framebuffer([scope.texture((tile_w, tile_h)) for _ in range(2)])
         out0 = np.empty((height, width, 4), np.float32)

@@ -63,13 +63,6 @@ def test_png_settings_round_trip_through_info(tmp_path):
     assert 0.05 < image.mean() < 0.9 and image.std() > 0.02
 
 
-def test_a_composite_preset_on_a_mesh_says_how_it_is_shaded(tmp_path):
-    # Meshes shade a composite's bake whatever the filter: the run says so.
-    result = stylize("mesh", "plane", "-o", str(tmp_path / "c.png"), "--size", "32x24",
-                     "--preset", "cobblestones", "--bake-size", "256")
-    assert "cobblestones is a composite texture: meshes shade a 256² bake" in result.stderr
-
-
 def test_compare_writes_the_figure_and_the_metrics(tmp_path):
     out = tmp_path / "fig.png"
     result = stylize("compare", "plane", "-o", str(out), "--size", "32x24", "--spp", "8",

@@ -298,26 +298,6 @@ def test_two_part_lobe_on_sparse_steep_spots(meshes):
     assert metrics["reference_noise"]["lit"] < 0.5 * lit["analytic"]
 
 
-def test_a_composite_is_shaded_from_its_bake(meshes, renderer):
-    """A composite's layers have no closed form at a mesh's footprints: the analytic filter
-    shades its mip-mapped bake, the very same render as the mipmap filter, and the albedo is
-    the composite's, not its mask's. The plane seen from the front shows its uv square under
-    perspective, which weights the texture's rows unevenly: its mean albedo is held to 5 % of
-    the flat composite's (measured within 3 %)."""
-    from stylize.composite_render import render_composite
-
-    preset = load_preset("cobblestones")
-    scene = load_scene("plane", "front")
-    shading = Shading(bump=preset.bump)
-    analytic = meshes.render(scene, preset, SIZE, shading=shading)
-    baked = meshes.render(scene, preset, SIZE, filter="mipmap", shading=shading)
-    assert np.array_equal(analytic.lit, baked.lit)
-    covered = analytic.covered()
-    flat = render_composite(renderer, preset, (128, 128), scene.mesh.uv_bounds(1.0))
-    np.testing.assert_allclose(analytic.albedo[covered].mean(axis=0),
-                               flat.albedo.reshape(-1, 3).mean(axis=0), rtol=0.05)
-
-
 def test_a_mesh_without_uvs_renders_with_box_projection(meshes, tmp_path):
     path = tmp_path / "ball.ply"
     trimesh.creation.icosphere(subdivisions=3).export(path)

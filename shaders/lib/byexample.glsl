@@ -80,30 +80,76 @@ vec3 byexample_decorrelated(sampler2D gaussian, sampler2D table, vec2 uv, float 
 // Most samples along the major axis of an anisotropic footprint.
 #define BYEXAMPLE_MAX_SAMPLES 8
 
-// Decorrelated channel values of the noise filtered over an axis-aligned pixel footprint of
-// `texels` level-0 texels a pixel along u and v (sigma = 1/2 pixel each): the mip level matches
-// the minor axis (byexample_level), and n equally weighted evaluations spaced along the major
-// axis add the variance it still lacks, (major^2 - minor^2)/4 texel^2: n points s apart have
-// variance s^2 (n^2 - 1)/12. Each evaluation goes through the inverse table, so the colours,
-// not the Gaussianized values, are averaged (the table is not linear). n = major/minor (at
-// least 1 texel), at most BYEXAMPLE_MAX_SAMPLES (stylize.byexample.footprint_samples).
-vec3 byexample_filtered(sampler2D gaussian, sampler2D table, vec2 uv, vec2 texels,
-                        float levels, float size, uint seed)
+// Decorrelated channel values of the noise filtered over a footprint whose major axis, along
+// the unit vector `axis` (exemplar space), spans `major` level-0 texels a pixel and whose minor
+// axis spans `minor` (sigma = 1/2 pixel each): the mip level matches the minor axis
+// (byexample_level), and n equally weighted evaluations spaced along the major axis add the
+// variance it still lacks, (major^2 - minor^2)/4 texel^2: n points s apart have variance
+// s^2 (n^2 - 1)/12. Each evaluation goes through the inverse table, so the colours, not the
+// Gaussianized values, are averaged (the table is not linear). n = major/minor (at least 1
+// texel), at most BYEXAMPLE_MAX_SAMPLES (stylize.byexample.footprint_samples).
+vec3 byexample_filtered_along(sampler2D gaussian, sampler2D table, vec2 uv, vec2 axis,
+                              float major, float minor, float levels, float size, uint seed)
 {
-    bool along_u = texels.x >= texels.y;
-    float major = along_u ? texels.x : texels.y;
-    float minor = along_u ? texels.y : texels.x;
     float level = byexample_level(minor);
     int n = int(clamp(ceil(major / max(minor, 1.0)), 1.0, float(BYEXAMPLE_MAX_SAMPLES)));
     if (n == 1) {
         return byexample_decorrelated(gaussian, table, uv, level, levels, size, seed);
     }
     float spacing = sqrt(3.0 * (major * major - minor * minor) / float(n * n - 1)) / size;
-    vec2 step = along_u ? vec2(spacing, 0.0) : vec2(0.0, spacing);
+    vec2 step = axis * spacing;
     vec3 sum = vec3(0.0);
     for (int k = 0; k < n; ++k) {
         sum += byexample_decorrelated(gaussian, table, uv + (float(k) - 0.5 * float(n - 1)) * step,
                                       level, levels, size, seed);
     }
     return sum / float(n);
+}
+
+// The same over an axis-aligned pixel footprint of `texels` level-0 texels a pixel along u and
+// v (flat textures).
+vec3 byexample_filtered(sampler2D gaussian, sampler2D table, vec2 uv, vec2 texels,
+                        float levels, float size, uint seed)
+{
+    bool along_u = texels.x >= texels.y;
+    return byexample_filtered_along(gaussian, table, uv, along_u ? vec2(1.0, 0.0) : vec2(0.0, 1.0),
+                                    along_u ? texels.x : texels.y, along_u ? texels.y : texels.x,
+                                    levels, size, seed);
+}
+
+// The largest major-to-minor ratio a general footprint is filtered at: beyond it the minor axis
+// is widened to major / BYEXAMPLE_MAX_ANISOTROPY, trading blur across the footprint for
+// samples that still cover it along, as hardware anisotropic filtering does past its limit
+// (EXT_texture_filter_anisotropic: the level is log2(P_max / N), N = min(ceil(P_max / P_min),
+// the maximum anisotropy)). Without it, at a grazing angle's footprints (tens to one near the
+// horizon) the BYEXAMPLE_MAX_SAMPLES evaluations would be read at the level of the minor axis,
+// far apart (gaps of many times their blur), and average to noise instead of the footprint's
+// mean. 8, as many as the samples: on the grazing plane (benchmarks/composite_mesh_eval.py's)
+// the cobblestones' moss alone was 0.0061 RMSE from the reference at 8, 0.0073 at 4, 0.0107
+// at 2 and 0.0057 at 16 with 16 samples (twice the reads).
+#ifndef BYEXAMPLE_MAX_ANISOTROPY
+#define BYEXAMPLE_MAX_ANISOTROPY 8.0
+#endif
+
+// The same over a general footprint (a surface's at a pixel): `covariance` (xx, xy, yy) in
+// level-0 texels^2, sigma = 1/2 pixel, so that a principal axis of variance v spans
+// 2 sqrt(v) texels a pixel. The principal axes are the covariance's eigenvectors.
+vec3 byexample_filtered_footprint(sampler2D gaussian, sampler2D table, vec2 uv, vec3 covariance,
+                                  float levels, float size, uint seed)
+{
+    float half_trace = 0.5 * (covariance.x + covariance.z);
+    float half_gap = 0.5 * (covariance.x - covariance.z);
+    float root = sqrt(half_gap * half_gap + covariance.y * covariance.y);
+    float major_variance = half_trace + root;
+    float minor_variance = max(half_trace - root, 0.0);
+    // The eigenvector of the larger eigenvalue, from whichever row of (C - l I) is the larger
+    // (the other can vanish in float32); along u when the covariance is (near) isotropic.
+    vec2 axis = covariance.x >= covariance.z
+        ? vec2(major_variance - covariance.z, covariance.y)
+        : vec2(covariance.y, major_variance - covariance.x);
+    float length_axis = length(axis);
+    axis = length_axis > 0.0 ? axis / length_axis : vec2(1.0, 0.0);
+    float major = 2.0 * sqrt(major_variance);
+    float minor = max(2.0 * sqrt(minor_variance), major / BYEXAMPLE_MAX_ANISOTROPY);
+    return byexample_filtered_along(gaussian, table, uv, axis, major, minor, levels, size, seed);
 }

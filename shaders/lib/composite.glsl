@@ -1,11 +1,42 @@
-// Composite textures: transfer functions of the mask (a spot-noise height) and their
-// expectations under a Gaussian distribution of the mask over the pixel footprint, after
-// Heitz et al. 2013, "Filtering Color Mapped Textures and Surfaces". stylize/composite.py holds
-// the float64 counterparts (expected_transfer) and docs/MATH.md, "Composite textures", the
-// derivations.
+// Composite textures: the layers' uniforms (stylize.composite_render.layer_uniforms binds them,
+// for the flat pass, shaders/composite.frag, and the mesh pass, shaders/mesh.frag), transfer
+// functions of the mask (a spot-noise height) and their expectations under a Gaussian
+// distribution of the mask over the pixel footprint, after Heitz et al. 2013, "Filtering Color
+// Mapped Textures and Surfaces". stylize/composite.py holds the float64 counterparts
+// (expected_transfer) and docs/MATH.md, "Composite textures", the derivations.
 
 #define COMPOSITE_THRESHOLD 0
 #define COMPOSITE_SMOOTHSTEP 1
+
+#define COMPOSITE_MAX_LAYERS 4
+#define COMPOSITE_COLOR 0
+#define COMPOSITE_EXEMPLAR 1
+#define COMPOSITE_PRESET 2
+
+uniform int u_layer_count;
+uniform int u_layer_kind[COMPOSITE_MAX_LAYERS];
+uniform vec3 u_layer_color[COMPOSITE_MAX_LAYERS];   // the colour, or an exemplar's tint
+uniform vec3 u_layer_mean[COMPOSITE_MAX_LAYERS];    // exemplar: mean linear rgb
+uniform mat3 u_layer_basis[COMPOSITE_MAX_LAYERS];   // exemplar: rgb = mean + basis y
+uniform float u_layer_tiles[COMPOSITE_MAX_LAYERS];  // exemplar repetitions per unit of uv
+uniform float u_layer_size[COMPOSITE_MAX_LAYERS];   // exemplar side, texels
+uniform float u_layer_levels[COMPOSITE_MAX_LAYERS]; // exemplar mip levels
+uniform uint u_layer_seed[COMPOSITE_MAX_LAYERS];
+uniform int u_layer_transfer[COMPOSITE_MAX_LAYERS]; // COMPOSITE_THRESHOLD or _SMOOTHSTEP
+uniform vec2 u_layer_edges[COMPOSITE_MAX_LAYERS];
+uniform float u_layer_relief[COMPOSITE_MAX_LAYERS]; // preset layers: height added
+uniform float u_layer_plane_weight[COMPOSITE_MAX_LAYERS]; // E[T(h)] over the plane
+// Exemplar: the Gaussianized exemplar and its inverse tables; preset (flat pass only): the
+// layer's render at this image's pixels, (albedo, height) and (dh/du, dh/dv).
+uniform sampler2D t_layer_image[COMPOSITE_MAX_LAYERS];
+uniform sampler2D t_layer_table[COMPOSITE_MAX_LAYERS];
+
+// Linear rgb of exemplar layer i from its decorrelated channel values y (byexample.glsl).
+vec3 composite_exemplar_albedo(int i, vec3 y)
+{
+    return u_layer_color[i] * (u_layer_mean[i] + u_layer_basis[i] * y);
+}
+
 // Above this sigma/(e1 - e0) the smoothstep expectation is a quadrature: the closed form's terms
 // grow as m^3 for |m| up to 1 + 6 tau and cancel in float32 (stylize.composite).
 #define COMPOSITE_QUADRATURE_TAU 0.5

@@ -10,6 +10,7 @@
 // overlap.
 
 #include "lib/gauss.glsl"
+#include "lib/composite.glsl"
 #include "lib/lcsn_config.glsl"
 #include "lib/lcsn_controls.glsl"
 #include "lib/lcsn_impulses.glsl"
@@ -22,6 +23,10 @@
 #define COMPOSITE_MAX_TERMS 128
 
 uniform float u_mask_variance; // Var[h] over the plane (stylize.composite.stationary_mask_variance)
+// σ_c² of the mask's moments: footprints are evaluated exactly up to this variance, as the far
+// field's u_footprint_limit does for the height (the same, or less where the noise's own reach
+// would gather more Gaussians than COMPOSITE_MAX_TERMS: stylize.composite.mask_footprint_limit).
+uniform float u_mask_footprint_limit;
 
 // One Gaussian of the mask in noise space.
 struct CompositeTerm {
@@ -123,11 +128,13 @@ vec2 composite_window_moments(vec2 p, vec3 clamped)
     return vec2(first_moment, second_moment);
 }
 
-// The mask's distribution under the footprint at p: mean and variance at the footprint the far
-// field evaluates exactly (the clamped one), and the far field's contrast factor c by which
-// deviations from the plane's averages shrink for the true, wider footprint (1 when unclamped;
-// lib/lcsn_far_field.glsl). A filtered function of the noise, E_P[T(h)], is blended to its
-// plane average with the same c as the height is (docs/MATH.md, "Composite textures").
+// The mask's distribution under the footprint at p: mean and variance at the footprint
+// evaluated exactly (clamped to u_mask_footprint_limit), and the far field's contrast factor c
+// by which deviations from the plane's averages shrink for the true, wider footprint (1 when
+// unclamped): the height's factor of lib/lcsn_far_field.glsl, the fourth root of the ratio of
+// |clamped + K| to |footprint + K| for the isotropic kernel variance K, here at the mask's own
+// limit. A filtered function of the noise, E_P[T(h)], is blended to its plane average with the
+// same c as the height is (docs/MATH.md, "Composite textures").
 struct CompositeMask {
     float mean;
     float variance;
@@ -137,16 +144,33 @@ struct CompositeMask {
 CompositeMask composite_mask(vec2 p, vec3 footprint)
 {
     LcsnFarField far_field = lcsn_far_field(p, footprint);
-    CompositeMask mask = CompositeMask(far_field.mean_height, u_mask_variance,
-                                       far_field.height_contrast);
+    vec3 clamped = gauss_clamp_eigenvalues(footprint, u_mask_footprint_limit);
+    float contrast = 1.0;
+    if (clamped != footprint) {
+        float kernel_variance = u_kernel_variance * far_field.scale * far_field.scale;
+        vec3 wide = footprint + vec3(kernel_variance, 0.0, kernel_variance);
+        vec3 narrow = clamped + vec3(kernel_variance, 0.0, kernel_variance);
+        contrast = sqrt(sqrt(gauss_det(narrow) / gauss_det(wide)));
+    }
+    CompositeMask mask = CompositeMask(far_field.mean_height, u_mask_variance, contrast);
     if (mask.contrast < LCSN_FAR_FIELD_SKIP) {
         mask.contrast = 0.0;
         return mask;
     }
-    vec2 moments = composite_window_moments(p, far_field.clamped);
+    vec2 moments = composite_window_moments(p, clamped);
     mask.mean = moments.x;
     mask.variance = max(moments.y - moments.x * moments.x, 0.0);
     return mask;
+}
+
+// The weight of a layer with transfer `kind`, `edges` and plane average `plane_weight` under
+// the mask's distribution: exact at the clamped footprint, then blended to the plane's average
+// as the far field blends the height (c = 1, no blend, for footprints within its limit).
+float composite_joint_weight(int kind, vec2 edges, float plane_weight, CompositeMask mask)
+{
+    float clamped = mask.contrast == 0.0 ? 0.0 : composite_expected_transfer(
+        kind, edges, mask.mean, mask.variance);
+    return mix(plane_weight, clamped, mask.contrast);
 }
 
 // The variance over the true footprint, for display and tests: of the plane's variance Var[h],

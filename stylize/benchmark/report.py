@@ -168,3 +168,16 @@ def report_json(report: dict) -> str:
     """The report as ``--json`` writes it (and :func:`~stylize.benchmark.plot.plot_from_report`
     reads it)."""
     return json.dumps(report, indent=1) + "\n"
+
+
+def write_results(folder, rows: list[dict], table: str, started: float) -> None:
+    """A measurement script's outputs: ``results.json`` (the rows) and ``results.md`` (its
+    table) in ``folder``, and a line saying where they went and how long the run took
+    (``started``: its ``time.perf_counter()``)."""
+    import time
+    from pathlib import Path
+
+    folder = Path(folder)
+    (folder / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (folder / "results.md").write_text(table)
+    print(f"wrote {folder / 'results.md'} ({time.perf_counter() - started:.0f} s)")

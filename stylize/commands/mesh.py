@@ -131,9 +131,18 @@ def load_scene_for(job: MeshJob, quiet: bool):
         print(f"stylize: {job.mesh} has no UVs: using box-projected UVs (seams where the "
               f"dominant axis changes)", file=sys.stderr)
     if "composite" in job.preset.extra and not quiet:
-        print(f"stylize: {job.preset.name} is a composite texture: meshes shade a "
-              f"{job.bake_size}² bake of it, mip-mapped (the mipmap filter), and the "
-              f"reference point-samples its mask alone", file=sys.stderr)
+        from ..composite import check_composite, has_preset_layer
+
+        name = job.preset.name
+        if has_preset_layer(check_composite(job.preset)):
+            print(f"stylize: {name} is a composite texture with a spot-noise preset layer: "
+                  f"meshes shade a {job.bake_size}² bake of it, mip-mapped, whatever the "
+                  f"filter, and the reference point-samples its mask alone", file=sys.stderr)
+        else:
+            print(f"stylize: {name} is a composite texture, evaluated per pixel: the analytic "
+                  f"filter weighs its layers by the joint filter at each pixel's footprint, "
+                  f"none and the reference point-sample all of it (mask and exemplars), and "
+                  f"mipmap shades a {job.bake_size}² bake of it", file=sys.stderr)
     return scene
 
 

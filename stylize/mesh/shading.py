@@ -17,6 +17,14 @@ Four ways to get the noise onto the surface (``filter``):
   from the Gaussian pixel filter (σ = 0.5 pixel), each point-sampling the noise, averaged.
   As N grows this converges to the image the analytic filter approximates in closed form.
 
+A composite texture (a preset with a ``composite`` section) is evaluated per pixel as
+``shaders/composite.frag`` evaluates it on a flat texture (``MESH_COMPOSITE``): ``analytic``
+gives the joint filter at the pixel's footprint (``hierarchy="layers"``: the paper's per-layer
+filter), ``none`` and the reference point-sample the whole composite, ``mipmap`` shades its
+bake. A composite with a spot-noise preset layer is shaded from its bake whatever the filter
+(a second noise per pixel would need a second set of the engine's uniforms), and its reference
+point-samples the mask alone.
+
 GPU objects are made by a :class:`MeshRenderer`, which borrows a :class:`stylize.Renderer`
 (its program cache, :meth:`~stylize.Renderer.bind_noise` and a set of GPU resources of its
 own) and releases what it made. The plain settings (filters, shades, :class:`Shading`) live in
@@ -119,9 +127,21 @@ def pixel_filter_offsets(
 
 
 def is_composite(preset: Preset) -> bool:
-    """Whether ``preset`` is a composite texture (a ``composite`` section): meshes shade its
-    bake, whatever the filter asked for, since only its mask has a footprint closed form."""
+    """Whether ``preset`` is a composite texture (a ``composite`` section)."""
     return "composite" in preset.extra
+
+
+def composite_needs_bake(preset: Preset) -> bool:
+    """Whether meshes shade the composite ``preset`` from its bake whatever the filter: it has
+    a spot-noise preset layer, which the mesh pass does not evaluate per pixel."""
+    from ..composite import check_composite, has_preset_layer
+
+    return is_composite(preset) and has_preset_layer(check_composite(preset))
+
+
+_COMPOSITE_UNIT = 5
+"""First texture unit of a composite's layers (two each, ``composite_render.layer_uniforms``):
+0 and 1 are the control maps', 2 and 3 the bake's, 4 the material's base colour."""
 
 
 class MeshRenderer:
@@ -149,6 +169,7 @@ class MeshRenderer:
         self._textures: dict[int, tuple[np.ndarray, moderngl.Texture]] = {}
         self._plane_slopes: OrderedDict[str, np.ndarray] = OrderedDict()
         self._far_limits: OrderedDict[tuple[str, float], tuple[float, float]] = OrderedDict()
+        self._exemplars: dict[str, tuple[moderngl.Texture, moderngl.Texture]] = {}
 
     def __enter__(self) -> MeshRenderer:
         return self
@@ -160,6 +181,7 @@ class MeshRenderer:
         """Release the geometry, vertex arrays and bakes; idempotent."""
         self._gpu.release()
         self._textures.clear()
+        self._exemplars.clear()
         self._vaos.clear()
         self._geometry.clear()
         self._bakes.clear()
@@ -261,7 +283,10 @@ class MeshRenderer:
             self.bake_evictions += 1
 
     # -- resources ------------------------------------------------------------------------
-    def _program(self, mode: str, shading: Shading) -> moderngl.Program:
+    def _program(self, mode: str, shading: Shading, hierarchy: str | None = None
+                 ) -> moderngl.Program:
+        """The mesh program; ``hierarchy`` (``joint`` or ``layers``) compiles a composite's
+        per-pixel evaluation in (point sampled, as the noise is, outside ``analytic``)."""
         defines = noise_defines("analytic" if mode == "analytic" else "none")
         moments = mode == "analytic" and shading.slope_variance
         defines["LCSN_MOMENTS"] = int(moments)
@@ -269,7 +294,20 @@ class MeshRenderer:
         # One Gaussian lobe needs no fourth moments (5 to 7 % of the slope-variance time).
         defines["LCSN_LOBE_SHARE"] = int(moments and shading.slope_lobe == "two-part")
         defines["MESH_BAKED"] = int(mode == "mipmap")
+        if hierarchy is not None and mode != "mipmap":
+            defines["MESH_COMPOSITE"] = 1
+            defines["COMPOSITE_JOINT"] = int(mode == "analytic" and hierarchy == "joint")
         return self.renderer.program("mesh.vert", "mesh.frag", defines)
+
+    def exemplar_textures(self, name: str) -> tuple[moderngl.Texture, moderngl.Texture]:
+        """A bundled exemplar's Gaussianized image and inverse tables on the GPU
+        (``composite_render.upload_exemplar``), made once per renderer."""
+        if name not in self._exemplars:
+            from .. import byexample
+            from ..composite_render import upload_exemplar
+
+            self._exemplars[name] = upload_exemplar(self._gpu, byexample.bundled_tables(name))
+        return self._exemplars[name]
 
     def _vao(self, program: moderngl.Program, mesh: MeshArrays) -> moderngl.VertexArray:
         key = id(mesh)
@@ -332,6 +370,7 @@ class MeshRenderer:
         progress: Callable[[int, int], None] | None = None,
         offsets: np.ndarray | None = None,
         pixel_offset: tuple[float, float] | None = None,
+        hierarchy: str = "joint",
     ) -> MeshResult:
         """Render ``scene`` at ``size`` = (W, H); ``spp`` renders the reference instead.
 
@@ -340,22 +379,33 @@ class MeshRenderer:
         :func:`pixel_filter_offsets` (``compare`` renders one sample set in two halves).
         ``pixel_offset`` (pixels, GL's +y up) moves the one sample of a filtered render off
         the pixel centre, the footprint with it (to sample where another renderer does).
+        ``hierarchy`` is how ``analytic`` filters a composite (``composite_render``'s):
+        ``joint`` (the default) or ``layers``, the paper's.
         """
         shading = shading or Shading(bump=preset.bump)
         shading.validate()
         if filter not in MESH_FILTERS:
             raise StylizeError(f"filter: {filter!r} is not one of {', '.join(MESH_FILTERS)}")
+        from ..composite_render import HIERARCHIES
+
+        if hierarchy not in HIERARCHIES:
+            raise StylizeError(f"hierarchy: {hierarchy!r} is not one of "
+                               f"{', '.join(HIERARCHIES)}")
         mode = "reference" if spp is not None or offsets is not None else filter
-        if mode in ("analytic", "none") and is_composite(preset):
-            # A composite's layers (by-example noise, other presets) have neither a closed form
-            # at a mesh's footprints nor a point-sampled shader: it is baked by its own joint
-            # filter and mip-mapped.
+        if mode in ("analytic", "none") and composite_needs_bake(preset):
+            # A spot-noise preset layer is another noise, with its own kernel and engine
+            # uniforms, which this pass does not evaluate per pixel: the composite is baked by
+            # its own joint filter and mip-mapped (its reference point-samples the mask).
             mode = "mipmap"
         if offsets is None:
             offsets = (pixel_filter_offsets(spp) if spp is not None
                        else np.array([pixel_offset or (0.0, 0.0)], float))
         start = time.perf_counter()
-        program = self._program(mode, shading)
+        # Composites drawn per pixel (a draw's own preset may be one) compile the layers in.
+        per_pixel = any(is_composite(p) and not composite_needs_bake(p) for p in
+                        [preset if draw.preset is None else draw.preset
+                         for draw in scene.mesh_draws()])
+        program = self._program(mode, shading, hierarchy if per_pixel else None)
         draws = [(self._vao(program, draw.mesh), self._draw_values(draw, preset, mode, shading))
                  for draw in scene.mesh_draws()]
         self._bind(program, scene, size, shading)
@@ -477,9 +527,28 @@ class MeshRenderer:
             values.update(bake=self.bake(preset, (u0, v0, u1, v1), bump),
                           u_texture_from_uv=(
                 1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
+        if mode != "mipmap":
+            values.update(self._composite_values(preset, mode))
         if draw.base_color_texture is not None:
             values["base_color"] = self.material_texture(draw.base_color_texture)
         return preset, pack_kernel(preset), values
+
+    def _composite_values(self, preset: Preset, mode: str) -> dict:
+        """A draw's composite uniforms and exemplar textures (``u_layer_count`` 0: the draw
+        shades its noise's own albedo), for a program compiled with ``MESH_COMPOSITE``."""
+        if not is_composite(preset) or composite_needs_bake(preset):
+            return {"u_layer_count": 0}
+        from ..composite import check_composite
+        from ..composite_render import joint_uniforms, layer_uniforms
+
+        composite = check_composite(preset)
+        values = layer_uniforms(composite, _COMPOSITE_UNIT)
+        if mode == "analytic":
+            values.update(joint_uniforms(preset, composite))
+        values["exemplars"] = [(_COMPOSITE_UNIT + 2 * i, self.exemplar_textures(layer.exemplar))
+                               for i, layer in enumerate(composite.layers)
+                               if layer.kind == "exemplar"]
+        return values
 
     def _bind_draw(self, program, draw_values: tuple[Preset, KernelPack, dict]) -> None:
         preset, pack, values = draw_values
@@ -494,6 +563,9 @@ class MeshRenderer:
         base_color = values.pop("base_color", None)
         if base_color is not None:
             base_color.use(4)
+        for unit, (image, table) in values.pop("exemplars", []):
+            image.use(unit)
+            table.use(unit + 1)
         set_uniforms(program, values)
 
 
