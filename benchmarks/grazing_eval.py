@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 COLUMNS = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic",
-           "spot_pairs")
+           "analytic_spot_pairs")
 HEADERS = ("none", "mipmap", "mean slopes", "one lobe", "two-part", "with pairs", "ref. noise",
            "two-part / mipmap", "seconds", "with pairs, seconds")
 
@@ -38,7 +38,7 @@ def measure(meshes, preset_name: str, bump: float, size, spp: int) -> dict:
     from stylize.cli import build_parser
     from stylize.commands.mesh import cli_mesh_job, load_scene_for
     from stylize.core.mesh import COMPARE_DEFAULTS
-    from stylize.mesh.comparison import compare, rmse
+    from stylize.mesh.comparison import compare
     from stylize.model import preset_from_dict
 
     args = build_parser().parse_args(
@@ -50,15 +50,12 @@ def measure(meshes, preset_name: str, bump: float, size, spp: int) -> dict:
         mask = {key: value for key, value in job.preset.to_dict().items() if key != "composite"}
         job = replace(job, preset=preset_from_dict(mask))
     scene = load_scene_for(job, True)
-    comparison = compare(meshes, scene, job.preset, job.settings.size, spp,
-                         job.settings.shading)
-    metrics = comparison.metrics
-    row = {mode: metrics["modes"][mode]["lit_rmse"] for mode in COLUMNS[:-1]}
-    pairs = meshes.render(scene, job.preset, job.settings.size,
-                          shading=replace(job.settings.shading, slope_pairs=True))
-    row["spot_pairs"] = rmse(pairs.lit, comparison.reference.lit, comparison.mask)
+    metrics = compare(meshes, scene, job.preset, job.settings.size, spp,
+                      job.settings.shading).metrics
+    row = {mode: metrics["modes"][mode]["lit_rmse"] for mode in COLUMNS}
     row.update(preset=preset_name, bump=bump, noise=metrics["reference_noise"]["lit"],
-               seconds=metrics["modes"]["analytic"]["seconds"], pairs_seconds=pairs.seconds)
+               seconds=metrics["modes"]["analytic"]["seconds"],
+               pairs_seconds=metrics["modes"]["analytic_spot_pairs"]["seconds"])
     return row
 
 
@@ -105,7 +102,7 @@ def main() -> int:
                 print(f"{name:<14} bump {bump:<6g} mipmap {row['mipmap']:.3f}  mean slopes "
                       f"{row['analytic_mean_slopes']:.3f}  one lobe "
                       f"{row['analytic_gaussian_lobe']:.3f}  two-part {row['analytic']:.3f}  "
-                      f"with pairs {row['spot_pairs']:.3f}",
+                      f"with pairs {row['analytic_spot_pairs']:.3f}",
                       flush=True)
     write_results(out, rows, markdown(rows), start)
     return 0

@@ -69,12 +69,13 @@ def test_compare_writes_the_figure_and_the_metrics(tmp_path):
                      "--uv-scale", "4", "--bake-size", "128")
     metrics = json.loads((tmp_path / "fig.json").read_text())
     assert set(metrics["modes"]) == {"none", "mipmap", "analytic_mean_slopes",
-                                     "analytic_gaussian_lobe", "analytic"}
+                                     "analytic_gaussian_lobe", "analytic",
+                                     "analytic_spot_pairs"}
     for entry in metrics["modes"].values():
         assert entry["albedo_rmse"] >= 0 and entry["lit_rmse"] >= 0
     assert metrics["camera"] == "grazing" and metrics["spp"] == 8
     assert metrics["mipmap"] == {"bake_size": 128, "anisotropy": 16.0}
     assert "analytic" in result.stderr
-    # Six columns (reference + five modes) of 32 pixels; label strips add rows.
+    # Seven columns (reference + six modes) of 32 pixels; label strips add rows.
     figure = read_image(out).pixels
-    assert figure.shape[1] == 6 * 32 and figure.shape[0] > 4 * 24
+    assert figure.shape[1] == 7 * 32 and figure.shape[0] > 4 * 24

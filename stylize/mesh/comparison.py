@@ -23,10 +23,12 @@ from .scene import MeshScene
 from .settings import ANISOTROPY, Shading
 from .shading import MeshRenderer, MeshResult, pixel_filter_offsets
 
-MODES = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic")
+MODES = ("none", "mipmap", "analytic_mean_slopes", "analytic_gaussian_lobe", "analytic",
+         "analytic_spot_pairs")
 """Columns after the reference; ``analytic_mean_slopes`` is the paper's shading (no variance),
 ``analytic_gaussian_lobe`` the hidden variance in one Gaussian lobe, ``analytic`` the default
-(the two-part lobe)."""
+(the two-part lobe), ``analytic_spot_pairs`` the default with the exact covariance
+(``--slope-pairs``)."""
 LABELS = {
     "reference": "reference ({spp} spp)",
     "none": "none (1 point sample)",
@@ -34,6 +36,7 @@ LABELS = {
     "analytic_mean_slopes": "analytic, mean slopes",
     "analytic_gaussian_lobe": "analytic, one-lobe variance",
     "analytic": "analytic, two-part lobe",
+    "analytic_spot_pairs": "analytic, two-part, spot pairs",
 }
 SHADES = ("albedo", "lit")
 GOLDEN_SHIFT = (0.6180339887, 0.3819660113)
@@ -81,8 +84,10 @@ def compare(
     results = {}
     for index, mode in enumerate(MODES, start=3):
         mode_shading = replace(
-            shading, slope_variance=mode in ("analytic", "analytic_gaussian_lobe"),
-            slope_lobe="gaussian" if mode == "analytic_gaussian_lobe" else "two-part")
+            shading,
+            slope_variance=mode in ("analytic", "analytic_gaussian_lobe", "analytic_spot_pairs"),
+            slope_lobe="gaussian" if mode == "analytic_gaussian_lobe" else "two-part",
+            slope_pairs=mode == "analytic_spot_pairs")
         filter_ = "analytic" if mode.startswith("analytic") else mode
         results[mode] = meshes.render(scene, preset, size, filter=filter_, shading=mode_shading)
         if progress:
