@@ -145,13 +145,8 @@ CompositeMask composite_mask(vec2 p, vec3 footprint)
 {
     LcsnFarField far_field = lcsn_far_field(p, footprint);
     vec3 clamped = gauss_clamp_eigenvalues(footprint, u_mask_footprint_limit);
-    float contrast = 1.0;
-    if (clamped != footprint) {
-        float kernel_variance = u_kernel_variance * far_field.scale * far_field.scale;
-        vec3 wide = footprint + vec3(kernel_variance, 0.0, kernel_variance);
-        vec3 narrow = clamped + vec3(kernel_variance, 0.0, kernel_variance);
-        contrast = sqrt(sqrt(gauss_det(narrow) / gauss_det(wide)));
-    }
+    float contrast = sqrt(lcsn_far_field_slope_contrast(
+        footprint, clamped, u_kernel_variance * far_field.scale * far_field.scale));
     CompositeMask mask = CompositeMask(far_field.mean_height, u_mask_variance, contrast);
     if (mask.contrast < LCSN_FAR_FIELD_SKIP) {
         mask.contrast = 0.0;

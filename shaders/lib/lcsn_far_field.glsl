@@ -18,6 +18,20 @@ struct LcsnFarField {
     float scale;           // the impulses' local scale s0 (before their random factor)
 };
 
+// The factor on the slope's deviation that the footprint leaves when only `clamped` (its
+// eigenvalues limited) is evaluated exactly: the ratio of the standard deviations the two leave
+// of an isotropic kernel of variance `kernel_variance`, sqrt(|clamped + K| / |footprint + K|);
+// its square root is the height's factor (docs/MATH.md, "Far field"). 1 when unclamped.
+float lcsn_far_field_slope_contrast(vec3 footprint, vec3 clamped, float kernel_variance)
+{
+    if (clamped == footprint) {
+        return 1.0;
+    }
+    vec3 wide = footprint + vec3(kernel_variance, 0.0, kernel_variance);
+    vec3 narrow = clamped + vec3(kernel_variance, 0.0, kernel_variance);
+    return sqrt(gauss_det(narrow) / gauss_det(wide));
+}
+
 // The far field at noise position p for a pixel footprint of covariance `footprint` (noise
 // units², ignored when LCSN_FILTER is 0). Footprints wider than the window can cover are
 // evaluated at the clamped size σ_c², then the deviation from the analytic local mean is scaled
@@ -38,13 +52,9 @@ LcsnFarField lcsn_far_field(vec2 p, vec3 footprint)
     far_field.height_contrast = 1.0;
     far_field.slope_contrast = 1.0;
 #if LCSN_FILTER
-    if (far_field.clamped != footprint) {
-        vec3 wide = footprint + vec3(kernel_variance, 0.0, kernel_variance);
-        vec3 narrow = far_field.clamped + vec3(kernel_variance, 0.0, kernel_variance);
-        float ratio = gauss_det(narrow) / gauss_det(wide);
-        far_field.slope_contrast = sqrt(ratio);
-        far_field.height_contrast = sqrt(far_field.slope_contrast);
-    }
+    far_field.slope_contrast = lcsn_far_field_slope_contrast(footprint, far_field.clamped,
+                                                             kernel_variance);
+    far_field.height_contrast = sqrt(far_field.slope_contrast);
 #endif
     far_field.intensity = float(u_impulses_per_cell) * u_density * local.z;
     far_field.scale = local_scale;

@@ -10,6 +10,7 @@
 // with Cov_i and S_i = E_P[∇k_i] spot i's own (lcsn_add_spot) and S = Σ_i S_i. The last part
 // holds every pair of spots, overlapping or not, and costs nothing per pair; the middle one is
 // gathered here. stylize.mesh.moments.noise_slope_covariance is its float64 counterpart.
+// lib/lcsn_spot.glsl includes this file after lcsn_product_slope_moment, which it uses.
 
 #include "lib/gauss.glsl"
 
@@ -43,36 +44,20 @@ void lcsn_pairs_begin()
     lcsn_pair_own_mean = vec3(0.0);
 }
 
-// E_P[∇g_a∇g_bᵀ] + E_P[∇g_b∇g_aᵀ] (xx, xy, yy) for two Gaussians under the footprint Σ_P,
-// by the same product as lcsn_slope_cross_moment but with nothing precomputed, since the two
-// belong to different spots: g_a g_b = λ_aλ_b c N-shaped about μ_ab with covariance
-// S = (A + B)⁻¹ (A = Σ_a⁻¹, B = Σ_b⁻¹), c = exp(-½δᵀ(Σ_a + Σ_b)⁻¹δ), δ = μ_a - μ_b, and
-// μ_ab = μ_b + S A δ (relative to p, as composite_product_moment keeps it, so no large
-// coordinates meet in float32). Then with W = S + Σ_P and d = p - μ_ab the footprint's
-// posterior is N(m, C), m = μ_ab + S W⁻¹ d, C = S W⁻¹ Σ_P, and
-// E_P[∇g_a∇g_bᵀ] = λ_aλ_b c √(|S|/|W|) exp(-½dᵀW⁻¹d) A(C + (m - μ_a)(m - μ_b)ᵀ)B.
+// E_P[∇g_a∇g_bᵀ] + E_P[∇g_b∇g_aᵀ] (xx, xy, yy) for two Gaussians of different spots under
+// the footprint Σ_P: the product form of lcsn_product_slope_moment, with nothing precomputed:
+// S = (A + B)⁻¹ (A = Σ_a⁻¹, B = Σ_b⁻¹), peak λ_aλ_b c with c = exp(-½δᵀ(Σ_a + Σ_b)⁻¹δ),
+// δ = μ_a - μ_b, and μ_ab = μ_b + S A δ, all relative to p as composite_product_moment keeps
+// them, so no large coordinates meet in float32.
 vec3 lcsn_pair_moment(LcsnPairTerm a, LcsnPairTerm b, vec3 footprint)
 {
     vec2 delta = a.offset - b.offset;
     float c = gauss_falloff(gauss_quadratic(gauss_inverse(a.cov + b.cov), delta));
     vec3 product = gauss_inverse(a.inverse + b.inverse);
     vec2 product_offset = b.offset + gauss_apply(product, gauss_apply(a.inverse, delta));
-    vec3 widened = product + footprint;
-    float det = gauss_det(widened);
-    vec3 widened_inverse = vec3(widened.z, -widened.y, widened.x) / det;
-    vec2 d = -product_offset;
-    float scale = a.amplitude * b.amplitude * c * sqrt(gauss_det(product) / det)
-                  * gauss_falloff(gauss_quadratic(widened_inverse, d));
-    mat2 gain = mat2(product.x, product.y, product.y, product.z)
-                * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
-                       widened_inverse.z);
-    mat2 posterior = gain * mat2(footprint.x, footprint.y, footprint.y, footprint.z);
-    vec2 m = product_offset + gain * d; // posterior mean - p
-    mat2 ma = mat2(a.inverse.x, a.inverse.y, a.inverse.y, a.inverse.z);
-    mat2 mb = mat2(b.inverse.x, b.inverse.y, b.inverse.y, b.inverse.z);
-    mat2 inner = ma * (0.5 * (posterior + transpose(posterior))) * mb
-                 + outerProduct(ma * (m - a.offset), mb * (m - b.offset));
-    return scale * vec3(2.0 * inner[0][0], inner[0][1] + inner[1][0], 2.0 * inner[1][1]);
+    return lcsn_product_slope_moment(product, a.amplitude * b.amplitude * c, -product_offset,
+                                     a.inverse, b.inverse, product_offset - a.offset,
+                                     product_offset - b.offset, footprint);
 }
 
 // What the window's sum of spot covariances lacks, to be added to it before the far field's

@@ -13,9 +13,6 @@
 #include "lib/lcsn_config.glsl"
 #include "lib/lcsn_controls.glsl"
 #include "lib/lcsn_impulses.glsl"
-#if LCSN_SPOT_PAIRS
-#include "lib/lcsn_pairs.glsl"
-#endif
 
 #if LCSN_MOMENTS
 // Per pair a < b of the kernel's Gaussians, at a·LCSN_MAX_GAUSSIANS + b: (S, c), (μ_ab, 0, 0).
@@ -79,6 +76,34 @@ float lcsn_slope_fourth_moment(vec2 e, float amplitude, vec3 cov, vec3 inverse_c
            * (expected * expected + variance);
 }
 
+// E_P[∇g_a∇g_bᵀ + ∇g_b∇g_aᵀ] (xx, xy, yy) from the product g_a g_b = peak ·
+// exp(-½(y - μ_ab)ᵀS⁻¹(y - μ_ab)) (`product` = S, `peak` = λ_aλ_b c): with W = S + Σ_P and
+// d = x - μ_ab (x the shading point) the footprint's posterior has covariance C = S W⁻¹ Σ_P and
+// mean m = μ_ab + S W⁻¹ d, and E_P[∇g_a∇g_bᵀ] = peak √(|S|/|W|) exp(-½dᵀW⁻¹d)
+// A(C + (m - μ_a)(m - μ_b)ᵀ)B, A and B the inverse covariances. `from_a` = μ_ab - μ_a and
+// `from_b` = μ_ab - μ_b, so that m - μ_a = from_a + S W⁻¹ d needs no absolute positions.
+// Shared by the Gaussians of one kernel (lcsn_slope_cross_moment) and of two spots
+// (lib/lcsn_pairs.glsl).
+vec3 lcsn_product_slope_moment(vec3 product, float peak, vec2 d, vec3 inverse_a, vec3 inverse_b,
+                               vec2 from_a, vec2 from_b, vec3 footprint)
+{
+    vec3 widened = product + footprint;
+    float det = gauss_det(widened);
+    vec3 widened_inverse = vec3(widened.z, -widened.y, widened.x) / det;
+    float scale = peak * sqrt(gauss_det(product) / det)
+                  * gauss_falloff(gauss_quadratic(widened_inverse, d));
+    mat2 gain = mat2(product.x, product.y, product.y, product.z)
+                * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
+                       widened_inverse.z);
+    mat2 posterior = gain * mat2(footprint.x, footprint.y, footprint.y, footprint.z);
+    vec2 shift = gain * d; // m - μ_ab
+    mat2 ma = mat2(inverse_a.x, inverse_a.y, inverse_a.y, inverse_a.z);
+    mat2 mb = mat2(inverse_b.x, inverse_b.y, inverse_b.y, inverse_b.z);
+    mat2 inner = ma * (0.5 * (posterior + transpose(posterior))) * mb
+                 + outerProduct(ma * (from_a + shift), mb * (from_b + shift));
+    return scale * vec3(2.0 * inner[0][0], inner[0][1] + inner[1][0], 2.0 * inner[1][1]);
+}
+
 // E_P[∇g_a∇g_bᵀ + ∇g_b∇g_aᵀ] for Gaussians a < b of the kernel at kernel-frame point q,
 // footprint Σ_P (kernel frame): moments.slope_cross_moment, checked by quadrature there.
 // g_a g_b = λ_aλ_b c exp(-½(y - μ_ab)ᵀS⁻¹(y - μ_ab)) with S⁻¹ = A + B (A = Σ_a⁻¹, B = Σ_b⁻¹),
@@ -96,27 +121,15 @@ vec3 lcsn_slope_cross_moment(vec2 q, int a, int b, vec3 footprint)
         return vec3(0.0); // the two Gaussians do not overlap
     }
     vec2 product_mean = u_pair_mean[pair].xy;
-    vec3 inverse_a = u_gauss_inv[a].xyz;
-    vec3 inverse_b = u_gauss_inv[b].xyz;
-    vec3 widened = product.xyz + footprint;
-    float det = gauss_det(widened);
-    vec3 widened_inverse = vec3(widened.z, -widened.y, widened.x) / det;
-    vec2 d = q - product_mean;
-    float scale = u_gauss_mean_amp[a].z * u_gauss_mean_amp[b].z * product.w
-                  * sqrt(gauss_det(product.xyz) / det)
-                  * gauss_falloff(gauss_quadratic(widened_inverse, d));
-    mat2 gain = mat2(product.x, product.y, product.y, product.z)
-                * mat2(widened_inverse.x, widened_inverse.y, widened_inverse.y,
-                       widened_inverse.z);
-    mat2 posterior = gain * mat2(footprint.x, footprint.y, footprint.y, footprint.z);
-    vec2 m = product_mean + gain * d;
-    mat2 ma = mat2(inverse_a.x, inverse_a.y, inverse_a.y, inverse_a.z);
-    mat2 mb = mat2(inverse_b.x, inverse_b.y, inverse_b.y, inverse_b.z);
-    mat2 inner = ma * (0.5 * (posterior + transpose(posterior))) * mb
-                 + outerProduct(ma * (m - u_gauss_mean_amp[a].xy),
-                                mb * (m - u_gauss_mean_amp[b].xy));
-    return scale * vec3(2.0 * inner[0][0], inner[0][1] + inner[1][0], 2.0 * inner[1][1]);
+    return lcsn_product_slope_moment(
+        product.xyz, u_gauss_mean_amp[a].z * u_gauss_mean_amp[b].z * product.w,
+        q - product_mean, u_gauss_inv[a].xyz, u_gauss_inv[b].xyz,
+        product_mean - u_gauss_mean_amp[a].xy, product_mean - u_gauss_mean_amp[b].xy,
+        footprint);
 }
+#endif
+#if LCSN_SPOT_PAIRS
+#include "lib/lcsn_pairs.glsl"
 #endif
 
 // Adds the spot of `impulse`, at offset d = p - x_i from the shading point p, to `near`, the
