@@ -157,3 +157,37 @@ def test_far_field_weights_tend_to_the_plane_average(renderer):
     reference = render_composite_reference(renderer, preset, (64, 64), (0.0, 0.0, 10.7, 10.7),
                                            factor=4)
     assert abs(float(reference.weight.mean()) - plane) < 0.02
+
+
+def test_mask_footprint_limit_keeps_the_gathered_count_under_the_cap():
+    """composite.mask_footprint_limit against a count of the Gaussians the mask's window
+    gathers (composite_mask.glsl's test: a Gaussian j of a spot of scale s, mean μ, is kept
+    where |μ - p|² <= (4.5 σ_j s)² + R², R = 4.5 σ_c) at 400 random points of leopard fur with
+    a mesh's filter_reach 4, where the cap binds. The expected count is E = (√132 - 2)² ≈ 90
+    at the limit (E + 4√E = 128) for spots of the largest scale. Spots are smaller on average
+    (scale randomness 0.25: E[s²]/s_max² = 0.72 on the kernel's part of the area, the
+    footprint's part is the same for all), so the mean count is below E: measured 88.7
+    against 90.0, held within (0.85 E, E]. 99 % of points stay within the cap (measured 107,
+    at most 114)."""
+    from stylize.composite import MAX_MASK_TERMS, mask_footprint_limit
+    from stylize.mesh.moments import spot_gaussians
+    from stylize.model import REACH_SIGMAS
+    from stylize.reference import spots as reference_spots
+
+    preset = load_preset("leopard_fur", ["filter_reach=4"])
+    reach2 = REACH_SIGMAS**2 * mask_footprint_limit(preset)
+    assert reach2 < preset.filter_reach**2  # the cap binds
+    found = reference_spots(preset, (0, 0), (40, 40))
+    means, sigma2 = [], []
+    for spot, scale in zip(spot_gaussians(preset, found), found["scale"], strict=True):
+        for (_, mean, _), g in zip(spot, preset.kernel, strict=True):
+            means.append(mean)
+            sigma2.append((REACH_SIGMAS * scale) ** 2
+                          * float(np.linalg.eigvalsh(g.covariance()).max()))
+    means, sigma2 = np.array(means), np.array(sigma2)
+    points = np.random.default_rng(3).uniform(10.0, 30.0, (400, 2))
+    distance2 = np.sum((means[None] - points[:, None]) ** 2, axis=-1)
+    counts = np.sum(distance2 <= sigma2[None] + reach2, axis=1)
+    expected = (np.sqrt(MAX_MASK_TERMS + 4.0) - 2.0) ** 2
+    assert 0.85 * expected < counts.mean() <= expected
+    assert np.quantile(counts, 0.99) <= MAX_MASK_TERMS

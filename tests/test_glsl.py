@@ -1,4 +1,7 @@
-"""The shader loader: includes, cycles, defines, #line, and compile errors that name files."""
+"""The shader loader: includes, cycles, defines, #line, and compile errors that name files;
+and a pure library function against numpy."""
+
+import math
 
 import pytest
 
@@ -84,3 +87,49 @@ def test_shaders_ship_with_the_package():
         for part in name.split("/"):
             node = node / part
         assert node.is_file(), name
+
+
+def test_gauss_major_axis_matches_numpy_eigh(renderer, monkeypatch):
+    """lib/gauss.glsl's gauss_major_axis on a float32 framebuffer against numpy's float64
+    eigendecomposition, for random, diagonal (both orders), strongly anisotropic and isotropic
+    matrices: eigenvalues within 1e-5 of the larger, the axis parallel (|cos| > 1 - 1e-5)
+    wherever the eigenvalues differ, and a unit vector always."""
+    import moderngl
+    import numpy as np
+
+    rng = np.random.default_rng(8)
+    cases = [np.array([[a, b], [b, c]]) for a, b, c in
+             [(2.0, 0.0, 1.0), (1.0, 0.0, 2.0), (1e-4, 0.0, 3.0), (3.0, 1e-6, 3.0),
+              (1.0, 0.0, 1.0), (40.0, 6.3, 1.0)]]
+    for _ in range(10):
+        root = rng.normal(size=(2, 2))
+        cases.append(root @ root.T)
+    values = np.array([(m[0, 0], m[0, 1], m[1, 1], 0.0) for m in cases], np.float32)
+    files = {
+        "fullscreen.vert": (shader_root() / "fullscreen.vert").read_text("utf-8"),
+        "lib/gauss.glsl": (shader_root() / "lib" / "gauss.glsl").read_text("utf-8"),
+        "axes_test.frag": (
+            '#version 430\n#include "lib/gauss.glsl"\nuniform vec4 u_m[16];\nout vec4 c;\n'
+            "void main(){ c = gauss_major_axis(u_m[int(gl_FragCoord.x)].xyz); }\n"),
+    }
+    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(files))
+    program = renderer.program("fullscreen.vert", "axes_test.frag")
+    program["u_m"].write(values.tobytes())
+    ctx = renderer.ctx
+    target = ctx.texture((len(cases), 1), 4, dtype="f4")
+    fbo = ctx.framebuffer([target])
+    fbo.use()
+    ctx.viewport = (0, 0, len(cases), 1)
+    renderer.fullscreen(program).render(moderngl.TRIANGLES, vertices=3)
+    out = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(-1, 4)
+    renderer.unbind()
+    fbo.release()
+    target.release()
+    for m, (x, y, major, minor) in zip(cases, out, strict=True):
+        eigenvalues, vectors = np.linalg.eigh(m)
+        scale = eigenvalues[1]
+        assert major == pytest.approx(eigenvalues[1], abs=1e-5 * scale)
+        assert minor == pytest.approx(max(eigenvalues[0], 0.0), abs=1e-5 * scale)
+        assert math.hypot(x, y) == pytest.approx(1.0, abs=1e-6)
+        if eigenvalues[1] - eigenvalues[0] > 1e-3 * scale:
+            assert abs(x * vectors[0, 1] + y * vectors[1, 1]) > 1 - 1e-5

@@ -5,6 +5,7 @@
 //
 // Coordinates are exemplar units: the exemplar repeats once per unit.
 
+#include "lib/gauss.glsl"
 #include "lib/hash.glsl"
 
 // Lattice vertices per exemplar width before the skew (Heitz and Neyret's patch size, about a
@@ -137,19 +138,9 @@ vec3 byexample_filtered(sampler2D gaussian, sampler2D table, vec2 uv, vec2 texel
 vec3 byexample_filtered_footprint(sampler2D gaussian, sampler2D table, vec2 uv, vec3 covariance,
                                   float levels, float size, uint seed)
 {
-    float half_trace = 0.5 * (covariance.x + covariance.z);
-    float half_gap = 0.5 * (covariance.x - covariance.z);
-    float root = sqrt(half_gap * half_gap + covariance.y * covariance.y);
-    float major_variance = half_trace + root;
-    float minor_variance = max(half_trace - root, 0.0);
-    // The eigenvector of the larger eigenvalue, from whichever row of (C - l I) is the larger
-    // (the other can vanish in float32); along u when the covariance is (near) isotropic.
-    vec2 axis = covariance.x >= covariance.z
-        ? vec2(major_variance - covariance.z, covariance.y)
-        : vec2(covariance.y, major_variance - covariance.x);
-    float length_axis = length(axis);
-    axis = length_axis > 0.0 ? axis / length_axis : vec2(1.0, 0.0);
-    float major = 2.0 * sqrt(major_variance);
-    float minor = max(2.0 * sqrt(minor_variance), major / BYEXAMPLE_MAX_ANISOTROPY);
-    return byexample_filtered_along(gaussian, table, uv, axis, major, minor, levels, size, seed);
+    vec4 axes = gauss_major_axis(covariance);
+    float major = 2.0 * sqrt(axes.z);
+    float minor = max(2.0 * sqrt(axes.w), major / BYEXAMPLE_MAX_ANISOTROPY);
+    return byexample_filtered_along(gaussian, table, uv, axes.xy, major, minor, levels, size,
+                                    seed);
 }

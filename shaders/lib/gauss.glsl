@@ -57,6 +57,22 @@ float gauss_max_eigenvalue(vec3 m)
     return half_trace + sqrt(half_diff * half_diff + m.y * m.y);
 }
 
+// The principal axes of a symmetric 2x2 matrix: (unit eigenvector of the larger eigenvalue,
+// the larger eigenvalue, the smaller, floored at 0). The eigenvector comes from whichever row
+// of (M - l I) is the larger (the other can vanish in float32); along x when M is (near)
+// isotropic, where every direction is one.
+vec4 gauss_major_axis(vec3 m)
+{
+    float half_trace = 0.5 * (m.x + m.z);
+    float half_diff = 0.5 * (m.x - m.z);
+    float radius = sqrt(half_diff * half_diff + m.y * m.y);
+    float major = half_trace + radius;
+    vec2 axis = m.x >= m.z ? vec2(major - m.z, m.y) : vec2(m.y, major - m.x);
+    float axis_length = length(axis);
+    axis = axis_length > 0.0 ? axis / axis_length : vec2(1.0, 0.0);
+    return vec4(axis, major, max(half_trace - radius, 0.0));
+}
+
 // The covariance with every eigenvalue above `limit` lowered to `limit` (eigenvectors kept).
 // Uses the spectral projector P1 = (M - l2 I)/(l1 - l2), so no eigenvector is normalised.
 vec3 gauss_clamp_eigenvalues(vec3 m, float limit)
