@@ -35,7 +35,7 @@
 #define MESH_BAKED 0
 #endif
 #ifndef MESH_MAX_LIGHTS
-#define MESH_MAX_LIGHTS 8
+#define MESH_MAX_LIGHTS 16
 #endif
 #ifndef MESH_COMPOSITE
 #define MESH_COMPOSITE 0

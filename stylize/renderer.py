@@ -208,6 +208,15 @@ class Renderer:
         finally:
             self.ctx.disable(moderngl.DEPTH_TEST)
 
+    def cull_back_faces(self, cull: bool) -> None:
+        """Back faces (clockwise in window space, GL's default front being counter-clockwise)
+        culled or drawn from now on; off is the context's default, which every pass but a
+        single-sided material's expects."""
+        if cull:
+            self.ctx.enable(moderngl.CULL_FACE)
+        else:
+            self.ctx.disable(moderngl.CULL_FACE)
+
     def timer_query(self) -> moderngl.Query:
         """A GL_TIME_ELAPSED query. moderngl 5.13's queries have no ``release``: each lives
         until the context goes, so make one per timer, not per draw."""

@@ -4,14 +4,14 @@ hierarchies and ``KHR_lights_punctual`` lights, renders through the file's camer
 
 The files are written here: trimesh exports the geometry and its material as GLB, then the
 test adds the camera, the lights and a parent node to the JSON chunk and packs the GLB again
-(:func:`glb`), so the expected poses are known independently of the reader.
+(:func:`glb`, with :func:`tests.helpers.pack_glb`), so the expected poses are known
+independently of the reader.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import struct
 import subprocess
 import sys
 
@@ -22,6 +22,8 @@ from trimesh.transformations import quaternion_from_matrix, rotation_matrix
 
 from stylize.mesh.gltf import gltf_scene, read_gltf
 from stylize.mesh.scene import MeshError
+
+from .helpers import pack_glb, unpack_glb
 
 SIZE = (96, 72)
 ASPECT = SIZE[0] / SIZE[1]
@@ -36,31 +38,14 @@ CAMERA_LOCAL[:3, 3] = (0.0, 0.0, 4.5)
 POINT_AT = (2.0, 2.5, 3.0)
 
 
-def _pack(document: dict, binary: bytes) -> bytes:
-    """A GLB: header, JSON chunk padded with spaces, BIN chunk padded with zeros."""
-    text = json.dumps(document).encode("utf-8")
-    text += b" " * (-len(text) % 4)
-    binary += b"\0" * (-len(binary) % 4)
-    body = struct.pack("<II", len(text), 0x4E4F534A) + text
-    body += struct.pack("<II", len(binary), 0x004E4942) + binary
-    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
-
-
-def _unpack(data: bytes) -> tuple[dict, bytes]:
-    (length,) = struct.unpack_from("<I", data, 12)
-    document = json.loads(data[20 : 20 + length])
-    (bin_length,) = struct.unpack_from("<I", data, 20 + length)
-    return document, data[28 + length : 28 + length + bin_length]
-
-
-def glb(camera=True, lights=("point",), orthographic=False) -> bytes:
+def glb(camera=True, lights=("point",), orthographic=False, base_color=BASE_COLOR) -> bytes:
     """A red sphere of radius 1 at the origin; the camera (perspective, yfov 35°, aspect 4:3,
     or orthographic) under the rig node; a point light at POINT_AT and a spot light."""
     sphere = trimesh.creation.icosphere(subdivisions=4)
-    factor = [round(255 * c) for c in BASE_COLOR] + [255]
+    factor = [round(255 * c) for c in base_color] + [255]
     sphere.visual = trimesh.visual.TextureVisuals(
         material=trimesh.visual.material.PBRMaterial(baseColorFactor=factor))
-    document, binary = _unpack(trimesh.Scene(sphere).export(file_type="glb"))
+    document, binary = unpack_glb(trimesh.Scene(sphere).export(file_type="glb"))
     nodes = document["nodes"]
     roots = document["scenes"][0]["nodes"]
     if camera:
@@ -94,7 +79,7 @@ def glb(camera=True, lights=("point",), orthographic=False) -> bytes:
                 node["rotation"] = [-math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4)]
             nodes.append(node)
             roots.append(len(nodes) - 1)
-    return _pack(document, binary)
+    return pack_glb(document, binary)
 
 
 def expected_camera_pose() -> np.ndarray:
@@ -106,8 +91,8 @@ def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("gltf")
     paths = {}
     for key, kwargs in {"scene": {}, "dark": {"lights": ()}, "bare": {"camera": False},
-                        "ortho": {"orthographic": True, "lights": ("spot", "directional")}
-                        }.items():
+                        "ortho": {"orthographic": True, "lights": ("spot", "directional")},
+                        "white": {"base_color": (1.0, 1.0, 1.0)}}.items():
         paths[key] = folder / f"{key}.glb"
         paths[key].write_bytes(glb(**kwargs))
     return paths
@@ -144,19 +129,19 @@ def test_reader_reads_orthographic_cameras_and_files_without_one(files):
 
 
 def test_scale_in_a_camera_transform_is_dropped():
-    document, binary = _unpack(glb(lights=()))
+    document, binary = unpack_glb(glb(lights=()))
     rig = next(n for n in document["nodes"] if n.get("name") == "rig")
     rig["matrix"] = list((RIG @ np.diag([2.0, 2.0, 2.0, 1.0])).T.ravel())
-    pose = read_gltf(_pack(document, binary)).camera.pose
+    pose = read_gltf(pack_glb(document, binary)).camera.pose
     # Scale 2 moves the camera's position (its translation is scaled) but not its axes.
     assert np.allclose(pose[:3, :3], expected_camera_pose()[:3, :3], atol=1e-9)
     assert np.linalg.norm(pose[:3, 3] - RIG[:3, 3]) == pytest.approx(9.0)
 
 
 def _broken(change) -> bytes:
-    document, binary = _unpack(glb())
+    document, binary = unpack_glb(glb())
     change(document)
-    return _pack(document, binary)
+    return pack_glb(document, binary)
 
 
 def _named(document: dict, name: str) -> dict:
@@ -291,6 +276,60 @@ def test_the_cli_uses_the_files_camera_and_lights(spot, files, tmp_path):
     assert {"camera", "light"}.isdisjoint(read_params(out)["mesh"])
 
 
+def test_the_cli_tints_the_albedo_with_the_files_material(files, tmp_path):
+    from stylize.images import read_image
+
+    albedo = {}
+    for key in ("scene", "white"):
+        out = tmp_path / f"{key}.exr"
+        done = stylize(str(files[key]), "-o", str(out), "--size", f"{SIZE[0]}x{SIZE[1]}",
+                       "--shade", "albedo")
+        assert done.returncode == 0, done.stderr
+        image = read_image(out)
+        albedo[key] = (image.pixels[..., :3], image.pixels[..., image.channel_names.index("A")])
+    (red, alpha), (white, white_alpha) = albedo["scene"], albedo["white"]
+    assert np.array_equal(alpha, white_alpha)
+    covered = alpha >= 1.0
+    assert covered.mean() > 0.1
+    # Same file but for the material, same camera: the albedo is the noise's times
+    # baseColorFactor in linear light, pixel by pixel (the factor as stored, in 8-bit codes).
+    ratio = red[covered] / np.maximum(white[covered], 1e-6)
+    factor = np.round(255 * np.array(BASE_COLOR)) / 255
+    assert np.allclose(np.median(ratio, axis=0), factor, rtol=1e-4)
+    assert (np.abs(ratio - factor) <= 1e-3 * factor).all(axis=1).mean() >= 0.99
+
+
+@pytest.mark.parametrize("container", ["glb", "gltf"])
+def test_a_primitive_without_a_material_keeps_its_uvs_and_takes_the_preset_alone(
+        tmp_path, container):
+    from stylize.mesh.scene import load_scene
+
+    sphere = trimesh.creation.uv_sphere(count=(12, 16))
+    sphere.visual = trimesh.visual.TextureVisuals(uv=sphere.vertices[:, :2] * 0.5 + 0.5)
+    document, binary = unpack_glb(sphere.export(file_type="glb"))
+    for key in ("materials", "textures", "images", "samplers"):
+        document.pop(key, None)
+    for primitive in document["meshes"][0]["primitives"]:
+        primitive.pop("material", None)
+        assert "TEXCOORD_0" in primitive["attributes"]
+    if container == "glb":
+        path = tmp_path / "bare.glb"
+        path.write_bytes(pack_glb(document, binary))
+    else:  # a .gltf text with its buffer in a file beside it
+        (tmp_path / "bare.bin").write_bytes(binary)
+        document["buffers"] = [{"byteLength": len(binary), "uri": "bare.bin"}]
+        path = tmp_path / "bare.gltf"
+        path.write_text(json.dumps(document))
+    scene = load_scene(str(path))
+    (draw,) = scene.draws
+    # trimesh drops the UVs of a primitive without a material; the placeholder keeps them.
+    assert draw.mesh.uv_source == "mesh"
+    assert np.allclose(np.sort(draw.mesh.uvs[:, 0]), np.sort(sphere.visual.uv[:, 0]), atol=1e-6)
+    # Nothing of the file's tints it: not pyrender's grey for uncoloured meshes either.
+    assert (draw.tint, draw.roughness, draw.metallic, draw.base_color_texture) == (
+        (1.0, 1.0, 1.0), None, 0.0, None)
+
+
 def test_camera_flag_overrides_the_files_camera(files, tmp_path):
     out = tmp_path / "front.png"
     done = stylize(str(files["scene"]), "-o", str(out), "--size", "40x30", "--camera", "front")
@@ -302,10 +341,10 @@ def test_camera_flag_overrides_the_files_camera(files, tmp_path):
 def test_the_default_size_takes_the_cameras_aspect(files, tmp_path):
     from stylize.images import read_image
 
-    document, binary = _unpack(glb(lights=()))
+    document, binary = unpack_glb(glb(lights=()))
     document["cameras"][0]["perspective"]["aspectRatio"] = 2.0
     path = tmp_path / "wide.glb"
-    path.write_bytes(_pack(document, binary))
+    path.write_bytes(pack_glb(document, binary))
     out = tmp_path / "wide.png"
     done = stylize(str(path), "-o", str(out), "--quiet", "--filter", "none")
     assert done.returncode == 0, done.stderr

@@ -118,7 +118,7 @@ def test_mesh_without_uvs_gets_box_projected_uvs(tmp_path):
 
 
 @pytest.mark.parametrize("content, suffix, reason", [
-    (b"glTF-not-really" * 4, ".glb", "cannot load the mesh"),
+    (b"glTF-not-really" * 4, ".glb", "GLB version 1953459757 is not supported"),
     (b"", ".obj", "the file is empty"),
     (b"this is not an obj file\n", ".obj", "no triangles"),
     (b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"

@@ -26,6 +26,8 @@ halves) is also checked to be smaller than the gap between mipmap and analytic.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import trimesh
@@ -39,6 +41,8 @@ from stylize.mesh.scene import LightSpec, load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer
 from stylize.reference import evaluate
+
+from .helpers import pack_glb, unpack_glb
 
 SIZE = (64, 48)
 SPP = 256
@@ -179,13 +183,30 @@ def test_a_bump_lit_from_a_side_brightens_the_side_facing_it(meshes, azimuth, el
     assert np.all(sign * tilt[facing] > 0)
 
 
-def test_loaded_gltf_renders_like_the_builtin(meshes, tmp_path):
+@pytest.mark.parametrize("material", ["neutral", "none"])
+def test_loaded_gltf_renders_like_the_builtin(meshes, tmp_path, material):
     positions, normals, uvs, faces = builtin("torus")
     path = tmp_path / "torus.glb"
-    trimesh.Trimesh(positions, faces, vertex_normals=normals, process=False,
-                    visual=trimesh.visual.TextureVisuals(uv=uvs)).export(path)
     preset = load_preset("hive")
     shading = Shading(bump=preset.bump, uv_scale=2.0)
+    # neutral: a white, dielectric material with the render's roughness (α = roughness²), so
+    # the material changes nothing; none: the file declares no material, and the preset
+    # alone shades it (trimesh writes its own default material, taken out of the JSON here).
+    neutral = trimesh.visual.material.PBRMaterial(
+        baseColorFactor=[255, 255, 255, 255], metallicFactor=0.0,
+        roughnessFactor=math.sqrt(shading.roughness))
+    data = trimesh.Trimesh(positions, faces, vertex_normals=normals, process=False,
+                           visual=trimesh.visual.TextureVisuals(uv=uvs, material=neutral)
+                           ).export(file_type="glb")
+    if material == "none":
+        document, binary = unpack_glb(data)
+        for key in ("materials", "textures", "images", "samplers"):
+            document.pop(key, None)
+        for mesh in document["meshes"]:
+            for primitive in mesh["primitives"]:
+                primitive.pop("material", None)
+        data = pack_glb(document, binary)
+    path.write_bytes(data)
     images = []
     for spec in ("torus", str(path)):
         scene = load_scene(spec, "20,35,2.6")

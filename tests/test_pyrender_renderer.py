@@ -15,6 +15,7 @@ there.
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -68,6 +69,32 @@ def build_scene(kind: str = "perspective", lights: bool = True):
     return scene
 
 
+def build_backface_scene():
+    """Two unit quads side by side, turned away from the camera, so that it sees their back
+    faces: "single" with pyrender's default (single-sided) material, "double" with
+    ``doubleSided``."""
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    import pyrender
+    import trimesh
+
+    scene = build_scene(lights=False)
+    for name in ("box", "sphere"):
+        scene.remove_node(_node(scene, name))
+    # Counter-clockwise seen from +z: the front face looks at +z, away from the camera once
+    # the quad is turned half a turn about y.
+    positions = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0]],
+                         np.float64)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    for name, x, double in (("single", -0.9, False), ("double", 0.9, True)):
+        quad = pyrender.Mesh([pyrender.Primitive(
+            positions=positions, normals=np.tile([0.0, 0.0, 1.0], (4, 1)), indices=faces,
+            material=pyrender.MetallicRoughnessMaterial(doubleSided=double))])
+        pose = trimesh.transformations.rotation_matrix(math.pi, (0, 1, 0))
+        pose[:3, 3] = (x, 0.0, 0.0)
+        scene.add(quad, name=name, pose=pose)
+    return scene
+
+
 def _node(scene, name):
     return next(n for n in scene.nodes if n.name == name)
 
@@ -77,7 +104,7 @@ def pyrender_renders(tmp_path_factory):
     """pyrender's (color, depth) of the scene, per camera kind, from a child process."""
     folder = tmp_path_factory.mktemp("pyrender")
     renders = {}
-    for kind in ("perspective", "orthographic"):
+    for kind in ("perspective", "orthographic", "backfaces", "backfaces-kept"):
         out = folder / f"{kind}.npz"
         env = {**os.environ, "PYOPENGL_PLATFORM": "egl",
                "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
@@ -154,6 +181,69 @@ def test_orthographic_coverage_agrees_with_pyrender(spot, pyrender_renders):
     # The depth is the distance along the view axis: the camera is 3.2 in front of z = 0.
     near = depth[depth > 0].min()
     assert 1.5 < near < 3.2
+
+
+def test_back_faces_are_culled_as_pyrender_culls_them(spot, pyrender_renders):
+    from pyrender import RenderFlags
+
+    from stylize.mesh.offscreen import PYRENDER_DEPTH_SAMPLE
+
+    scene = build_backface_scene()
+    single = np.zeros((SIZE[1], SIZE[0]), bool)
+    for flags, kind in ((0, "backfaces"), (RenderFlags.SKIP_CULL_FACES, "backfaces-kept")):
+        _, theirs = pyrender_renders[kind]
+        _, depth = spot.render(scene, flags=flags, pixel_offset=PYRENDER_DEPTH_SAMPLE)
+        assert iou(depth > 0, theirs > 0) >= 0.999
+        single ^= depth > 0
+    # What SKIP_CULL_FACES adds is the single-sided quad, a unit square at 3.2 from a 40°
+    # camera: about (120 / (2 · 3.2 · tan 20°))² ≈ 2650 pixels of the 160×120 frame.
+    assert 2300 < single.sum() < 3000
+    _node(scene, "single").mesh.is_visible = False
+    _, kept = spot.render(scene, flags=RenderFlags.SKIP_CULL_FACES,
+                          pixel_offset=PYRENDER_DEPTH_SAMPLE)
+    assert not np.any(single & (kept > 0)), "the pixels added are the single-sided quad's"
+
+
+def test_linear_float_colour_is_the_shading_before_encoding(spot):
+    from pyrender import RenderFlags
+
+    from stylize.images import srgb_encode
+    from stylize.mesh.offscreen import LINEAR_FLOAT
+
+    scene = build_scene()
+    coded, depth = spot.render(scene, flags=RenderFlags.RGBA)
+    linear, same = spot.render(scene, flags=RenderFlags.RGBA | LINEAR_FLOAT)
+    assert linear.dtype == np.float32 and linear.shape == (SIZE[1], SIZE[0], 4)
+    assert np.array_equal(depth, same)
+    # Encoding the float colour and rounding it gives the 8-bit colour back, to the code
+    # (the same numbers through the same encoding; clipping only above 1).
+    again = np.round(np.clip(srgb_encode(linear[..., :3]), 0.0, 1.0) * 255.0)
+    assert np.abs(again - coded[..., :3]).max() <= 1
+    assert np.allclose(linear[..., 3], coded[..., 3] / 255.0, atol=0.5 / 255.0)
+    # The background is bg_color decoded to linear light, as it is composited.
+    assert np.allclose(srgb_encode(linear[0, 0, :3]), (0.2, 0.3, 0.4), atol=1e-6)
+
+
+def test_sixteen_lights_shade_and_a_seventeenth_is_refused(spot):
+    import pyrender
+
+    from stylize.errors import StylizeError
+
+    scene = build_scene(lights=False)
+    _, depth = spot.render(scene)
+    drawn = depth > 0
+    brightness = []
+    for count in range(1, 17):
+        pose = np.eye(4)
+        pose[:3, 3] = (np.cos(count), np.sin(count), 3.0)
+        scene.add(pyrender.PointLight(intensity=2.0), pose=pose, name=f"point {count}")
+        if count in (8, 16):
+            color, _ = spot.render(scene)
+            brightness.append(luminance(color)[drawn].mean())
+    assert brightness[1] > brightness[0] + 5, "the lights past eight light too"
+    scene.add(pyrender.PointLight(intensity=2.0), name="one too many")
+    with pytest.raises(StylizeError, match="17 lights; the mesh pass shades with 16 at most"):
+        spot.render(scene)
 
 
 def test_moving_a_node_moves_its_pixels(spot):
@@ -275,7 +365,11 @@ def _pyrender_main(kind: str, out: str) -> None:
 
     renderer = pyrender.OffscreenRenderer(*SIZE)
     try:
-        color, depth = renderer.render(build_scene(kind))
+        if kind.startswith("backfaces"):
+            flags = pyrender.RenderFlags.SKIP_CULL_FACES if kind == "backfaces-kept" else 0
+            color, depth = renderer.render(build_backface_scene(), flags=flags)
+        else:
+            color, depth = renderer.render(build_scene(kind))
     finally:
         renderer.delete()
     np.savez(out, color=color, depth=depth)

@@ -41,7 +41,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from .scene import MAX_LIGHTS, MeshError
+from .scene import MAX_LIGHTS, NO_MATERIAL, MeshError
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A
@@ -101,6 +101,11 @@ def gltf_json(data: bytes, name: str) -> dict:
 
 
 def _glb_json(data: bytes, name: str) -> bytes:
+    return _glb_chunks(data, name)[0]
+
+
+def _glb_chunks(data: bytes, name: str) -> tuple[bytes, bytes | None]:
+    """(the JSON chunk, the BIN chunk or None) of a GLB, its lengths checked."""
     if len(data) < 20:
         raise MeshError(f"{name}: not a GLB file (shorter than its 12-byte header and a chunk)")
     _, version, length = struct.unpack_from("<4sII", data, 0)
@@ -124,7 +129,47 @@ def _glb_json(data: bytes, name: str) -> bytes:
     if len(chunks) > 1 and chunks[1][0] != CHUNK_BIN:
         raise MeshError(f"{name}: the second GLB chunk is not the BIN chunk")
     # The JSON chunk is padded with spaces to 4 bytes (the specification's rule).
-    return chunks[0][1]
+    return chunks[0][1], chunks[1][1] if len(chunks) > 1 else None
+
+
+def _glb(document: dict, binary: bytes | None) -> bytes:
+    """A GLB container of a JSON document and a BIN chunk (padded as the format says: the
+    JSON with spaces, the binary with zeros, to 4 bytes)."""
+    text = json.dumps(document).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), CHUNK_JSON) + text
+    if binary is not None:
+        binary += b"\0" * (-len(binary) % 4)
+        body += struct.pack("<II", len(binary), CHUNK_BIN) + binary
+    return struct.pack("<4sII", GLB_MAGIC, 2, 12 + len(body)) + body
+
+
+def with_placeholder_materials(data: bytes, name: str) -> bytes | None:
+    """The glTF file (GLB or ``.gltf`` JSON) with every mesh primitive that has no material
+    pointed at a neutral one named :data:`NO_MATERIAL`, or None when each has one.
+
+    trimesh keeps a primitive's ``TEXCOORD_0`` only with a material: without one the UVs the
+    file gives would be lost, and the noise box-projected instead.
+    """
+    glb = data[:4] == GLB_MAGIC
+    if glb:
+        text, binary = _glb_chunks(data, name)
+        document = _parse(text, name)
+    else:
+        document, binary = gltf_json(data, name), None
+    primitives = [primitive for mesh in document.get("meshes") or [] if isinstance(mesh, dict)
+                  for primitive in mesh.get("primitives") or [] if isinstance(primitive, dict)]
+    bare = [primitive for primitive in primitives if "material" not in primitive]
+    if not bare:
+        return None
+    materials = document.setdefault("materials", [])
+    if not isinstance(materials, list):
+        raise MeshError(f"{name}: materials: not an array")
+    for primitive in bare:
+        primitive["material"] = len(materials)
+    materials.append({"name": NO_MATERIAL, "pbrMetallicRoughness": {
+        "baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0}})
+    return _glb(document, binary) if glb else json.dumps(document).encode("utf-8")
 
 
 def _parse(text: bytes, name: str) -> dict:
@@ -488,9 +533,8 @@ def gltf_scene(path: str | Path, ambient=(0.1, 0.1, 0.1), bg_color=(0.0, 0.0, 0.
     """A pyrender scene of a glTF file with its meshes, its first camera and its lights, for
     :class:`~stylize.mesh.offscreen.SpotNoiseRenderer` (``ambient_light`` and ``bg_color``
     are not glTF's: given here). :class:`MeshError` when the file has no camera."""
-    from .scene import _load_trimesh_scene, _reason, import_pyrender
+    from .scene import _load_trimesh_scene, _reason, pyrender_scene
 
-    pyrender = import_pyrender()
     spec = str(path)
     view = read_gltf(path)
     if view.camera is None:
@@ -498,8 +542,8 @@ def gltf_scene(path: str | Path, ambient=(0.1, 0.1, 0.1), bg_color=(0.0, 0.0, 0.
                         f"with `stylize mesh`, which frames it)")
     loaded = _load_trimesh_scene(spec)
     try:
-        scene = pyrender.Scene.from_trimesh_scene(loaded, bg_color=bg_color,
-                                                  ambient_light=np.asarray(ambient, float))
+        scene = pyrender_scene(loaded, bg_color=bg_color,
+                               ambient_light=np.asarray(ambient, float))
     except Exception as exc:
         raise MeshError(f"{spec}: cannot use the mesh ({_reason(exc)})") from None
     scene.add(pyrender_camera(view.camera), pose=view.camera.pose, name=FILE_CAMERA)
@@ -508,5 +552,6 @@ def gltf_scene(path: str | Path, ambient=(0.1, 0.1, 0.1), bg_color=(0.0, 0.0, 0.
     return scene
 
 
-__all__ = ["FileView", "GltfCamera", "GltfLight", "GltfView", "gltf_scene", "is_gltf",
-           "pyrender_camera", "pyrender_light", "read_gltf"]
+__all__ = ["NO_MATERIAL", "FileView", "GltfCamera", "GltfLight", "GltfView", "gltf_scene",
+           "is_gltf", "pyrender_camera", "pyrender_light", "read_gltf",
+           "with_placeholder_materials"]

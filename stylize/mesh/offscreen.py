@@ -16,10 +16,12 @@ Everything is drawn by :class:`~stylize.mesh.shading.MeshRenderer` on the contex
 :class:`stylize.Renderer`; pyrender never makes one (see :mod:`stylize.mesh.scene` for why).
 
 What the arrays mean, as pyrender's: ``color`` is (H, W, 3) uint8, (H, W, 4) with
-``RenderFlags.RGBA`` (alpha: coverage over the background's alpha); ``depth`` is (H, W)
-float32, the eye-space distance along the viewing axis, 0 where nothing is drawn. The colour is
-sRGB-encoded (pyrender applies a 1/2.2 power instead) and the background is ``bg_color`` as
-given, composited in linear light at silhouettes.
+``RenderFlags.RGBA`` (alpha: coverage over the background's alpha), float32 linear light with
+:data:`LINEAR_FLOAT`; ``depth`` is (H, W) float32, the eye-space distance along the viewing
+axis, 0 where nothing is drawn. The colour is sRGB-encoded (pyrender applies a 1/2.2 power
+instead) and the background is ``bg_color`` as given, composited in linear light at
+silhouettes. As pyrender does, back faces of single-sided materials (glTF's ``doubleSided``
+false, pyrender's default) are culled unless ``RenderFlags.SKIP_CULL_FACES`` is given.
 """
 
 from __future__ import annotations
@@ -30,8 +32,14 @@ from ..errors import StylizeError
 from ..images import srgb_decode, srgb_encode
 from ..model import Preset
 from ..renderer import Renderer
-from .geometry import MeshArrays, make_arrays
-from .scene import MeshDraw, MeshError, MeshScene, import_pyrender
+from .geometry import MeshArrays
+from .scene import (
+    MeshDraw,
+    MeshScene,
+    base_color_rows,
+    material_draws,
+    primitive_arrays,
+)
 from .settings import BAKE_SIZE, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
 from .shading import MeshRenderer
 
@@ -44,8 +52,14 @@ same coverage and depth as pyrender's, pixel for pixel."""
 
 # pyrender.constants.RenderFlags values, so that reading flags needs no pyrender import.
 _DEPTH_ONLY = 1
+_SKIP_CULL_FACES = 1024
 _RGBA = 2048
 _FLAT = 4096
+
+LINEAR_FLOAT = 1 << 20
+"""A flag of stylize's own, above every ``pyrender.RenderFlags`` bit: ``color`` comes back as
+float32 linear light (the shading before the sRGB encoding and the 8-bit rounding; with
+``RGBA``, alpha as a float too), for compositing or for writing EXR."""
 
 
 class SpotNoiseRenderer:
@@ -96,6 +110,7 @@ class SpotNoiseRenderer:
         """``(color, depth)`` of the pyrender ``scene``, or ``depth`` alone with
         ``RenderFlags.DEPTH_ONLY``; ``RenderFlags.FLAT`` shows the unlit albedo.
 
+        ``flags`` also takes ``RGBA``, ``SKIP_CULL_FACES`` and :data:`LINEAR_FLOAT`.
         ``preset`` (a bundled name, a preset dict or a :class:`Preset`) shades every mesh node
         that ``presets`` does not name; ``presets`` maps node names (or nodes) to presets.
         ``filter`` is the mesh pass's (analytic, none, mipmap), ``shade`` lit, albedo or
@@ -124,7 +139,8 @@ class SpotNoiseRenderer:
                 raise StylizeError(f"presets: {key!r} is not the name of a mesh node of the "
                                    f"scene ({', '.join(sorted(map(str, names)))})")
         mesh_scene = MeshScene(scene=scene, mesh=None, name="pyrender scene",
-                               draws=self._draws(scene, overrides),
+                               draws=self._draws(scene, overrides,
+                                                 cull=not flags & _SKIP_CULL_FACES),
                                ambient=tuple(np.asarray(scene.ambient_light, float)[:3]))
         low, high = SHADING_RANGES["uv_scale"]
         if not low <= float(uv_scale) <= high:
@@ -141,26 +157,32 @@ class SpotNoiseRenderer:
                  else np.where(result.coverage > 0, result.depth, 0.0).astype(np.float32))
         if flags & _DEPTH_ONLY:
             return depth
-        return self._color(result, scene.bg_color, shade, flags & _RGBA, (height, width)), depth
+        return self._color(result, scene.bg_color, shade, flags & _RGBA, (height, width),
+                           linear=bool(flags & LINEAR_FLOAT)), depth
 
-    def _color(self, result, bg_color, shade: str, rgba: bool, shape) -> np.ndarray:
+    def _color(self, result, bg_color, shade: str, rgba: bool, shape, *, linear: bool = False
+               ) -> np.ndarray:
         background = np.asarray(bg_color, float)
         background = np.concatenate([background, np.ones(4)])[:4]
         coverage = (np.zeros(shape, np.float32) if result is None
                     else result.coverage)[..., None]
-        if result is None:
-            rgb = np.broadcast_to(background[:3], (*shape, 3))
-        elif shade == "normals":
+        alpha = coverage + (1.0 - coverage) * background[3]
+        if shade == "normals":
             # Normals are data: 0.5 + 0.5 n stored as it is, over the background as given.
-            rgb = (0.5 + 0.5 * result.normal) * coverage + background[:3] * (1.0 - coverage)
+            normal = 0.0 if result is None else 0.5 + 0.5 * result.normal
+            rgb = normal * coverage + background[:3] * (1.0 - coverage)
         else:
             # bg_color is a display value (pyrender clears with it as it is): composite in
             # linear light, then encode, so the background comes back as given.
             behind = srgb_decode(np.clip(background[:3], 0.0, 1.0).astype(np.float32))
-            rgb = srgb_encode(result.image(shade, background=behind))
-        channels = [np.clip(rgb, 0.0, 1.0)]
-        if rgba:
-            channels.append(coverage + (1.0 - coverage) * background[3])
+            rgb = (np.broadcast_to(behind, (*shape, 3)) if result is None
+                   else result.image(shade, background=behind))
+            if not linear:
+                rgb = srgb_encode(rgb)
+        if linear:
+            # The shading as computed: not clipped, not rounded.
+            return np.dstack([rgb, alpha] if rgba else [rgb]).astype(np.float32)
+        channels = [np.clip(rgb, 0.0, 1.0)] + ([alpha] if rgba else [])
         return np.round(np.dstack(channels) * 255.0).astype(np.uint8)
 
     def _preset(self, source) -> Preset:
@@ -176,87 +198,36 @@ class SpotNoiseRenderer:
             self._presets[key] = mesh_preset(source)
         return self._presets[key]
 
-    def _draws(self, scene, overrides: dict) -> list[MeshDraw]:
-        pyrender = import_pyrender()
-        triangles = pyrender.constants.GLTF.TRIANGLES
-        draws = []
-        for node in sorted(scene.mesh_nodes, key=lambda n: str(n.name)):
-            if not node.mesh.is_visible:
-                continue
-            preset = overrides.get(node, overrides.get(node.name))
-            node_pose = np.asarray(scene.get_pose(node), np.float64)
-            if not np.all(np.isfinite(node_pose)):
-                raise MeshError(f"mesh node {node.name!r}: its pose is not finite numbers")
-            for primitive in node.mesh.primitives:
-                if primitive.mode != triangles:
-                    continue
-                arrays = self._primitive_arrays(primitive)
-                if arrays is None:
-                    continue
-                material = primitive.material
-                factor = getattr(material, "baseColorFactor", None)
-                tint = (1.0, 1.0, 1.0) if factor is None else tuple(
-                    float(c) for c in np.asarray(factor, float)[:3])
-                rough = getattr(material, "roughnessFactor", None)
-                # pyrender's GGX α is roughness², clamped below as its shader does (0.04).
-                roughness = None if rough is None else float(
-                    np.clip(max(float(rough), 0.04) ** 2, *SHADING_RANGES["roughness"]))
-                metallic = float(np.clip(getattr(material, "metallicFactor", 0.0) or 0.0,
-                                         0.0, 1.0))
-                image = self._base_color_image(getattr(material, "baseColorTexture", None))
-                instances = primitive.poses if primitive.poses is not None else [np.eye(4)]
-                for instance in instances:
-                    draws.append(MeshDraw(arrays, node_pose @ np.asarray(instance, float),
-                                          preset, tint, roughness, metallic, image))
-        return draws
+    def _draws(self, scene, overrides: dict, cull: bool = True) -> list[MeshDraw]:
+        return material_draws(scene, overrides, cull=cull, arrays=self._primitive_arrays,
+                              image=self._base_color_image)
 
     def _base_color_image(self, texture) -> np.ndarray | None:
-        """(H, W, 4) uint8 sRGB of a pyrender Texture (grey, grey-alpha, RGB or RGBA; uint8 or
-        floats in [0, 1]), flipped as pyrender uploads it (the image's top row at v = 1);
-        made once per texture source."""
+        """:func:`base_color_rows` of a pyrender Texture, made once per texture source."""
         source = getattr(texture, "source", None)
         if source is None:
             return None
         cached = self._images.get(id(texture))
         if cached is not None and cached[1] is source:
             return cached[2]
-        pixels = np.asarray(source)
-        if pixels.dtype != np.uint8:
-            pixels = np.round(np.clip(pixels.astype(np.float64), 0.0, 1.0) * 255.0)
-        pixels = pixels.astype(np.uint8)
-        if pixels.ndim == 2:
-            pixels = pixels[..., None]
-        channels = pixels.shape[2]
-        rgb = np.repeat(pixels[..., :1], 3, axis=2) if channels < 3 else pixels[..., :3]
-        alpha = np.full(pixels.shape[:2] + (1,), 255, np.uint8)
-        image = np.ascontiguousarray(np.concatenate([rgb, alpha], axis=2)[::-1])
+        image = base_color_rows(texture)
         if cached is not None:
             self._meshes.forget_texture(cached[2])
         self._images[id(texture)] = (texture, source, image)
         return image
 
     def _primitive_arrays(self, primitive) -> MeshArrays | None:
-        """Model-space arrays (tangents, box-projected UVs when it has none) of a primitive,
-        made once per primitive and its arrays."""
+        """:func:`primitive_arrays`, made once per primitive and its arrays."""
         source = (primitive.positions, primitive.normals, primitive.texcoord_0,
                   primitive.indices)
         cached = self._arrays.get(id(primitive))
         if cached is not None and all(a is b for a, b in zip(cached[1], source, strict=True)):
             return cached[2]
-        positions = np.asarray(primitive.positions, np.float64)
-        faces = (np.arange(len(positions)).reshape(-1, 3) if primitive.indices is None
-                 else np.asarray(primitive.indices, np.int64).reshape(-1, 3))
-        if len(positions) == 0 or len(faces) == 0:
-            return None
-        if not np.all(np.isfinite(positions)):
-            raise MeshError("a mesh has vertices that are not finite numbers")
-        uvs = (None if primitive.texcoord_0 is None
-               else np.asarray(primitive.texcoord_0, np.float64)[:, :2])
-        arrays = make_arrays(positions, primitive.normals, uvs, faces)
+        arrays = primitive_arrays(primitive)
         if cached is not None:
             self._meshes.forget_mesh(cached[2])
         self._arrays[id(primitive)] = (primitive, source, arrays)
         return arrays
 
 
-__all__ = ["PYRENDER_DEPTH_SAMPLE", "SpotNoiseRenderer"]
+__all__ = ["LINEAR_FLOAT", "PYRENDER_DEPTH_SAMPLE", "SpotNoiseRenderer"]

@@ -11,7 +11,7 @@ Why pyrender only describes, and ModernGL draws (pyrender could have drawn too):
   ``mipmap`` mode's 16× anisotropic filtering cannot be had from it anyway.
 
 So trimesh loads (glTF/GLB, OBJ, PLY), ``pyrender.Mesh.from_trimesh`` and
-``pyrender.Scene.from_trimesh_scene`` turn files into primitives and node poses, the camera is a
+:func:`pyrender_scene` turn files into primitives and node poses, the camera is a
 ``pyrender.PerspectiveCamera`` node and the light a ``pyrender.DirectionalLight`` node, and
 :func:`mesh_arrays` reads world-space triangles back out of the scene for ModernGL to draw.
 pyrender imports PyOpenGL, which picks its platform at import time: ``PYOPENGL_PLATFORM=egl``
@@ -21,6 +21,7 @@ is set first (unless the user set one), since Mesa removed OSMesa and there is n
 from __future__ import annotations
 
 import codecs
+import io
 import math
 import os
 from dataclasses import dataclass, field
@@ -191,8 +192,14 @@ def light_pose(light: LightSpec, world_from_camera: np.ndarray, up: np.ndarray) 
     return _look_at(np.zeros(3), -toward, other)
 
 
-MAX_LIGHTS = 8
-"""Lights one draw shades with (``MESH_MAX_LIGHTS`` of ``shaders/mesh.frag``)."""
+NO_MATERIAL = "stylize: no material"
+"""Name of the neutral material :func:`stylize.mesh.gltf.with_placeholder_materials` gives a
+glTF file's primitives that have none; :func:`material_draws` shades those with the preset
+alone."""
+
+MAX_LIGHTS = 16
+"""Lights one draw shades with (``MESH_MAX_LIGHTS`` of ``shaders/mesh.frag``, defined from
+this): pyrender's own limit is 4 of each kind, 12 in all, and it drops the rest."""
 
 
 @dataclass(frozen=True)
@@ -254,6 +261,7 @@ class MeshDraw:
     roughness: float | None = None  # Beckmann α; None: the render's Shading
     metallic: float = 0.0  # glTF's metallicFactor
     base_color_texture: np.ndarray | None = None  # (H, W, 4) uint8 sRGB, tints the albedo
+    double_sided: bool = True  # False: back faces are culled (glTF's doubleSided false)
 
 
 @dataclass
@@ -262,7 +270,7 @@ class MeshScene:
     from it.
 
     ``stylize mesh`` keeps every node merged in world space in ``mesh`` and one directional
-    light described by ``light``; :class:`stylize.mesh.pyrender.SpotNoiseRenderer` gives one
+    light described by ``light``; :class:`stylize.mesh.offscreen.SpotNoiseRenderer` gives one
     :class:`MeshDraw` per node and primitive in ``draws`` instead, and the scene's ambient
     light in ``ambient``.
     """
@@ -342,8 +350,18 @@ def _load_trimesh_scene(spec: str):
     if path.stat().st_size == 0:
         raise MeshError(f"{spec}: the file is empty")
     _check_text(path, spec)
+    source, options = str(path), {}
+    if path.suffix.lower() in (".glb", ".gltf"):
+        from .gltf import with_placeholder_materials
+
+        patched = with_placeholder_materials(path.read_bytes(), spec)
+        if patched is not None:
+            # A .gltf's buffers and images are found beside the file, as trimesh finds them.
+            source = io.BytesIO(patched)
+            options = {"file_type": path.suffix.lower()[1:],
+                       "resolver": trimesh.resolvers.FilePathResolver(str(path))}
     try:
-        loaded = trimesh.load(str(path), force="scene", process=False)
+        loaded = trimesh.load(source, force="scene", process=False, **options)
     except ImportError as exc:  # an optional module of trimesh's, not a fault of the file
         raise MeshError(f"{spec}: reading it needs the Python module "
                         f"{exc.name or _reason(exc)!r}, which is not installed") from None
@@ -455,6 +473,118 @@ def mesh_arrays(scene) -> MeshArrays:
     return make_arrays(all_positions, all_normals, all_uvs, np.concatenate(faces))
 
 
+def primitive_arrays(primitive) -> MeshArrays | None:
+    """Model-space arrays of one pyrender primitive (tangents; box-projected UVs when it has
+    none), or None when it has no triangles."""
+    positions = np.asarray(primitive.positions, np.float64)
+    faces = (np.arange(len(positions)).reshape(-1, 3) if primitive.indices is None
+             else np.asarray(primitive.indices, np.int64).reshape(-1, 3))
+    if len(positions) == 0 or len(faces) == 0:
+        return None
+    if not np.all(np.isfinite(positions)):
+        raise MeshError("a mesh has vertices that are not finite numbers")
+    uvs = (None if primitive.texcoord_0 is None
+           else np.asarray(primitive.texcoord_0, np.float64)[:, :2])
+    return make_arrays(positions, primitive.normals, uvs, faces)
+
+
+def base_color_rows(texture) -> np.ndarray | None:
+    """(H, W, 4) uint8 sRGB of a pyrender Texture (grey, grey-alpha, RGB or RGBA; uint8 or
+    floats in [0, 1]), flipped as pyrender uploads it (the image's top row at v = 1); None
+    without a texture."""
+    source = getattr(texture, "source", None)
+    if source is None:
+        return None
+    pixels = np.asarray(source)
+    if pixels.dtype != np.uint8:
+        pixels = np.round(np.clip(pixels.astype(np.float64), 0.0, 1.0) * 255.0)
+    pixels = pixels.astype(np.uint8)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    rgb = np.repeat(pixels[..., :1], 3, axis=2) if pixels.shape[2] < 3 else pixels[..., :3]
+    alpha = np.full(pixels.shape[:2] + (1,), 255, np.uint8)
+    return np.ascontiguousarray(np.concatenate([rgb, alpha], axis=2)[::-1])
+
+
+def _instances(primitive) -> list:
+    """A pyrender primitive's instance poses (model from instance), one identity if none."""
+    return list(primitive.poses) if primitive.poses is not None else [np.eye(4)]
+
+
+def pyrender_scene(loaded, bg_color=(0.0, 0.0, 0.0, 0.0), ambient_light=None):
+    """``pyrender.Scene.from_trimesh_scene``, which also keeps the name of a primitive's
+    material when it is :data:`NO_MATERIAL` (pyrender's conversion drops
+    material names), so that :func:`material_draws` knows the file gave none."""
+    pyrender = import_pyrender()
+    scene = pyrender.Scene(bg_color=bg_color, ambient_light=ambient_light)
+    meshes = {}
+    for name, geometry in loaded.geometry.items():
+        mesh = pyrender.Mesh.from_trimesh(geometry)
+        if getattr(getattr(geometry.visual, "material", None), "name", None) == NO_MATERIAL:
+            for primitive in mesh.primitives:
+                primitive.material.name = NO_MATERIAL
+        meshes[name] = mesh
+    for node in loaded.graph.nodes_geometry:
+        pose, name = loaded.graph[node]
+        scene.add(meshes[name], pose=pose)
+    return scene
+
+
+def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
+                   arrays=primitive_arrays, image=base_color_rows) -> list[MeshDraw]:
+    """One :class:`MeshDraw` per visible mesh node, triangle primitive and instance of a
+    pyrender scene, in node-name order, with the primitive's glTF material.
+
+    ``presets`` maps nodes or node names to presets (None: the render's). The material's
+    ``baseColorFactor`` and ``baseColorTexture`` tint the albedo, ``roughnessFactor`` gives
+    Beckmann α = roughness² (pyrender's ``alpha_roughness``), ``metallicFactor`` passes through.
+    ``cull``: back faces of single-sided materials are culled, as pyrender does (its default
+    material is single-sided); otherwise everything is drawn two-sided. ``arrays`` and
+    ``image`` read a primitive and a texture (a caller may cache them).
+    """
+    from .settings import SHADING_RANGES  # settings imports this module
+
+    pyrender = import_pyrender()
+    triangles = pyrender.constants.GLTF.TRIANGLES
+    presets = presets or {}
+    draws = []
+    for node in sorted(scene.mesh_nodes, key=lambda n: str(n.name)):
+        if not node.mesh.is_visible:
+            continue
+        preset = presets.get(node, presets.get(node.name))
+        node_pose = np.asarray(scene.get_pose(node), np.float64)
+        if not np.all(np.isfinite(node_pose)):
+            raise MeshError(f"mesh node {node.name!r}: its pose is not finite numbers")
+        for primitive in node.mesh.primitives:
+            if primitive.mode != triangles:
+                continue
+            mesh = arrays(primitive)
+            if mesh is None:
+                continue
+            material = primitive.material
+            if getattr(material, "name", None) == NO_MATERIAL:
+                # The file gave no material: the preset is the whole material.
+                draws.extend(MeshDraw(mesh, node_pose @ np.asarray(instance, float), preset,
+                                      double_sided=True)
+                             for instance in _instances(primitive))
+                continue
+            factor = getattr(material, "baseColorFactor", None)
+            tint = (1.0, 1.0, 1.0) if factor is None else tuple(
+                float(c) for c in np.asarray(factor, float)[:3])
+            rough = getattr(material, "roughnessFactor", None)
+            # pyrender's GGX α is roughness², clamped below as its shader does (0.04).
+            roughness = None if rough is None else float(
+                np.clip(max(float(rough), 0.04) ** 2, *SHADING_RANGES["roughness"]))
+            metallic = float(np.clip(getattr(material, "metallicFactor", 0.0) or 0.0,
+                                     0.0, 1.0))
+            rows = image(getattr(material, "baseColorTexture", None))
+            double_sided = not cull or bool(getattr(material, "doubleSided", False))
+            for instance in _instances(primitive):
+                draws.append(MeshDraw(mesh, node_pose @ np.asarray(instance, float), preset,
+                                      tint, roughness, metallic, rows, double_sided))
+    return draws
+
+
 def load_scene(
     spec: str,
     camera: CameraSpec | str = "front",
@@ -468,7 +598,7 @@ def load_scene(
     light = light or DEFAULT_LIGHTS[camera.kind]
     loaded = _load_trimesh_scene(spec)
     try:
-        scene = pyrender.Scene.from_trimesh_scene(loaded, bg_color=(0.0, 0.0, 0.0, 0.0))
+        scene = pyrender_scene(loaded)
     except Exception as exc:
         raise MeshError(f"{spec}: cannot use the mesh ({_reason(exc)})") from None
     try:
@@ -486,4 +616,11 @@ def load_scene(
     scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=light.intensity),
               pose=light_pose(light, pose, view_up(camera)), name="light")
     name = spec if spec in BUILTIN_SHAPES else Path(spec).name
-    return MeshScene(scene=scene, mesh=arrays, name=name, camera=camera, light=light)
+    # A glTF file's primitives are drawn one by one with their materials (colours, base colour
+    # textures, roughness, metallic) and their own UVs, two-sided as every mesh here; one
+    # without a material is shaded by the preset alone. Other formats carry no such material,
+    # and their merged mesh is drawn as one.
+    gltf = Path(spec).suffix.lower() in (".glb", ".gltf")
+    draws = material_draws(scene, cull=False) if gltf else None
+    return MeshScene(scene=scene, mesh=arrays, name=name, camera=camera, light=light,
+                     draws=draws)

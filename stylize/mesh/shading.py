@@ -294,6 +294,7 @@ class MeshRenderer:
         # One Gaussian lobe needs no fourth moments (5 to 7 % of the slope-variance time).
         defines["LCSN_LOBE_SHARE"] = int(moments and shading.slope_lobe == "two-part")
         defines["MESH_BAKED"] = int(mode == "mipmap")
+        defines["MESH_MAX_LIGHTS"] = MAX_LIGHTS
         if hierarchy is not None and mode != "mipmap":
             defines["MESH_COMPOSITE"] = 1
             defines["COMPOSITE_JOINT"] = int(mode == "analytic" and hierarchy == "joint")
@@ -435,10 +436,12 @@ class MeshRenderer:
                     # Scissored tiles bound one draw's duration (GPU watchdogs); the
                     # derivatives, hence every value, are those of one full-frame draw.
                     fbo.scissor = (x, y, min(TILE, width - x), min(TILE, height - y))
-                    for vao, values in draws:
+                    for (vao, values), draw in zip(draws, scene.mesh_draws(), strict=True):
                         if len(draws) > 1:
                             self._bind_draw(program, values)
+                        self.renderer.cull_back_faces(not draw.double_sided)
                         vao.render(moderngl.TRIANGLES)
+                    self.renderer.cull_back_faces(False)
                     if wait is not None:
                         wait()
                     if progress:
