@@ -1,9 +1,10 @@
 // Start-up: ask the server what it offers, build the tabs it supports, open on a result.
 
-import { getJSON, setStatus, showError } from "./api.js";
+import { getJSON, showError } from "./api.js";
 import { Editor } from "./editor.js";
 import { PhotoTab } from "./photo.js";
 import { LiveTab, MeshTab } from "./scene.js";
+import { ServerInfo } from "./server-info.js";
 import { SharedPreset } from "./shared-preset.js";
 import { Stream } from "./stream.js";
 import { TextureTab } from "./texture.js";
@@ -12,6 +13,8 @@ import { VideoTab } from "./video.js";
 const DEFAULT_TEXTURE = "hive";
 const DEFAULT_PHOTO = "painterly";
 const DEFAULT_LIVE = "stipple";
+
+const serverInfo = new ServerInfo();
 
 // File pickers are buttons (keyboard and screen readers reach them) that open a hidden input.
 for (const button of document.querySelectorAll("button[data-opens]")) {
@@ -22,8 +25,7 @@ async function start() {
   const [health, presets, samples] = await Promise.all([
     getJSON("/healthz"), getJSON("/api/presets"), getJSON("/api/samples"),
   ]);
-  const gl = health.gl ? health.gl.renderer : `unavailable: ${health.gl_error}`;
-  setStatus("status-gl", `GL ${gl}`);
+  serverInfo.show(health);
   if (health.gl_error) showError(`the server has no OpenGL: ${health.gl_error}`);
   if (!presets.length) throw new Error("the server has no presets");
 

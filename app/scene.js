@@ -145,7 +145,12 @@ export class MeshTab extends FrameView {
 
   send(scale) {
     const filters = this.filters();
-    if (!filters.length) return;
+    const message = document.getElementById("mesh-message");
+    message.hidden = filters.length > 0;
+    if (!filters.length) {
+      this.clear();
+      return;
+    }
     // Panels in 4:3 (the mesh pass's camera frames a 40° vertical view), as large as fits:
     // side by side, or one above another on a stage taller than wide (a phone held upright;
     // the server still sends them side by side, paint() stacks them).
@@ -173,6 +178,20 @@ export class MeshTab extends FrameView {
     Object.assign(this.canvas.dataset, {
       filters: header.filters.join(","), camera: header.camera, frameSize: `${header.width}x${header.height}`,
     });
+  }
+
+  // No filter, no frame: the last one would pass for the current settings. Frames still on
+  // their way are older than the next request, so accept() drops them.
+  clear() {
+    clearTimeout(this.refine);
+    this.idle();
+    this.shownId = this.nextId;
+    if (this.bitmap) this.bitmap.close();
+    this.bitmap = null;
+    this.header = null;
+    this.canvas.dataset.filters = "";
+    delete this.canvas.dataset.frameId;
+    this.paint();
   }
 
   stacked(panels) { return panels > 1 && this.canvas.height > this.canvas.width; }

@@ -153,8 +153,10 @@ def test_page_opens_on_a_result(page, artifacts):
         assert page.locator("#tab-photo").is_hidden(), "no dead Photo tab without the feature"
         next_frame(page, 0)
         assert channel_std(shot(page, "#tex-canvas")) > 10
-    gl = page.locator("#status-gl").text_content()
-    assert gl.startswith("GL ") and "unavailable" not in gl
+    # The renderer's name is in the server's info panel (closed: it is not in the top bar).
+    gl = page.locator("#info-gl-renderer").text_content()
+    assert gl not in ("", "…") and "unavailable" not in gl
+    assert gl not in page.locator("header").text_content()
 
 
 def test_slider_changes_the_preview_and_undo_restores_it(browser, server, artifacts):

@@ -6,7 +6,9 @@ an axe-core audit. Same browser and server as tests/test_browser.py.
 from __future__ import annotations
 
 import json
+import re
 import time
+import urllib.request
 
 import cv2
 import numpy as np
@@ -47,6 +49,7 @@ pytestmark = pytest.mark.skipif(
 BUSY_S = 0.3  # app/api.js BUSY_MS: actions longer than this say they are busy
 PHONE = {"width": 390, "height": 844}
 SMALL = {"width": 800, "height": 600}
+WIDE = {"width": 1280, "height": 800}
 
 
 def preview_selector(page) -> str:
@@ -75,33 +78,60 @@ def picture(image: np.ndarray) -> np.ndarray:
     return cv2.resize(crop, (64, 48), interpolation=cv2.INTER_AREA).astype(float)
 
 
-# -- narrow layouts -------------------------------------------------------------------------
-@pytest.mark.parametrize("viewport", [PHONE, SMALL], ids=["390x844", "800x600"])
+def health(server) -> dict:
+    with urllib.request.urlopen(server.url + "healthz", timeout=TIMEOUT) as response:
+        return json.loads(response.read())
+
+
+def header_is_one_line(page) -> None:
+    """The brand, the tabs and the status side by side, in a bar of one line."""
+    boxes = [page.locator(s).bounding_box() for s in (".brand", "#tabs", "#status")]
+    assert max(b["y"] for b in boxes) - min(b["y"] for b in boxes) < 12
+    assert page.locator(".topbar").bounding_box()["height"] < 48
+
+
+def no_sideways_scroll(page) -> None:
+    scroll_width, inner_width = page.evaluate(
+        "[document.documentElement.scrollWidth, window.innerWidth]")
+    assert scroll_width <= inner_width, "nothing is wider than the window"
+
+
+def serious_violations(axe, page) -> list:
+    results = axe.run(page)
+    return [(v["id"], v["impact"], [n["target"] for n in v["nodes"]][:3])
+            for v in results.response["violations"] if v["impact"] in ("serious", "critical")]
+
+
+# -- layouts --------------------------------------------------------------------------------
+@pytest.mark.parametrize("viewport", [PHONE, SMALL, WIDE], ids=["390x844", "800x600", "1280x800"])
 @pytest.mark.parametrize("tab", ["photo", "texture", "mesh", "live", "video"])
 def test_narrow_windows_keep_the_preview_wide_and_never_scroll_sideways(
         browser, server, artifacts, viewport, tab):
+    """Narrow windows put the preview first at nearly the full width; a wide one keeps the
+    editor beside it. None scrolls sideways."""
     needs = {"photo": photo_available(), "mesh": mesh_available(), "live": mesh_available(),
              "video": photo_available() and video_available()}
     if not needs.get(tab, True):
         pytest.skip(f"no {tab} tab on this server")
     page = open_page(browser, server, "#" + tab, viewport)
     wait_attr(page, "body", "data-tab", lambda v: v == tab)
-    scroll_width, inner_width = page.evaluate(
-        "[document.documentElement.scrollWidth, window.innerWidth]")
-    assert scroll_width <= inner_width, "nothing is wider than the window"
+    no_sideways_scroll(page)
     preview = page.locator(preview_selector(page)).bounding_box()
-    # The preview comes first and takes nearly the whole width (on a phone at least 90 %);
-    # the editor follows below.
-    assert preview["width"] >= (0.9 if viewport is PHONE else 0.8) * viewport["width"]
     assert preview["height"] >= 0.3 * viewport["height"]
     panel = page.locator("#panel").bounding_box()
+    if viewport is WIDE:
+        # The editor beside the preview, on its left, and the preview the larger part.
+        assert panel["x"] + panel["width"] <= preview["x"] + 1, "the editor is on the left"
+        assert panel["y"] < preview["y"] + preview["height"], "and beside, not above or below"
+        assert preview["width"] >= 0.5 * viewport["width"]
+    else:
+        # The preview comes first and takes nearly the whole width (on a phone at least
+        # 90 %); the editor follows below.
+        assert preview["width"] >= (0.9 if viewport is PHONE else 0.8) * viewport["width"]
     if viewport is PHONE:
         assert panel["y"] >= preview["y"] + preview["height"] - 1, "the editor is below"
     else:
-        # One line of header: the brand, the tabs and the status side by side.
-        boxes = [page.locator(s).bounding_box() for s in (".brand", "#tabs", "#status")]
-        assert max(b["y"] for b in boxes) - min(b["y"] for b in boxes) < 12
-        assert page.locator(".topbar").bounding_box()["height"] < 48
+        header_is_one_line(page)
     page.screenshot(path=artifacts / f"app-{tab}-{viewport['width']}.png")
     close(page)
 
@@ -271,10 +301,133 @@ def test_no_serious_accessibility_violations_on_any_tab(browser, server):
     for tab in tabs:
         page.locator(f"#tab-{tab}").click()
         wait_attr(page, "body", "data-tab", lambda v, tab=tab: v == tab)
-        results = axe.run(page)
-        bad = [(v["id"], v["impact"], [n["target"] for n in v["nodes"]][:3])
-               for v in results.response["violations"] if v["impact"] in ("serious", "critical")]
+        bad = serious_violations(axe, page)
         assert bad == [], json.dumps(bad, indent=1)
+    # The server's info panel, open over the last tab.
+    page.get_by_role("button", name="about this server", exact=True).click()
+    page.locator("#info-panel").wait_for(state="visible")
+    bad = serious_violations(axe, page)
+    assert bad == [], json.dumps(bad, indent=1)
+    close(page)
+
+
+# -- the server's info panel ----------------------------------------------------------------
+def test_the_info_panel_says_what_the_server_is_from_the_keyboard(browser, server, artifacts):
+    said = health(server)
+    renderer = said["gl"]["renderer"]
+    page = open_texture(browser, server, SMALL)
+    header = page.locator("header")
+    assert renderer not in header.text_content(), "the renderer is not in the top bar"
+    button = page.get_by_role("button", name="about this server", exact=True)
+    assert button.text_content().strip() in ("ⓘ", "info")
+    assert button.get_attribute("aria-expanded") == "false"
+    panel = page.locator("#" + button.get_attribute("aria-controls"))
+    assert panel.is_hidden()
+
+    button.focus()
+    page.keyboard.press("Enter")
+    panel.wait_for(state="visible")
+    assert button.get_attribute("aria-expanded") == "true"
+    assert page.evaluate("document.getElementById('info-panel').contains(document.activeElement)")
+    assert page.locator("#info-gl-renderer").text_content() == renderer
+    text = panel.inner_text()
+    for key in ("vendor", "version"):
+        if said["gl"].get(key):
+            assert said["gl"][key] in text
+    words = {"texture": "textures", "photo": "photos", "mesh": "meshes", "video": "videos"}
+    features = page.locator("#info-features").text_content()
+    for name, on in said["features"].items():
+        if on and name in words:
+            assert words[name] in features.split(";")[0], (name, features)
+    # Every limit, in words and rounded: MiB, megapixels, seconds; no raw byte counts.
+    limits = page.locator("#info-limits")
+    assert limits.locator("dt").count() == len(said["limits"])
+    limits_text = limits.inner_text()
+    assert f"{said['limits']['max_upload_bytes'] / 2 ** 20:.3g} MiB" in limits_text
+    assert f"{said['limits']['max_upload_pixels'] / 1e6:.3g} Mpx" in limits_text
+    assert f"{said['limits']['header_timeout_s']:g} s" in limits_text
+    assert re.search(r"\d{5,}", limits_text) is None, limits_text
+    # Open, it lies over the page: the top bar stays one line, nothing scrolls sideways, and
+    # the renderer is still not in the header.
+    header_is_one_line(page)
+    no_sideways_scroll(page)
+    box = panel.bounding_box()
+    assert box["x"] >= 0 and box["x"] + box["width"] <= SMALL["width"]
+    assert renderer not in header.text_content()
+    page.screenshot(path=artifacts / "app-info-panel.png")
+
+    # Escape closes it and gives the focus back to the button.
+    page.keyboard.press("Escape")
+    panel.wait_for(state="hidden")
+    assert button.get_attribute("aria-expanded") == "false"
+    assert page.evaluate("document.activeElement.id") == "info-toggle"
+
+    # So does its close button, the next stop of Tab in the panel.
+    page.keyboard.press("Enter")
+    panel.wait_for(state="visible")
+    page.keyboard.press("Tab")
+    assert page.evaluate("document.activeElement.id") == "info-close"
+    assert page.evaluate("document.activeElement.getAttribute('aria-label')") == \
+        "close the server information"
+    page.keyboard.press("Enter")
+    panel.wait_for(state="hidden")
+    assert page.evaluate("document.activeElement.id") == "info-toggle"
+
+    # On a phone it fits the window too.
+    page.set_viewport_size(PHONE)
+    button.click()
+    panel.wait_for(state="visible")
+    no_sideways_scroll(page)
+    box = panel.bounding_box()
+    assert box["x"] >= 0 and box["x"] + box["width"] <= PHONE["width"]
+    # A click elsewhere puts it away.
+    page.locator("#panel h2").first.click()
+    panel.wait_for(state="hidden")
+    assert button.get_attribute("aria-expanded") == "false"
+    close(page)
+
+
+# -- the mesh tab without a filter ----------------------------------------------------------
+def canvas_range(page, selector: str) -> list[int]:
+    """The lowest and highest RGB value of a 2D canvas's pixels, as the page drew them."""
+    return page.locator(selector).evaluate(
+        "c => { const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;"
+        " let lo = 255, hi = 0;"
+        " for (let i = 0; i < d.length; i += 4) for (let k = 0; k < 3; k++) {"
+        " lo = Math.min(lo, d[i + k]); hi = Math.max(hi, d[i + k]); }"
+        " return [lo, hi]; }")
+
+
+@pytest.mark.skipif(not mesh_available(), reason="stylize.mesh / stylize.live not installed")
+def test_mesh_without_a_filter_clears_the_stage_and_says_so(browser, server, artifacts):
+    page = open_page(browser, server, "#mesh", {"width": 760, "height": 480})
+    first = int(wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1,
+                          timeout=60))
+    message = page.locator("#mesh-message")
+    assert message.is_hidden()
+    lo, hi = canvas_range(page, "#mesh-canvas")
+    assert hi - lo > 50, "a frame on the stage"
+
+    # Both filters unticked one after the other: the frame asked for with one filter left
+    # may still be on its way, and must not land on the cleared stage.
+    for box in page.locator(".mesh-filter").all():
+        box.uncheck()
+    message.wait_for(state="visible")
+    assert message.text_content() == "Tick at least one filter (analytic, none, mipmap) to render."
+    time.sleep(1.5)
+    assert message.is_visible()
+    assert canvas_range(page, "#mesh-canvas") == [0, 0], "no stale frame: the canvas is cleared"
+    canvas = page.locator("#mesh-canvas")
+    assert canvas.get_attribute("data-frame-id") is None
+    assert canvas.get_attribute("data-filters") == ""
+    assert page.locator("#mesh-busy").is_hidden()
+    page.screenshot(path=artifacts / "app-mesh-no-filter.png")
+
+    page.locator('.mesh-filter[value="analytic"]').check()
+    wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) > first, timeout=60)
+    assert message.is_hidden()
+    assert canvas.get_attribute("data-filters") == "analytic"
+    assert channel_std(shot(page, "#mesh-canvas")) > 10
     close(page)
 
 
