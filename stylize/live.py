@@ -32,7 +32,9 @@ to the screen, so strokes stay in place while the scene moves under them, unless
 gets motion vectors (``motion_texture``: the strokes' coordinates are carried along them on
 the GPU, in two phase-shifted layers, Neyret 2003; the one shown is renewed when it has
 stretched, as in :mod:`stylize.video.coherent`, so a still or rigidly moving scene keeps its
-strokes and gives still frames; with a depth texture, disoccluded pixels start afresh) or the
+strokes and gives still frames; with a depth texture, each pixel reads the frame before only
+where it shows the same surface, by distance and motion vector, and continues that surface's
+map where it was hidden) or the
 surface's own parameterization (``uv_texture``: the strokes are drawn in the surface's uv,
 exactly coherent). Both keep the analytic filter right: the footprint comes from the
 coordinates' Jacobian (``LCSN_ADVECTED`` in ``live_post.frag``); and both read the control
@@ -96,6 +98,18 @@ DISOCCLUSION_DEPTH = 0.05
 frame before is taken for another one (a disocclusion, ``live_advect.frag``): a point of the
 sample scene moves by at most 2 % of its distance a frame (0.14 units at 6.5), the back of
 its torus lies 12 % behind the front."""
+DISOCCLUSION_MOTION = (0.5, 0.25)
+"""Change of motion vector, pixels, x + y |m|, within which a texel of the frame before is
+taken for the same surface as a pixel at the same distance (``live_advect.frag``): a point of
+the sample scene turning by 0.1 rad a frame changes its motion vector by about 0.1 |m|; the
+torus's spin moves its lowest point by about 8 pixels a frame (480 x 320) against the floor it
+touches."""
+DISOCCLUSION_SEARCH = 6
+"""Rings of texels around the four around a motion vector's target searched, nearest first,
+for the pixel's surface when none of the four shows it (``live_advect.frag``), a window of up
+to 14 x 14 texels: the sample scene's floor comes out from behind its objects by 2 to 8
+pixels a frame at 480 x 320, and a strip that wide is continued from the floor beside it. A
+pixel farther from its surface starts from the screen grid."""
 UV_STEP_CELLS = 64.0
 """Longest Jacobian column taken from a surface's uv, noise cells per pixel: 64 cells in a
 pixel filter to the noise's mean already (the far field), so a longer difference can only
@@ -425,11 +439,11 @@ class FramePostProcessor:
                             for _ in range(2)]
             self._uv_state = gpu.texture((2, 1), 4, np.float32(_UV_STATE),
                                          filter=moderngl.NEAREST)
-            self._distances = [gpu.texture(self.size, 1, filter=moderngl.NEAREST, clamp=True)
+            self._surfaces = [gpu.texture(self.size, 4, filter=moderngl.NEAREST, clamp=True)
                                for _ in range(2)]
             self._fbo.update({id(t): self._framebuffer(t) for t in self._states})
             self._advect_fbos = [self._framebuffer(c, d)
-                                 for c, d in zip(self._coords, self._distances, strict=True)]
+                                 for c, d in zip(self._coords, self._surfaces, strict=True)]
             self._advect_program = self.renderer.program("fullscreen.vert", "live_advect.frag")
             # The control maps at the frame's resolution, for moving strokes (_fine_controls).
             self._fine = [gpu.texture(self.size, 4, filter=moderngl.NEAREST, clamp=True)
@@ -440,7 +454,8 @@ class FramePostProcessor:
 
     def _advect(self, motion: moderngl.Texture, depth: moderngl.Texture | None):
         """Renew (live_renew.frag) and carry (live_advect.frag) the two layers' coordinates
-        along ``motion``, restarting disoccluded pixels where ``depth`` tells them; returns
+        along ``motion``, reading each pixel's own surface only where ``depth`` tells them
+        apart (silhouettes, disocclusions: continued from the surface beside); returns
         what ``_lay`` needs: (coordinates, state, screen-grid fallback). Nothing is read
         back: the renewal is decided on the GPU."""
         self._motion_objects()
@@ -469,12 +484,14 @@ class FramePostProcessor:
             self._sampler.use(3)
         else:
             self._shape[1].use(3)  # unused, but a sampler needs a texture of its type
-        self._distances[t % 2].use(4)
+        self._surfaces[t % 2].use(4)
         set_uniforms(self._advect_program, {
             "t_previous": 0, "t_motion": 1, "t_state": 2, "t_depth": 3,
-            "t_previous_distance": 4, "u_start": start, "u_has_depth": int(depth is not None),
+            "t_previous_surface": 4, "u_start": start, "u_has_depth": int(depth is not None),
             "u_check_depth": check_depth, "u_depth_range": self._options["u_depth_range"],
-            "u_depth_tolerance": DISOCCLUSION_DEPTH,
+            "u_depth_tolerance": DISOCCLUSION_DEPTH, "u_motion_tolerance": DISOCCLUSION_MOTION,
+            "u_search": DISOCCLUSION_SEARCH,
+            "u_step_limit": STEP_LIMIT / height,
             "u_frame_size": (float(width), float(height)),
         })
         self._draw(self._advect_program, self._advect_fbos[(t + 1) % 2])

@@ -1,7 +1,7 @@
 """Live frames whose strokes stick to what moves: a textured quad drawn by a small program of
 the test's own (as an engine would), with its exact motion vectors from the same pass, through
 stylize.live.FramePostProcessor; the renewal of the advected layers on stretch, decided on the
-GPU."""
+GPU; and a static backdrop beside a moving disc, with a depth buffer, whose strokes stay put."""
 
 from __future__ import annotations
 
@@ -337,3 +337,82 @@ def test_moving_strokes_read_the_control_maps_resampled_to_the_frame(renderer, p
         xs = np.minimum((np.arange(SIZE[0]) + 0.5) * width // SIZE[0], width - 1).astype(int)
         ys = np.minimum((np.arange(SIZE[1]) + 0.5) * height // SIZE[1], height - 1).astype(int)
         assert np.array_equal(fine[..., 0], coarse[ys][:, xs, 0])
+
+
+DISC_SIZE = (64, 48)
+DISC_CENTRE = (22.0, 24.0)
+DISC_RADIUS = 11.0
+DISC_VELOCITY = (2.5, 0.5)
+"""Pixels a frame, fractional, so that the disc's edge crosses texels part-way and bilinear
+lookups of the frame before straddle it."""
+BACKDROP_DEPTH = 0.8
+"""Linear depth of the static backdrop; the disc is nearer, or as near where it stands on it."""
+DISC_BAND = 3.0
+"""Backdrop pixels within this many pixels of the disc's edge are checked."""
+COORDS_TOLERANCE = 1e-3
+"""Pixels. The maps are affine (the backdrop's the screen grid, the disc's the grid moved by
+its motion), and bilinear lookups and linear continuation reproduce an affine map exactly up to
+float32 rounding: coordinates up to 1.4 frame heights carry 2⁻²³ · 1.4 · 48 = 8e-6 pixels of
+error each frame, under 1e-4 over the frames here. Mixing in the other surface's coordinates
+moves them by a fraction of the disc's motion since the strokes were laid, 2.5 pixels a frame."""
+
+
+def disc_coords(renderer, preset, frames: int, disc_depth: float):
+    """A static backdrop with a disc moving across it at DISC_VELOCITY, drawn with its exact
+    motion vectors and a linear depth buffer: per frame after the first, the layer shown's
+    coordinates (pixels, read back for the test), the disc's mask and the renewal state."""
+    width, height = DISC_SIZE
+    xs, ys = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    ctx = renderer.ctx
+    color = ctx.texture(DISC_SIZE, 4, dtype="f4")
+    motion = ctx.texture(DISC_SIZE, 2, dtype="f4")
+    depth = ctx.depth_texture(DISC_SIZE)
+    out = []
+    try:
+        with FramePostProcessor(renderer, preset, DISC_SIZE) as post:
+            for t in range(frames):
+                cx = DISC_CENTRE[0] + t * DISC_VELOCITY[0]
+                cy = DISC_CENTRE[1] + t * DISC_VELOCITY[1]
+                disc = np.hypot(xs - cx, ys - cy) < DISC_RADIUS
+                rgba = np.where(disc[..., None], (0.35, 0.35, 0.35, 1.0), (0.7, 0.7, 0.7, 1.0))
+                color.write(rgba.astype(np.float32).tobytes())
+                vectors = np.where(disc[..., None], (-DISC_VELOCITY[0], -DISC_VELOCITY[1]),
+                                   (0.0, 0.0))
+                motion.write(vectors.astype(np.float32).tobytes())
+                depth.write(np.where(disc, disc_depth, BACKDROP_DEPTH).astype(np.float32)
+                            .tobytes())
+                post.process(color, depth_texture=depth, motion_texture=motion)
+                state = np.frombuffer(post._states[post._advected % 2].read(), np.float32)
+                coords = read_all(post._coords[post._advected % 2])
+                layer = int(state[0] > 0.5)
+                if t > 0:
+                    out.append((t, coords[..., 2 * layer:2 * layer + 2] * height,
+                                np.hypot(xs - cx, ys - cy), state.copy()))
+    finally:
+        for texture in (color, motion, depth):
+            texture.release()
+    return out, xs, ys
+
+
+@pytest.mark.parametrize("disc_depth", [0.3, BACKDROP_DEPTH],
+                         ids=["in-front", "touching"])
+def test_a_static_backdrop_beside_a_moving_disc_keeps_its_strokes(renderer, preset,
+                                                                   disc_depth):
+    """A disc moving over a static backdrop (a still camera): the backdrop's strokes stay
+    where they are, on the screen grid, within DISC_BAND pixels of the disc's edge too (both
+    where the disc uncovers it and where it is about to cover it), and the disc's strokes move
+    with it, its coordinates the grid moved by its motion, up to its edge. A lookup of the
+    frame before that mixes in the other surface's coordinates (the disc's into the backdrop
+    next to it, or the backdrop's into the disc's rim) stretches the strokes there into
+    streaks along the motion. "touching": the disc at the backdrop's distance, as an object
+    standing on the floor, where only the motion vectors tell the surfaces apart."""
+    frames, xs, ys = disc_coords(renderer, preset, 8, disc_depth)
+    for t, coords, radius, state in frames:
+        assert state[0] == 0.0 and state[1] == -1.0, state  # no renewal: the maps are affine
+        band = (radius >= DISC_RADIUS) & (radius <= DISC_RADIUS + DISC_BAND)
+        disc = radius < DISC_RADIUS
+        backdrop = np.hypot(coords[..., 0] - xs, coords[..., 1] - ys)
+        moved = np.hypot(coords[..., 0] - (xs - t * DISC_VELOCITY[0]),
+                         coords[..., 1] - (ys - t * DISC_VELOCITY[1]))
+        assert backdrop[band].max() <= COORDS_TOLERANCE, (t, backdrop[band].max())
+        assert moved[disc].max() <= COORDS_TOLERANCE, (t, moved[disc].max())
