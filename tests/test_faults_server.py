@@ -433,9 +433,23 @@ def test_host_is_checked_on_every_interface_and_ctrl_c_is_prompt(tmp_path):
             except httpx.TransportError as exc:  # closed before the job reached a tile's end
                 replies.append(exc)
 
+        def thumbnail(name: str) -> None:
+            try:
+                replies.append(httpx.get(f"{server.url}api/presets/{name}/thumbnail.png",
+                                         timeout=60))
+            except httpx.TransportError as exc:
+                replies.append(exc)
+
         big = threading.Thread(target=render_big)
         big.start()
         server.wait_for(lambda h: h["jobs"]["running"])
+        # Thumbnails queued behind the render: their requests are answered too, not
+        # cancelled under the server's feet (which it would log as crashes).
+        names = ("weave", "leopard", "sparkles", "bubbles")
+        queued = [threading.Thread(target=thumbnail, args=(name,)) for name in names]
+        for thread in queued:
+            thread.start()
+        server.wait_for(lambda h: h["jobs"]["waiting"] >= len(names))
         with connect(server.url.replace("http://", "ws://") + "ws"), \
                 closing(raw_connection(server)) as half:
             half.sendall(b"GET / HTTP/1.1\r\n")
@@ -444,8 +458,13 @@ def test_host_is_checked_on_every_interface_and_ctrl_c_is_prompt(tmp_path):
             code = server.process.wait(15)
             elapsed = time.monotonic() - started
         big.join(10)
+        for thread in queued:
+            thread.join(10)
         assert code == 128 + signal.SIGINT
         assert elapsed < 5.0, elapsed
-        assert not big.is_alive() and replies
-        if isinstance(replies[0], httpx.Response):
-            assert replies[0].status_code == 503, replies[0].text
+        assert not big.is_alive() and len(replies) == 1 + len(names)
+        for reply in replies:
+            if isinstance(reply, httpx.Response):
+                assert reply.status_code == 503, reply.text
+        log = server.log.read_text()
+        assert "Traceback" not in log and "Exception in ASGI" not in log, log[-3000:]

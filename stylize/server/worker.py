@@ -182,11 +182,12 @@ class RenderWorker:
             if running is not None:
                 running.cancel.set()
             self._wake.notify_all()
-        for job in waiting:
-            if job.future.cancel():
-                self.jobs_cancelled += 1
-        if running is not None:
-            _settle(running.future, exception=WorkerStopped("the server is shutting down"))
+        # Failed, not cancelled: a cancelled future cancels the request task awaiting it,
+        # which the HTTP server then reports as a crash; WorkerStopped is answered with 503.
+        stopped = WorkerStopped("the server is shutting down")
+        for job in [*waiting, *([running] if running is not None else [])]:
+            _settle(job.future, exception=stopped)
+        self.jobs_cancelled += len(waiting)
 
     def stop(self, timeout: float = 2.0) -> None:
         """:meth:`begin_stop`, then wait up to ``timeout`` seconds for the thread to release
