@@ -30,6 +30,7 @@
 #include "lib/tangent.glsl"
 #include "lib/brdf.glsl"
 #include "lib/footprint.glsl"
+#include "lib/photo.glsl"
 
 #ifndef MESH_BAKED
 #define MESH_BAKED 0
@@ -73,6 +74,11 @@ uniform vec3 u_ambient;            // rgb radiance per unit albedo
 uniform vec3 u_albedo_tint;        // the material's base colour factor times the noise albedo
 uniform int u_base_texture;        // 1: the albedo is also tinted by t_base_color at the mesh uv
 uniform sampler2D t_base_color;    // the material's base colour texture, sRGB-encoded
+uniform vec3 u_emissive;           // glTF's emissive factor, linear rgb radiance
+uniform int u_emissive_texture;    // 1: times t_emissive (sRGB-encoded) at the mesh uv
+uniform sampler2D t_emissive;
+uniform int u_occlusion_texture;   // 1: t_occlusion's red channel scales the ambient term
+uniform sampler2D t_occlusion;
 uniform float u_roughness;         // Beckmann α of the base material
 uniform float u_specular;          // Fresnel reflectance at normal incidence (a dielectric's)
 uniform float u_metallic;          // glTF's metallic factor: 1 reflects the albedo, no diffuse
@@ -198,9 +204,7 @@ void main()
     albedo *= u_albedo_tint;
     if (u_base_texture != 0) {
         // glTF's base colour texture, at the mesh's own uv (not scaled: it belongs to the mesh).
-        vec3 encoded = texture(t_base_color, v_uv).rgb;
-        albedo *= mix(encoded / 12.92, pow((encoded + 0.055) / 1.055, vec3(2.4)),
-                      step(vec3(0.04045), encoded));
+        albedo *= photo_srgb_decode(texture(t_base_color, v_uv).rgb);
     }
 
     TangentFrame frame = tangent_frame(v_normal, v_tangent);
@@ -217,7 +221,11 @@ void main()
     extra.xz = max(extra.xz, 0.0);
     extra.y = clamp(extra.y, -sqrt(extra.x * extra.z), sqrt(extra.x * extra.z));
     vec3 base_covariance = vec3(base, 0.0, base);
-    vec3 lit = u_ambient * albedo;
+    // glTF's occlusion darkens the indirect (here: ambient) light only; emission adds.
+    float occlusion = u_occlusion_texture != 0 ? texture(t_occlusion, v_uv).r : 1.0;
+    vec3 emitted = u_emissive * (u_emissive_texture != 0
+                                 ? photo_srgb_decode(texture(t_emissive, v_uv).rgb) : vec3(1.0));
+    vec3 lit = u_ambient * albedo * occlusion + emitted;
     // glTF's metallic-roughness model: metals trade their diffuse term for coloured Fresnel.
     vec3 diffuse_albedo = albedo * (1.0 - u_metallic);
     vec3 f0 = mix(vec3(u_specular), albedo, u_metallic);

@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 from importlib import resources
 from importlib.abc import Traversable
 
-_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*$')
+# A trailing // comment is allowed: left unmatched, the line would reach the driver, whose
+# "cannot include" names neither the file nor the line.
+_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*(//.*)?$')
 _VERSION = re.compile(r"^\s*#\s*version\b")
 
 

@@ -43,6 +43,15 @@ def test_includes_resolve_once_with_line_markers():
     assert "#line 3 0" in text
 
 
+def test_an_include_may_carry_a_trailing_comment():
+    root = FakeRoot({
+        "main.frag": '#version 430\n#include "lib/a.glsl"  // a_one\nvoid main(){}\n',
+        "lib/a.glsl": 'float a_one() { return 1.0; }\n',
+    })
+    source = load_shader("main.frag", {}, root=root)
+    assert source.files == ["main.frag", "lib/a.glsl"] and "#include" not in source.text
+
+
 def test_include_cycle_is_reported_with_its_chain():
     root = FakeRoot({
         "main.frag": '#version 430\n#include "lib/a.glsl"\n',

@@ -339,6 +339,57 @@ def test_base_color_texture_tints_the_albedo_at_the_mesh_uv(spot):
     assert np.any(plain[drawn][:, 1] > 0)
 
 
+def test_emission_adds_the_emissive_factor_times_its_texture(spot):
+    import pyrender
+
+    from stylize.mesh.offscreen import LINEAR_FLOAT
+
+    scene = build_scene(lights=False)
+    scene.ambient_light = np.zeros(3)
+    _node(scene, "box").mesh.is_visible = False
+    material = _node(scene, "sphere").mesh.primitives[0].material
+    factor = np.array([0.2, 0.5, 0.1])
+    material.emissiveFactor = factor
+    color, depth = spot.render(scene, flags=LINEAR_FLOAT)
+    drawn = depth > 0
+    # Nothing else lights it: the light leaving it is the emission, exactly (float32).
+    assert drawn.mean() > 0.1
+    assert np.allclose(color[drawn], factor, atol=1e-6)
+    # A texture multiplies the factor, decoded from sRGB: code 128 is 0.2159 in linear light.
+    # The texture is uniform, so its filtering changes nothing.
+    material.emissiveTexture = pyrender.Texture(source=np.full((4, 4, 3), 128, np.uint8),
+                                                source_channels="RGB")
+    textured, _ = spot.render(scene, flags=LINEAR_FLOAT)
+    assert np.allclose(textured[drawn], factor * ((128 / 255 + 0.055) / 1.055) ** 2.4,
+                       atol=1e-5)
+
+
+def test_occlusion_scales_the_ambient_light_only(spot):
+    import pyrender
+
+    from stylize.mesh.offscreen import LINEAR_FLOAT
+
+    scene = build_scene(lights=False)
+    _node(scene, "box").mesh.is_visible = False
+    material = _node(scene, "sphere").mesh.primitives[0].material
+    open_sky, depth = spot.render(scene, flags=LINEAR_FLOAT)
+    material.occlusionTexture = pyrender.Texture(source=np.full((4, 4, 3), 128, np.uint8),
+                                                 source_channels="RGB")
+    occluded, _ = spot.render(scene, flags=LINEAR_FLOAT)
+    drawn = depth > 0
+    # Ambient light only: the red channel (linear data, not sRGB) scales all of it.
+    assert np.allclose(occluded[drawn], open_sky[drawn] * 128 / 255, rtol=1e-5, atol=1e-7)
+    # With a light, the direct part is left as it was: glTF's occlusion is of indirect light.
+    pose = np.eye(4)
+    pose[:3, 3] = (2.0, 2.0, 3.0)
+    scene.add(pyrender.PointLight(intensity=30.0), pose=pose, name="point")
+    lit_occluded, _ = spot.render(scene, flags=LINEAR_FLOAT)
+    material.occlusionTexture = None
+    lit, _ = spot.render(scene, flags=LINEAR_FLOAT)
+    direct = lit - open_sky
+    assert np.allclose(lit_occluded[drawn], direct[drawn] + occluded[drawn], atol=1e-5)
+
+
 def test_ambient_light_alone(spot):
     scene = build_scene(lights=False)
     color, depth = spot.render(scene)

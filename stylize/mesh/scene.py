@@ -262,6 +262,9 @@ class MeshDraw:
     metallic: float = 0.0  # glTF's metallicFactor
     base_color_texture: np.ndarray | None = None  # (H, W, 4) uint8 sRGB, tints the albedo
     double_sided: bool = True  # False: back faces are culled (glTF's doubleSided false)
+    emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)  # emissiveFactor, linear rgb
+    emissive_texture: np.ndarray | None = None  # (H, W, 4) uint8 sRGB, times the factor
+    occlusion_texture: np.ndarray | None = None  # (H, W, 4) uint8, R: ambient occlusion
 
 
 @dataclass
@@ -537,7 +540,9 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
 
     ``presets`` maps nodes or node names to presets (None: the render's). The material's
     ``baseColorFactor`` and ``baseColorTexture`` tint the albedo, ``roughnessFactor`` gives
-    Beckmann α = roughness² (pyrender's ``alpha_roughness``), ``metallicFactor`` passes through.
+    Beckmann α = roughness² (pyrender's ``alpha_roughness``), ``metallicFactor`` passes through,
+    ``emissiveFactor`` times ``emissiveTexture`` is emitted light and ``occlusionTexture``'s
+    red channel scales the ambient light (glTF: occlusion is of indirect light only).
     ``cull``: back faces of single-sided materials are culled, as pyrender does (its default
     material is single-sided); otherwise everything is drawn two-sided. ``arrays`` and
     ``image`` read a primitive and a texture (a caller may cache them).
@@ -579,9 +584,16 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
                                      0.0, 1.0))
             rows = image(getattr(material, "baseColorTexture", None))
             double_sided = not cull or bool(getattr(material, "doubleSided", False))
+            glow = getattr(material, "emissiveFactor", None)
+            emissive = (0.0, 0.0, 0.0) if glow is None else tuple(
+                float(c) for c in np.clip(np.asarray(glow, float)[:3], 0.0, None))
+            # glTF's emissiveFactor defaults to black: a texture without it emits nothing.
+            emissive_rows = image(getattr(material, "emissiveTexture", None))
+            occlusion_rows = image(getattr(material, "occlusionTexture", None))
             for instance in _instances(primitive):
                 draws.append(MeshDraw(mesh, node_pose @ np.asarray(instance, float), preset,
-                                      tint, roughness, metallic, rows, double_sided))
+                                      tint, roughness, metallic, rows, double_sided,
+                                      emissive, emissive_rows, occlusion_rows))
     return draws
 
 

@@ -140,6 +140,9 @@ def composite_needs_bake(preset: Preset) -> bool:
 
 
 _COMPOSITE_UNIT = 5
+# A material's emissive and occlusion textures, past the composite's exemplar units.
+_EMISSIVE_UNIT = 14
+_OCCLUSION_UNIT = 15
 """First texture unit of a composite's layers (two each, ``composite_render.layer_uniforms``):
 0 and 1 are the control maps', 2 and 3 the bake's, 4 the material's base colour."""
 
@@ -503,6 +506,11 @@ class MeshRenderer:
             "u_metallic": float(draw.metallic),
             "u_base_texture": int(draw.base_color_texture is not None),
             "t_base_color": 4,
+            "u_emissive": tuple(float(e) for e in draw.emissive),
+            "u_emissive_texture": int(draw.emissive_texture is not None),
+            "t_emissive": _EMISSIVE_UNIT,
+            "u_occlusion_texture": int(draw.occlusion_texture is not None),
+            "t_occlusion": _OCCLUSION_UNIT,
             "u_frequency": preset.frequency,
             "u_bump": bump,
         }
@@ -534,6 +542,10 @@ class MeshRenderer:
             values.update(self._composite_values(preset, mode))
         if draw.base_color_texture is not None:
             values["base_color"] = self.material_texture(draw.base_color_texture)
+        if draw.emissive_texture is not None:
+            values["emissive"] = self.material_texture(draw.emissive_texture)
+        if draw.occlusion_texture is not None:
+            values["occlusion"] = self.material_texture(draw.occlusion_texture)
         return preset, pack_kernel(preset), values
 
     def _composite_values(self, preset: Preset, mode: str) -> dict:
@@ -563,9 +575,11 @@ class MeshRenderer:
             albedo.use(2)
             normal.use(3)
             values.update(t_albedo=2, t_normal=3)
-        base_color = values.pop("base_color", None)
-        if base_color is not None:
-            base_color.use(4)
+        for key, unit in (("base_color", 4), ("emissive", _EMISSIVE_UNIT),
+                          ("occlusion", _OCCLUSION_UNIT)):
+            texture = values.pop(key, None)
+            if texture is not None:
+                texture.use(unit)
         for unit, (image, table) in values.pop("exemplars", []):
             image.use(unit)
             table.use(unit + 1)
