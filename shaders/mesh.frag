@@ -79,6 +79,8 @@ uniform int u_emissive_texture;    // 1: times t_emissive (sRGB-encoded) at the 
 uniform sampler2D t_emissive;
 uniform int u_occlusion_texture;   // 1: t_occlusion's red channel scales the ambient term
 uniform sampler2D t_occlusion;
+uniform int u_normal_texture;      // 1: t_normal_map (linear, 2 texel - 1) turns the frame
+uniform sampler2D t_normal_map;
 uniform float u_roughness;         // Beckmann α of the base material
 uniform float u_specular;          // Fresnel reflectance at normal incidence (a dielectric's)
 uniform float u_metallic;          // glTF's metallic factor: 1 reflects the albedo, no diffuse
@@ -210,6 +212,9 @@ void main()
     TangentFrame frame = tangent_frame(v_normal, v_tangent);
     if (!gl_FrontFacing) {
         frame.n = -frame.n; // two-sided: the back of a sheet is lit as its own surface
+    }
+    if (u_normal_texture != 0) {
+        frame = tangent_frame_mapped(frame, texture(t_normal_map, v_uv).xyz * 2.0 - 1.0);
     }
     vec3 normal = tangent_to_world(frame, tangent_bumped_normal(slope));
     // An orthographic camera's rays are parallel: every fragment is seen along -u_forward.

@@ -142,3 +142,64 @@ def test_gauss_major_axis_matches_numpy_eigh(renderer, monkeypatch):
         assert math.hypot(x, y) == pytest.approx(1.0, abs=1e-6)
         if eigenvalues[1] - eigenvalues[0] > 1e-3 * scale:
             assert abs(x * vectors[0, 1] + y * vectors[1, 1]) > 1 - 1e-5
+
+
+def test_tangent_frame_mapped_matches_float64_gram_schmidt(renderer, monkeypatch):
+    """lib/tangent.glsl's tangent_frame_mapped on a float32 framebuffer against the same
+    construction in float64: N' = normalize(m.x T + m.y B + m.z N), then T and B
+    orthonormalised against it. Random frames (both handednesses) and normal-map normals,
+    the flat normal (0, 0, 1) among them: within 1e-5, orthonormal to 1e-5, and the flat
+    normal gives the frame back."""
+    import moderngl
+    import numpy as np
+
+    rng = np.random.default_rng(11)
+    frames, normals = [], []
+    for i in range(16):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        t, b, n = q[:, 0], q[:, 1] * (1 if i % 2 else -1), q[:, 2]
+        m = np.array([0.0, 0.0, 1.0]) if i < 2 else rng.normal(size=3) * (0.6, 0.6, 0.0)
+        m[2] = 1.0 if i < 2 else abs(rng.normal()) + 0.3
+        frames.append((t, b, n))
+        normals.append(m)
+    packed = np.zeros((16, 4, 4), np.float32)
+    for i, ((t, b, n), m) in enumerate(zip(frames, normals, strict=True)):
+        packed[i, :, :3] = (t, b, n, m)
+    files = {
+        "fullscreen.vert": (shader_root() / "fullscreen.vert").read_text("utf-8"),
+        "lib/tangent.glsl": (shader_root() / "lib" / "tangent.glsl").read_text("utf-8"),
+        "mapped_test.frag": (
+            '#version 430\n#include "lib/tangent.glsl"\nuniform vec4 u_in[64];\n'
+            "out vec4 c;\nvoid main(){ int i = int(gl_FragCoord.x); int row = "
+            "int(gl_FragCoord.y);\n TangentFrame f = TangentFrame(u_in[4 * i].xyz, "
+            "u_in[4 * i + 1].xyz, u_in[4 * i + 2].xyz);\n TangentFrame g = "
+            "tangent_frame_mapped(f, u_in[4 * i + 3].xyz);\n c = vec4(row == 0 ? g.t : "
+            "row == 1 ? g.b : g.n, 1.0); }\n"),
+    }
+    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(files))
+    program = renderer.program("fullscreen.vert", "mapped_test.frag")
+    program["u_in"].write(packed.tobytes())
+    ctx = renderer.ctx
+    target = ctx.texture((16, 3), 4, dtype="f4")
+    fbo = ctx.framebuffer([target])
+    fbo.use()
+    ctx.viewport = (0, 0, 16, 3)
+    renderer.fullscreen(program).render(moderngl.TRIANGLES, vertices=3)
+    out = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(3, 16, 4)
+    renderer.unbind()
+    fbo.release()
+    target.release()
+    for i, ((t, b, n), m) in enumerate(zip(frames, normals, strict=True)):
+        n2 = m[0] * t + m[1] * b + m[2] * n
+        n2 /= np.linalg.norm(n2)
+        t2 = t - n2 * (n2 @ t)
+        t2 /= np.linalg.norm(t2)
+        b2 = b - n2 * (n2 @ b) - t2 * (t2 @ b)
+        b2 /= np.linalg.norm(b2)
+        got_t, got_b, got_n = (out[row, i, :3].astype(np.float64) for row in range(3))
+        for got, want in ((got_t, t2), (got_b, b2), (got_n, n2)):
+            assert np.abs(got - want).max() < 1e-5, i
+        assert abs(got_t @ got_b) < 1e-5 and abs(got_t @ got_n) < 1e-5
+        assert abs(got_b @ got_n) < 1e-5
+        if i < 2:
+            assert np.abs(got_n - n).max() < 1e-6 and np.abs(got_b - b).max() < 1e-6

@@ -390,6 +390,46 @@ def test_occlusion_scales_the_ambient_light_only(spot):
     assert np.allclose(lit_occluded[drawn], direct[drawn] + occluded[drawn], atol=1e-5)
 
 
+def test_a_normal_map_turns_the_frame_as_tilted_vertex_normals_do(spot):
+    import pyrender
+    from trimesh.transformations import rotation_matrix
+
+    from stylize.mesh.offscreen import LINEAR_FLOAT
+
+    # One tangent-space normal, exactly as 8-bit codes decode it (2 c / 255 - 1).
+    codes = np.array([160, 100, 240])
+    m = 2.0 * codes / 255.0 - 1.0
+    tilted = m / np.linalg.norm(m)
+    quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
+    uvs = (quad[:, :2] + 1.0) / 2.0  # u along +x, v along +y: T = x, B = y, N = z
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+
+    def render(normals, normal_texture=None):
+        scene = pyrender.Scene(bg_color=(0, 0, 0, 1), ambient_light=(0.05, 0.05, 0.05))
+        material = pyrender.MetallicRoughnessMaterial(roughnessFactor=0.6,
+                                                      normalTexture=normal_texture)
+        scene.add(pyrender.Mesh([pyrender.Primitive(
+            positions=quad, normals=np.tile(normals, (4, 1)), texcoord_0=uvs, indices=faces,
+            material=material)]), name="quad")
+        pose = np.eye(4)
+        pose[2, 3] = 2.5
+        scene.add(pyrender.PerspectiveCamera(yfov=np.radians(40.0)), pose=pose)
+        light = rotation_matrix(-0.6, (1, 0, 0)) @ rotation_matrix(0.4, (0, 1, 0))
+        scene.add(pyrender.DirectionalLight(intensity=3.0), pose=light)
+        return spot.render(scene, preset="hive", flags=LINEAR_FLOAT)
+
+    flat, depth = render((0.0, 0.0, 1.0))
+    texel = np.broadcast_to(codes.astype(np.uint8), (4, 4, 3)).copy()
+    mapped, _ = render((0.0, 0.0, 1.0), pyrender.Texture(source=texel, source_channels="RGB"))
+    reference, _ = render(tilted)
+    drawn = depth > 0
+    assert drawn.mean() > 0.5
+    # The same frame either way (one Gram-Schmidt of the same vectors), so the same shading,
+    # noise bumps included, to float32 rounding; and a visibly different one from the flat map.
+    assert np.abs(mapped[drawn] - reference[drawn]).max() < 1e-4
+    assert np.abs(flat[drawn] - reference[drawn]).mean() > 0.01
+
+
 def test_ambient_light_alone(spot):
     scene = build_scene(lights=False)
     color, depth = spot.render(scene)

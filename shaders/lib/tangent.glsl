@@ -32,6 +32,22 @@ vec3 tangent_to_world(TangentFrame frame, vec3 v)
     return v.x * frame.t + v.y * frame.b + v.z * frame.n;
 }
 
+// The frame turned onto a normal map's tangent-space normal m (glTF's normalTexture, m = 2 ×
+// texel − 1, +y along B): N' = normalize(m.x T + m.y B + m.z N), then T and B made
+// orthonormal to it again (Gram-Schmidt, T first), so that the noise's bump (Eq. 9) perturbs
+// the mapped surface. m = (0, 0, 1) gives the frame back.
+TangentFrame tangent_frame_mapped(TangentFrame frame, vec3 m)
+{
+    vec3 n = normalize(tangent_to_world(frame, m));
+    vec3 t = frame.t - n * dot(n, frame.t);
+    float length_t = length(t);
+    t = length_t > 1e-8 ? t / length_t : tangent_any_perpendicular(n);
+    vec3 b = frame.b - n * dot(n, frame.b) - t * dot(t, frame.b);
+    float length_b = length(b);
+    b = length_b > 1e-8 ? b / length_b : cross(n, t);
+    return TangentFrame(t, b, n);
+}
+
 vec3 tangent_from_world(TangentFrame frame, vec3 v)
 {
     return vec3(dot(v, frame.t), dot(v, frame.b), dot(v, frame.n));

@@ -10,9 +10,10 @@ The pyrender scene is only read (plain Python objects): mesh nodes and their pos
 primitive's positions, normals, ``texcoord_0`` and indices (instanced ``poses`` too), its
 material's ``baseColorFactor`` and ``baseColorTexture`` (which tint the noise albedo; the
 texture at the mesh's own uv), ``roughnessFactor`` (Beckmann α = roughness², pyrender's
-``alpha_roughness``), ``metallicFactor``, ``emissiveFactor`` with ``emissiveTexture`` and
-``occlusionTexture`` (of the ambient light), the main camera (perspective or orthographic), the
-directional, point and spot lights, ``ambient_light`` and ``bg_color``.
+``alpha_roughness``), ``metallicFactor``, ``emissiveFactor`` with ``emissiveTexture``,
+``occlusionTexture`` (of the ambient light) and ``normalTexture``, the main camera
+(perspective or orthographic), the directional, point and spot lights, ``ambient_light`` and
+``bg_color``.
 Everything is drawn by :class:`~stylize.mesh.shading.MeshRenderer` on the context of a
 :class:`stylize.Renderer`; pyrender never makes one (see :mod:`stylize.mesh.scene` for why).
 

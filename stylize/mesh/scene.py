@@ -265,6 +265,7 @@ class MeshDraw:
     emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)  # emissiveFactor, linear rgb
     emissive_texture: np.ndarray | None = None  # (H, W, 4) uint8 sRGB, times the factor
     occlusion_texture: np.ndarray | None = None  # (H, W, 4) uint8, R: ambient occlusion
+    normal_texture: np.ndarray | None = None  # (H, W, 4) uint8, tangent-space normals
 
 
 @dataclass
@@ -541,8 +542,9 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
     ``presets`` maps nodes or node names to presets (None: the render's). The material's
     ``baseColorFactor`` and ``baseColorTexture`` tint the albedo, ``roughnessFactor`` gives
     Beckmann α = roughness² (pyrender's ``alpha_roughness``), ``metallicFactor`` passes through,
-    ``emissiveFactor`` times ``emissiveTexture`` is emitted light and ``occlusionTexture``'s
-    red channel scales the ambient light (glTF: occlusion is of indirect light only).
+    ``emissiveFactor`` times ``emissiveTexture`` is emitted light, ``occlusionTexture``'s
+    red channel scales the ambient light (glTF: occlusion is of indirect light only) and
+    ``normalTexture`` turns the tangent frame that the noise's bump perturbs.
     ``cull``: back faces of single-sided materials are culled, as pyrender does (its default
     material is single-sided); otherwise everything is drawn two-sided. ``arrays`` and
     ``image`` read a primitive and a texture (a caller may cache them).
@@ -590,10 +592,11 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
             # glTF's emissiveFactor defaults to black: a texture without it emits nothing.
             emissive_rows = image(getattr(material, "emissiveTexture", None))
             occlusion_rows = image(getattr(material, "occlusionTexture", None))
+            normal_rows = image(getattr(material, "normalTexture", None))
             for instance in _instances(primitive):
                 draws.append(MeshDraw(mesh, node_pose @ np.asarray(instance, float), preset,
                                       tint, roughness, metallic, rows, double_sided,
-                                      emissive, emissive_rows, occlusion_rows))
+                                      emissive, emissive_rows, occlusion_rows, normal_rows))
     return draws
 
 

@@ -140,7 +140,8 @@ def composite_needs_bake(preset: Preset) -> bool:
 
 
 _COMPOSITE_UNIT = 5
-# A material's emissive and occlusion textures, past the composite's exemplar units.
+# A material's normal, emissive and occlusion textures, past the composite's exemplar units.
+_NORMAL_MAP_UNIT = 13
 _EMISSIVE_UNIT = 14
 _OCCLUSION_UNIT = 15
 """First texture unit of a composite's layers (two each, ``composite_render.layer_uniforms``):
@@ -511,6 +512,8 @@ class MeshRenderer:
             "t_emissive": _EMISSIVE_UNIT,
             "u_occlusion_texture": int(draw.occlusion_texture is not None),
             "t_occlusion": _OCCLUSION_UNIT,
+            "u_normal_texture": int(draw.normal_texture is not None),
+            "t_normal_map": _NORMAL_MAP_UNIT,
             "u_frequency": preset.frequency,
             "u_bump": bump,
         }
@@ -546,6 +549,8 @@ class MeshRenderer:
             values["emissive"] = self.material_texture(draw.emissive_texture)
         if draw.occlusion_texture is not None:
             values["occlusion"] = self.material_texture(draw.occlusion_texture)
+        if draw.normal_texture is not None:
+            values["normal_map"] = self.material_texture(draw.normal_texture)
         return preset, pack_kernel(preset), values
 
     def _composite_values(self, preset: Preset, mode: str) -> dict:
@@ -576,7 +581,7 @@ class MeshRenderer:
             normal.use(3)
             values.update(t_albedo=2, t_normal=3)
         for key, unit in (("base_color", 4), ("emissive", _EMISSIVE_UNIT),
-                          ("occlusion", _OCCLUSION_UNIT)):
+                          ("occlusion", _OCCLUSION_UNIT), ("normal_map", _NORMAL_MAP_UNIT)):
             texture = values.pop(key, None)
             if texture is not None:
                 texture.use(unit)
