@@ -98,12 +98,41 @@ def test_shaders_ship_with_the_package():
         assert node.is_file(), name
 
 
+def fragment_output(renderer, monkeypatch, library: str, main: str, uniforms: dict,
+                    size: tuple[int, int]):
+    """(H, W, 4) float32 that a test fragment shader writes over a W×H float32 framebuffer:
+    ``main`` (the shader's text) includes ``lib/<library>`` from the shipped sources."""
+    import moderngl
+    import numpy as np
+
+    files = {
+        "fullscreen.vert": (shader_root() / "fullscreen.vert").read_text("utf-8"),
+        f"lib/{library}": (shader_root() / "lib" / library).read_text("utf-8"),
+        # A name per library: the renderer keeps programs by their files' names.
+        f"test_{library}.frag": main,
+    }
+    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(files))
+    program = renderer.program("fullscreen.vert", f"test_{library}.frag")
+    for name, data in uniforms.items():
+        program[name].write(data)
+    ctx = renderer.ctx
+    target = ctx.texture(size, 4, dtype="f4")
+    fbo = ctx.framebuffer([target])
+    fbo.use()
+    ctx.viewport = (0, 0, *size)
+    renderer.fullscreen(program).render(moderngl.TRIANGLES, vertices=3)
+    out = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32)
+    renderer.unbind()
+    fbo.release()
+    target.release()
+    return out.reshape(size[1], size[0], 4)
+
+
 def test_gauss_major_axis_matches_numpy_eigh(renderer, monkeypatch):
     """lib/gauss.glsl's gauss_major_axis on a float32 framebuffer against numpy's float64
     eigendecomposition, for random, diagonal (both orders), strongly anisotropic and isotropic
     matrices: eigenvalues within 1e-5 of the larger, the axis parallel (|cos| > 1 - 1e-5)
     wherever the eigenvalues differ, and a unit vector always."""
-    import moderngl
     import numpy as np
 
     rng = np.random.default_rng(8)
@@ -114,26 +143,10 @@ def test_gauss_major_axis_matches_numpy_eigh(renderer, monkeypatch):
         root = rng.normal(size=(2, 2))
         cases.append(root @ root.T)
     values = np.array([(m[0, 0], m[0, 1], m[1, 1], 0.0) for m in cases], np.float32)
-    files = {
-        "fullscreen.vert": (shader_root() / "fullscreen.vert").read_text("utf-8"),
-        "lib/gauss.glsl": (shader_root() / "lib" / "gauss.glsl").read_text("utf-8"),
-        "axes_test.frag": (
-            '#version 430\n#include "lib/gauss.glsl"\nuniform vec4 u_m[16];\nout vec4 c;\n'
-            "void main(){ c = gauss_major_axis(u_m[int(gl_FragCoord.x)].xyz); }\n"),
-    }
-    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(files))
-    program = renderer.program("fullscreen.vert", "axes_test.frag")
-    program["u_m"].write(values.tobytes())
-    ctx = renderer.ctx
-    target = ctx.texture((len(cases), 1), 4, dtype="f4")
-    fbo = ctx.framebuffer([target])
-    fbo.use()
-    ctx.viewport = (0, 0, len(cases), 1)
-    renderer.fullscreen(program).render(moderngl.TRIANGLES, vertices=3)
-    out = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(-1, 4)
-    renderer.unbind()
-    fbo.release()
-    target.release()
+    main = ('#version 430\n#include "lib/gauss.glsl"\nuniform vec4 u_m[16];\nout vec4 c;\n'
+            "void main(){ c = gauss_major_axis(u_m[int(gl_FragCoord.x)].xyz); }\n")
+    out = fragment_output(renderer, monkeypatch, "gauss.glsl", main,
+                          {"u_m": values.tobytes()}, (len(cases), 1))[0]
     for m, (x, y, major, minor) in zip(cases, out, strict=True):
         eigenvalues, vectors = np.linalg.eigh(m)
         scale = eigenvalues[1]
@@ -150,7 +163,6 @@ def test_tangent_frame_mapped_matches_float64_gram_schmidt(renderer, monkeypatch
     orthonormalised against it. Random frames (both handednesses) and normal-map normals,
     the flat normal (0, 0, 1) among them: within 1e-5, orthonormal to 1e-5, and the flat
     normal gives the frame back."""
-    import moderngl
     import numpy as np
 
     rng = np.random.default_rng(11)
@@ -165,30 +177,14 @@ def test_tangent_frame_mapped_matches_float64_gram_schmidt(renderer, monkeypatch
     packed = np.zeros((16, 4, 4), np.float32)
     for i, ((t, b, n), m) in enumerate(zip(frames, normals, strict=True)):
         packed[i, :, :3] = (t, b, n, m)
-    files = {
-        "fullscreen.vert": (shader_root() / "fullscreen.vert").read_text("utf-8"),
-        "lib/tangent.glsl": (shader_root() / "lib" / "tangent.glsl").read_text("utf-8"),
-        "mapped_test.frag": (
-            '#version 430\n#include "lib/tangent.glsl"\nuniform vec4 u_in[64];\n'
+    main = ('#version 430\n#include "lib/tangent.glsl"\nuniform vec4 u_in[64];\n'
             "out vec4 c;\nvoid main(){ int i = int(gl_FragCoord.x); int row = "
             "int(gl_FragCoord.y);\n TangentFrame f = TangentFrame(u_in[4 * i].xyz, "
             "u_in[4 * i + 1].xyz, u_in[4 * i + 2].xyz);\n TangentFrame g = "
             "tangent_frame_mapped(f, u_in[4 * i + 3].xyz);\n c = vec4(row == 0 ? g.t : "
-            "row == 1 ? g.b : g.n, 1.0); }\n"),
-    }
-    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(files))
-    program = renderer.program("fullscreen.vert", "mapped_test.frag")
-    program["u_in"].write(packed.tobytes())
-    ctx = renderer.ctx
-    target = ctx.texture((16, 3), 4, dtype="f4")
-    fbo = ctx.framebuffer([target])
-    fbo.use()
-    ctx.viewport = (0, 0, 16, 3)
-    renderer.fullscreen(program).render(moderngl.TRIANGLES, vertices=3)
-    out = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(3, 16, 4)
-    renderer.unbind()
-    fbo.release()
-    target.release()
+            "row == 1 ? g.b : g.n, 1.0); }\n")
+    out = fragment_output(renderer, monkeypatch, "tangent.glsl", main,
+                          {"u_in": packed.tobytes()}, (16, 3))
     for i, ((t, b, n), m) in enumerate(zip(frames, normals, strict=True)):
         n2 = m[0] * t + m[1] * b + m[2] * n
         n2 /= np.linalg.norm(n2)
