@@ -38,9 +38,9 @@ from .geometry import MeshArrays
 from .scene import (
     MeshDraw,
     MeshScene,
-    base_color_rows,
     material_draws,
     primitive_arrays,
+    texture_rows,
 )
 from .settings import BAKE_SIZE, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
 from .shading import MeshRenderer
@@ -202,17 +202,18 @@ class SpotNoiseRenderer:
 
     def _draws(self, scene, overrides: dict, cull: bool = True) -> list[MeshDraw]:
         return material_draws(scene, overrides, cull=cull, arrays=self._primitive_arrays,
-                              image=self._base_color_image)
+                              image=self._texture_rows)
 
-    def _base_color_image(self, texture) -> np.ndarray | None:
-        """:func:`base_color_rows` of a pyrender Texture, made once per texture source."""
+    def _texture_rows(self, texture) -> np.ndarray | None:
+        """:func:`~stylize.mesh.scene.texture_rows` of a pyrender Texture, made once per
+        texture source."""
         source = getattr(texture, "source", None)
         if source is None:
             return None
         cached = self._images.get(id(texture))
         if cached is not None and cached[1] is source:
             return cached[2]
-        image = base_color_rows(texture)
+        image = texture_rows(texture)
         if cached is not None:
             self._meshes.forget_texture(cached[2])
         self._images[id(texture)] = (texture, source, image)

@@ -492,10 +492,10 @@ def primitive_arrays(primitive) -> MeshArrays | None:
     return make_arrays(positions, primitive.normals, uvs, faces)
 
 
-def base_color_rows(texture) -> np.ndarray | None:
-    """(H, W, 4) uint8 sRGB of a pyrender Texture (grey, grey-alpha, RGB or RGBA; uint8 or
-    floats in [0, 1]), flipped as pyrender uploads it (the image's top row at v = 1); None
-    without a texture."""
+def texture_rows(texture) -> np.ndarray | None:
+    """(H, W, 4) uint8 of a pyrender Texture as stored (sRGB for colours, linear for data such
+    as normals and occlusion; grey, grey-alpha, RGB or RGBA; uint8 or floats in [0, 1]),
+    flipped as pyrender uploads it (the image's top row at v = 1); None without a texture."""
     source = getattr(texture, "source", None)
     if source is None:
         return None
@@ -535,7 +535,7 @@ def pyrender_scene(loaded, bg_color=(0.0, 0.0, 0.0, 0.0), ambient_light=None):
 
 
 def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
-                   arrays=primitive_arrays, image=base_color_rows) -> list[MeshDraw]:
+                   arrays=primitive_arrays, image=texture_rows) -> list[MeshDraw]:
     """One :class:`MeshDraw` per visible mesh node, triangle primitive and instance of a
     pyrender scene, in node-name order, with the primitive's glTF material.
 
@@ -572,7 +572,7 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
             if getattr(material, "name", None) == NO_MATERIAL:
                 # The file gave no material: the preset is the whole material.
                 draws.extend(MeshDraw(mesh, node_pose @ np.asarray(instance, float), preset,
-                                      double_sided=True)
+                                      double_sided=not cull)
                              for instance in _instances(primitive))
                 continue
             factor = getattr(material, "baseColorFactor", None)
@@ -594,9 +594,12 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
             occlusion_rows = image(getattr(material, "occlusionTexture", None))
             normal_rows = image(getattr(material, "normalTexture", None))
             for instance in _instances(primitive):
-                draws.append(MeshDraw(mesh, node_pose @ np.asarray(instance, float), preset,
-                                      tint, roughness, metallic, rows, double_sided,
-                                      emissive, emissive_rows, occlusion_rows, normal_rows))
+                draws.append(MeshDraw(
+                    mesh, node_pose @ np.asarray(instance, float), preset, tint=tint,
+                    roughness=roughness, metallic=metallic, base_color_texture=rows,
+                    double_sided=double_sided, emissive=emissive,
+                    emissive_texture=emissive_rows, occlusion_texture=occlusion_rows,
+                    normal_texture=normal_rows))
     return draws
 
 
