@@ -140,12 +140,17 @@ def composite_needs_bake(preset: Preset) -> bool:
 
 
 _COMPOSITE_UNIT = 5
-# A material's normal, emissive and occlusion textures, past the composite's exemplar units.
-_NORMAL_MAP_UNIT = 13
-_EMISSIVE_UNIT = 14
-_OCCLUSION_UNIT = 15
 """First texture unit of a composite's layers (two each, ``composite_render.layer_uniforms``):
 0 and 1 are the control maps', 2 and 3 the bake's, 4 the material's base colour."""
+
+_MATERIAL_TEXTURES = (
+    # (the MeshDraw field, the uniform saying it is there, its sampler, its texture unit):
+    # the base colour before the composite's units, the others past its 4 layers' last.
+    ("base_color_texture", "u_base_texture", "t_base_color", 4),
+    ("normal_texture", "u_normal_texture", "t_normal_map", 13),
+    ("emissive_texture", "u_emissive_texture", "t_emissive", 14),
+    ("occlusion_texture", "u_occlusion_texture", "t_occlusion", 15),
+)
 
 
 class MeshRenderer:
@@ -505,15 +510,7 @@ class MeshRenderer:
             "u_albedo_tint": tuple(float(t) for t in draw.tint),
             "u_roughness": draw.roughness if draw.roughness is not None else shading.roughness,
             "u_metallic": float(draw.metallic),
-            "u_base_texture": int(draw.base_color_texture is not None),
-            "t_base_color": 4,
             "u_emissive": tuple(float(e) for e in draw.emissive),
-            "u_emissive_texture": int(draw.emissive_texture is not None),
-            "t_emissive": _EMISSIVE_UNIT,
-            "u_occlusion_texture": int(draw.occlusion_texture is not None),
-            "t_occlusion": _OCCLUSION_UNIT,
-            "u_normal_texture": int(draw.normal_texture is not None),
-            "t_normal_map": _NORMAL_MAP_UNIT,
             "u_frequency": preset.frequency,
             "u_bump": bump,
         }
@@ -543,14 +540,12 @@ class MeshRenderer:
                 1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
         if mode != "mipmap":
             values.update(self._composite_values(preset, mode))
-        if draw.base_color_texture is not None:
-            values["base_color"] = self.material_texture(draw.base_color_texture)
-        if draw.emissive_texture is not None:
-            values["emissive"] = self.material_texture(draw.emissive_texture)
-        if draw.occlusion_texture is not None:
-            values["occlusion"] = self.material_texture(draw.occlusion_texture)
-        if draw.normal_texture is not None:
-            values["normal_map"] = self.material_texture(draw.normal_texture)
+        values["material_textures"] = []
+        for field_name, flag, sampler, unit in _MATERIAL_TEXTURES:
+            image = getattr(draw, field_name)
+            values.update({flag: int(image is not None), sampler: unit})
+            if image is not None:
+                values["material_textures"].append((unit, self.material_texture(image)))
         return preset, pack_kernel(preset), values
 
     def _composite_values(self, preset: Preset, mode: str) -> dict:
@@ -580,11 +575,8 @@ class MeshRenderer:
             albedo.use(2)
             normal.use(3)
             values.update(t_albedo=2, t_normal=3)
-        for key, unit in (("base_color", 4), ("emissive", _EMISSIVE_UNIT),
-                          ("occlusion", _OCCLUSION_UNIT), ("normal_map", _NORMAL_MAP_UNIT)):
-            texture = values.pop(key, None)
-            if texture is not None:
-                texture.use(unit)
+        for unit, texture in values.pop("material_textures", []):
+            texture.use(unit)
         for unit, (image, table) in values.pop("exemplars", []):
             image.use(unit)
             table.use(unit + 1)
