@@ -1,4 +1,5 @@
-"""Small helpers shared by the tests: numbers, and GLB files taken apart and put together."""
+"""Small helpers shared by the tests: numbers, and GLB files taken apart (they are put
+together with the package's own ``stylize.mesh.gltf.pack_glb``)."""
 
 from __future__ import annotations
 
@@ -10,16 +11,6 @@ import numpy as np
 
 def rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a))))
-
-
-def pack_glb(document: dict, binary: bytes) -> bytes:
-    """A GLB: header, JSON chunk padded with spaces, BIN chunk padded with zeros."""
-    text = json.dumps(document).encode("utf-8")
-    text += b" " * (-len(text) % 4)
-    binary += b"\0" * (-len(binary) % 4)
-    body = struct.pack("<II", len(text), 0x4E4F534A) + text
-    body += struct.pack("<II", len(binary), 0x004E4942) + binary
-    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
 
 
 def unpack_glb(data: bytes) -> tuple[dict, bytes]:

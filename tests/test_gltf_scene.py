@@ -4,7 +4,7 @@ hierarchies and ``KHR_lights_punctual`` lights, renders through the file's camer
 
 The files are written here: trimesh exports the geometry and its material as GLB, then the
 test adds the camera, the lights and a parent node to the JSON chunk and packs the GLB again
-(:func:`glb`, with :func:`tests.helpers.pack_glb`), so the expected poses are known
+(:func:`glb`, with :func:`stylize.mesh.gltf.pack_glb`), so the expected poses are known
 independently of the reader.
 """
 
@@ -20,10 +20,10 @@ import pytest
 import trimesh
 from trimesh.transformations import quaternion_from_matrix, rotation_matrix
 
-from stylize.mesh.gltf import gltf_scene, read_gltf
+from stylize.mesh.gltf import gltf_scene, pack_glb, read_gltf
 from stylize.mesh.scene import MeshError
 
-from .helpers import pack_glb, unpack_glb
+from .helpers import unpack_glb
 
 SIZE = (96, 72)
 ASPECT = SIZE[0] / SIZE[1]

@@ -37,12 +37,13 @@ from stylize.images import write_image
 from stylize.kernel_pack import analytic_mean
 from stylize.mesh.comparison import compare, figure
 from stylize.mesh.geometry import builtin
+from stylize.mesh.gltf import pack_glb
 from stylize.mesh.scene import LightSpec, load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer
 from stylize.reference import evaluate
 
-from .helpers import pack_glb, unpack_glb
+from .helpers import unpack_glb
 
 SIZE = (64, 48)
 SPP = 256

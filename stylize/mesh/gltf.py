@@ -132,7 +132,7 @@ def _glb_chunks(data: bytes, name: str) -> tuple[bytes, bytes | None]:
     return chunks[0][1], chunks[1][1] if len(chunks) > 1 else None
 
 
-def _glb(document: dict, binary: bytes | None) -> bytes:
+def pack_glb(document: dict, binary: bytes | None) -> bytes:
     """A GLB container of a JSON document and a BIN chunk (padded as the format says: the
     JSON with spaces, the binary with zeros, to 4 bytes)."""
     text = json.dumps(document).encode("utf-8")
@@ -169,7 +169,7 @@ def with_placeholder_materials(data: bytes, name: str) -> bytes | None:
         primitive["material"] = len(materials)
     materials.append({"name": NO_MATERIAL, "pbrMetallicRoughness": {
         "baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0}})
-    return _glb(document, binary) if glb else json.dumps(document).encode("utf-8")
+    return pack_glb(document, binary) if glb else json.dumps(document).encode("utf-8")
 
 
 def _parse(text: bytes, name: str) -> dict:
@@ -553,5 +553,5 @@ def gltf_scene(path: str | Path, ambient=(0.1, 0.1, 0.1), bg_color=(0.0, 0.0, 0.
 
 
 __all__ = ["NO_MATERIAL", "FileView", "GltfCamera", "GltfLight", "GltfView", "gltf_scene",
-           "is_gltf", "pyrender_camera", "pyrender_light", "read_gltf",
+           "is_gltf", "pack_glb", "pyrender_camera", "pyrender_light", "read_gltf",
            "with_placeholder_materials"]

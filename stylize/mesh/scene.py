@@ -354,9 +354,10 @@ def _load_trimesh_scene(spec: str):
     if path.stat().st_size == 0:
         raise MeshError(f"{spec}: the file is empty")
     _check_text(path, spec)
+    from .gltf import is_gltf, with_placeholder_materials  # gltf imports this module
+
     source, options = str(path), {}
-    if path.suffix.lower() in (".glb", ".gltf"):
-        from .gltf import with_placeholder_materials
+    if is_gltf(spec):
 
         patched = with_placeholder_materials(path.read_bytes(), spec)
         if patched is not None:
@@ -638,7 +639,8 @@ def load_scene(
     # textures, roughness, metallic) and their own UVs, two-sided as every mesh here; one
     # without a material is shaded by the preset alone. Other formats carry no such material,
     # and their merged mesh is drawn as one.
-    gltf = Path(spec).suffix.lower() in (".glb", ".gltf")
-    draws = material_draws(scene, cull=False) if gltf else None
+    from .gltf import is_gltf
+
+    draws = material_draws(scene, cull=False) if is_gltf(spec) else None
     return MeshScene(scene=scene, mesh=arrays, name=name, camera=camera, light=light,
                      draws=draws)
