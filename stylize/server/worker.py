@@ -184,9 +184,10 @@ class RenderWorker:
             self._wake.notify_all()
         # Failed, not cancelled: a cancelled future cancels the request task awaiting it,
         # which the HTTP server then reports as a crash; WorkerStopped is answered with 503.
-        stopped = WorkerStopped("the server is shutting down")
         for job in [*waiting, *([running] if running is not None else [])]:
-            _settle(job.future, exception=stopped)
+            # One exception each: an exception raised in several tasks would gather all
+            # their tracebacks.
+            _settle(job.future, exception=WorkerStopped("the server is shutting down"))
         self.jobs_cancelled += len(waiting)
 
     def stop(self, timeout: float = 2.0) -> None:
