@@ -68,6 +68,14 @@ bool near_motion(vec2 motion, vec2 reference)
                                           + u_motion_tolerance.y * length(reference);
 }
 
+// Texel `texel` of the frame before, inside it, shows the surface of the point with distance
+// and motion vector `at` (near_distance and near_motion).
+bool on_surface(ivec2 texel, vec3 at)
+{
+    vec3 s = previous_surface_at(texel);
+    return inside_frame(texel) && near_distance(s.x, at.x) && near_motion(s.yz, at.yz);
+}
+
 // The frame before's map at texel c continued to `source` (pixels) along its surface: X(c) +
 // J (source - c). With `measured`, J's columns are the differences with c's neighbours on the
 // same surface (`at`: c's distance and motion vector in that frame), per layer the shorter
@@ -86,12 +94,8 @@ vec4 continued_from(ivec2 c, vec2 source, vec3 at, bool measured)
     bool found[2] = bool[2](false, false);
     for (int axis = 0; axis < 2 && measured; ++axis) {
         ivec2 step = axis == 0 ? ivec2(1, 0) : ivec2(0, 1);
-        vec3 a = previous_surface_at(c - step);
-        vec3 b = previous_surface_at(c + step);
-        bool before = inside_frame(c - step) && near_distance(a.x, at.x)
-                      && near_motion(a.yz, at.yz);
-        bool after = inside_frame(c + step) && near_distance(b.x, at.x)
-                     && near_motion(b.yz, at.yz);
+        bool before = on_surface(c - step, at);
+        bool after = on_surface(c + step, at);
         vec4 p = previous_at(c - step);
         vec4 q = previous_at(c + step);
         column[axis] = vec4(advect_difference(p.xy, here.xy, q.xy, before, after),
