@@ -16,7 +16,8 @@ settings) and writes, into samples/app/ by default:
 Each picture is taken once its view has rendered its result, judged by the attributes the
 page keeps for people and tests (``data-results``, ``data-frame-current``, ``data-frame-id``
 ...), as tests/test_browser.py waits for them. shared_preset.png, video_tab.png and
-video_tab_phone.png are written by the browser tests, not here.
+video_tab_phone.png come from the browser tests, which write them into test-artifacts/
+(tests never write into samples/): copy them from there after a run of ./test.sh.
 """
 
 from __future__ import annotations

@@ -32,7 +32,10 @@ pytestmark = pytest.mark.skipif(
 )
 LAUNCH_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
 VIEWPORT = {"width": 980, "height": 640}
-TIMEOUT = 30.0
+# Waits end on their signal; this deadline only turns a hang into a failure, so it is far
+# past what the slowest wait takes on two loaded cores (a few seconds), for playwright's own
+# waits (clicks, navigations) as for the tests' (:func:`until`).
+TIMEOUT = 120.0
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +56,7 @@ def browser():
 
 def open_page(browser, server, fragment: str = "", viewport: dict = VIEWPORT):
     context = browser.new_context(viewport=viewport, accept_downloads=True)
+    context.set_default_timeout(TIMEOUT * 1000)
     page = context.new_page()
     page.problems = []
     page.on("pageerror", lambda error: page.problems.append(f"page error: {error}"))
@@ -78,22 +82,105 @@ def page(browser, server):
     page.context.close()
 
 
-def wait_attr(page, selector: str, name: str, predicate, timeout: float = TIMEOUT) -> str:
+def until(page, probe, what: str, timeout: float = TIMEOUT):
+    """The first truthy value ``probe()`` returns, asked again every 50 ms of waiting.
+
+    The wait between two asks is playwright's own (``page.wait_for_timeout``): playwright's
+    sync API hands events (``framesent``, ``console``, ``download``) to their handlers only
+    while the test is inside one of its calls, so a ``time.sleep`` here would keep every
+    event that arrives meanwhile from the lists and flags the probe reads. The deadline only
+    turns a hang into a failure: it is generous, for a loaded machine."""
     deadline = time.monotonic() + timeout
     while True:
-        value = page.locator(selector).get_attribute(name)
-        if value is not None and predicate(value):
+        value = probe()
+        if value:
             return value
         if time.monotonic() > deadline:
-            raise AssertionError(f"{selector}[{name}] is {value!r} after {timeout} s")
-        time.sleep(0.05)
+            raise AssertionError(f"{what} after {timeout:g} s")
+        page.wait_for_timeout(50)
+
+
+def wait_attr(page, selector: str, name: str, predicate, timeout: float = TIMEOUT) -> str:
+    """The value of ``selector``'s attribute ``name`` once ``predicate`` holds for it."""
+    seen = []
+
+    def probe():
+        value = page.locator(selector).get_attribute(name)
+        seen[:] = [value]
+        return value if value is not None and predicate(value) else None
+
+    try:
+        return until(page, probe, f"{selector}[{name}]", timeout)
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}: it is {seen[0]!r}") from None
 
 
 def wait_value(page, label: str, wanted: str, timeout: float = TIMEOUT) -> None:
-    deadline = time.monotonic() + timeout
-    while page.get_by_label(label, exact=True).input_value() != wanted:
-        assert time.monotonic() < deadline, f"{label} never became {wanted}"
-        time.sleep(0.05)
+    """Wait until the input labelled ``label`` shows ``wanted``."""
+    box = page.get_by_label(label, exact=True)
+    until(page, lambda: box.input_value() == wanted, f"{label} never became {wanted}",
+          timeout)
+
+
+def record_stream(page) -> tuple[list[dict], list[dict]]:
+    """(every JSON message the page sends on its stream, the header of every reply it
+    receives: a frame's or an error's), in order, from a reload of the page (the stream
+    opens before ``open_page`` returns). The lists fill while the test waits inside
+    playwright (:func:`until`)."""
+    from stylize.server.stream import unpack_frame
+
+    sent: list[dict] = []
+    received: list[dict] = []
+
+    def on_socket(ws):
+        def on_sent(payload):
+            if isinstance(payload, str):
+                sent.append(json.loads(payload))
+
+        def on_received(payload):
+            received.append(unpack_frame(payload)[0] if isinstance(payload, bytes)
+                            else json.loads(payload))
+
+        ws.on("framesent", on_sent)
+        ws.on("framereceived", on_received)
+
+    page.on("websocket", on_socket)
+    page.reload()
+    wait_attr(page, "body", "data-ready", lambda v: v == "true")
+    return sent, received
+
+
+def open_chooser(page, button, refusals: int = 100):
+    """Focus ``button``, press Enter, and return the file chooser it opens.
+
+    Chromium lets a page have one file chooser at a time and releases an answered one a
+    little after the page has its files: an opening meanwhile is refused at once, and the
+    input says so with a ``cancel`` event. So each press waits for one of two signals, the
+    chooser (playwright's ``filechooser`` event) or that refusal, and only a refusal
+    presses again."""
+    opened = []
+    listener = opened.append
+    target = "#" + button.get_attribute("data-opens")
+    page.locator(target).evaluate(
+        "input => { if (input.dataset.refusals) return; input.dataset.refusals = '0';"
+        " input.addEventListener('cancel', () =>"
+        " { input.dataset.refusals = String(Number(input.dataset.refusals) + 1); }); }")
+
+    def answered(before: str | None):
+        return lambda: opened or page.locator(target).get_attribute("data-refusals") != before
+
+    page.on("filechooser", listener)
+    try:
+        for _ in range(refusals):
+            refused = answered(page.locator(target).get_attribute("data-refusals"))
+            button.focus()
+            page.keyboard.press("Enter")
+            until(page, refused, f"{target} neither opened a chooser nor refused one")
+            if opened:
+                return opened[0]
+    finally:
+        page.remove_listener("filechooser", listener)
+    raise AssertionError(f"{target}: {refusals} openings refused")
 
 
 def frame_id(page) -> int:

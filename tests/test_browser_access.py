@@ -21,9 +21,12 @@ from .test_browser import (
     CHROMIUM,
     TIMEOUT,
     key_slider,
+    open_chooser,
     open_page,
     open_texture,
+    record_stream,
     shot,
+    until,
     wait_attr,
 )
 from .test_server import channel_std, mesh_available, photo_available
@@ -199,23 +202,6 @@ def test_a_bad_first_photo_leaves_the_drop_hint(browser, server, tmp_path):
     wait_attr(page, "#photo-canvas", "data-results", lambda v: int(v) >= 1)
     assert page.locator("#photo-canvas").get_attribute("data-result-for") != "bad.jpg"
     close(page)
-
-
-def open_chooser(page, button):
-    """Focus ``button``, press Enter, and return the file chooser it opens. Chromium opens one
-    chooser at a time and forgets a dismissed one a moment later: a press meanwhile does
-    nothing, so it is pressed again."""
-    from playwright.sync_api import TimeoutError as PlaywrightTimeout
-
-    for _ in range(5):
-        button.focus()
-        try:
-            with page.expect_file_chooser(timeout=2000) as chooser:
-                page.keyboard.press("Enter")
-            return chooser.value
-        except PlaywrightTimeout:
-            continue
-    raise AssertionError(f"{button} opens no file chooser")
 
 
 # -- keyboard ---------------------------------------------------------------------------------
@@ -401,6 +387,7 @@ def canvas_range(page, selector: str) -> list[int]:
 @pytest.mark.skipif(not mesh_available(), reason="stylize.mesh / stylize.live not installed")
 def test_mesh_without_a_filter_clears_the_stage_and_says_so(browser, server, artifacts):
     page = open_page(browser, server, "#mesh", {"width": 760, "height": 480})
+    sent, received = record_stream(page)
     first = int(wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1,
                           timeout=60))
     message = page.locator("#mesh-message")
@@ -414,7 +401,12 @@ def test_mesh_without_a_filter_clears_the_stage_and_says_so(browser, server, art
         box.uncheck()
     message.wait_for(state="visible")
     assert message.text_content() == "Tick at least one filter (analytic, none, mipmap) to render."
-    time.sleep(1.5)
+    # The stream answers a tab's newest request (older ones may be dropped, never answered
+    # after it): once the last mesh request sent has its answer, no frame is on its way.
+    last = until(page, lambda: [m["id"] for m in sent if m.get("type") == "mesh"],
+                 "a mesh request")[-1]
+    until(page, lambda: any(r.get("id") == last for r in received),
+          f"an answer to mesh request {last}")
     assert message.is_visible()
     assert canvas_range(page, "#mesh-canvas") == [0, 0], "no stale frame: the canvas is cleared"
     canvas = page.locator("#mesh-canvas")
@@ -440,11 +432,15 @@ def test_readouts_say_what_they_are(browser, server):
     page.locator("#tex-size").select_option("512")
     button = page.locator("#tex-png")
     start, busy_seen = time.monotonic(), False
+
+    def enabled_again() -> bool:
+        nonlocal busy_seen
+        busy_seen = busy_seen or button.get_attribute("data-busy") == "true"
+        return button.is_enabled()
+
     with page.expect_download() as download:
         button.click()
-        while not button.is_enabled() and time.monotonic() - start < TIMEOUT:
-            busy_seen = busy_seen or button.get_attribute("data-busy") == "true"
-            time.sleep(0.02)
+        until(page, enabled_again, "the download button stays disabled")
     took = time.monotonic() - start
     image = cv2.imread(download.value.path(), cv2.IMREAD_COLOR)
     assert max(image.shape[:2]) == 512
@@ -458,9 +454,10 @@ def test_readouts_say_what_they_are(browser, server):
     box.press("Enter")
     assert box.input_value() == "0"
     assert "e-" not in page.locator("#tex-uv").text_content()
-    # A frame rate only while frames stream: a dash, not "0.0 fps", once they stop.
-    time.sleep(2.5)
-    assert page.locator("#status-fps").text_content() == "– fps"
+    # A frame rate only while frames stream: a dash, not "0.0 fps", once they stop (the
+    # rate is over the last two seconds of arrivals, shown again every second).
+    fps = page.locator("#status-fps")
+    until(page, lambda: fps.text_content() == "– fps", "no dash for the frame rate")
     if photo_available():
         page.locator("#tab-photo").click()
         wait_attr(page, "body", "data-tab", lambda v: v == "photo")

@@ -8,10 +8,6 @@ What the Mesh tab renders is read from the stream messages the page sends (playw
 
 from __future__ import annotations
 
-import json
-import time
-from pathlib import Path
-
 import pytest
 
 from . import test_browser
@@ -20,17 +16,18 @@ from .test_browser import (
     TIMEOUT,
     key_slider,
     next_frame,
+    open_chooser,
     open_page,
+    record_stream,
     settled_frame,
+    until,
     wait_attr,
     wait_value,
 )
-from .test_browser_access import open_chooser
 from .test_server import channel_std, mesh_available
 
 server = test_browser.server
 browser = test_browser.browser
-ROOT = Path(__file__).resolve().parent.parent
 
 pytestmark = [
     pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed "
@@ -42,36 +39,20 @@ PHONE = {"width": 390, "height": 844}
 
 
 def record_requests(page) -> list[dict]:
-    """Every JSON message the page sends on its stream, in order, from a reload of the page
-    (the stream opens before ``open_page`` returns)."""
-    sent: list[dict] = []
-
-    def on_socket(ws):
-        def on_frame(payload):
-            if isinstance(payload, str):
-                sent.append(json.loads(payload))
-
-        ws.on("framesent", on_frame)
-
-    page.on("websocket", on_socket)
-    page.reload()
-    wait_attr(page, "body", "data-ready", lambda v: v == "true")
-    return sent
+    """Every JSON message the page sends on its stream (:func:`record_stream`)."""
+    return record_stream(page)[0]
 
 
 def next_mesh_request(page, sent: list[dict], after: int, timeout: float = TIMEOUT) -> dict:
-    """The first mesh request sent after the first ``after`` messages, once the frame that
-    answers it is on screen."""
-    deadline = time.monotonic() + timeout
-    while True:
-        requests = [m for m in sent[after:] if m.get("type") == "mesh"]
-        if requests:
-            wanted = requests[-1]["id"]
-            wait_attr(page, "#mesh-canvas", "data-frame-id",
-                      lambda v, wanted=wanted: int(v) >= wanted)
-            return [m for m in sent[after:] if m.get("type") == "mesh"][-1]
-        assert time.monotonic() < deadline, "no mesh request"
-        time.sleep(0.05)
+    """The newest mesh request among the messages sent after the first ``after``, once the
+    frame that answers it is on screen. ``sent`` fills while the test waits inside
+    playwright (:func:`~tests.test_browser.until`)."""
+    def requests():
+        return [m for m in sent[after:] if m.get("type") == "mesh"]
+
+    wanted = until(page, requests, "no mesh request", timeout)[-1]["id"]
+    wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= wanted, timeout)
+    return requests()[-1]
 
 
 def density_box(page):
@@ -108,7 +89,7 @@ def test_an_edit_in_texture_follows_to_mesh_and_undo_there_reverts_it(browser, s
     page.context.close()
 
 
-def test_a_tab_overrides_visibly_and_goes_back_to_the_shared_preset(browser, server):
+def test_a_tab_overrides_visibly_and_goes_back_to_the_shared_preset(browser, server, artifacts):
     page = open_page(browser, server, "#mesh/leopard", WIDE)
     sent = record_requests(page)
     wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1)
@@ -126,11 +107,10 @@ def test_a_tab_overrides_visibly_and_goes_back_to_the_shared_preset(browser, ser
     assert page.locator("#tab-mesh").get_attribute("title") == "overrides frequency"
     # The gallery's thumbnails render on the server (seconds on a CPU): the picture waits
     # for them, up to a while; the test does not depend on them.
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not page.evaluate(
-            "[...document.querySelectorAll('#gallery img')].every(i => i.naturalWidth > 0)"):
-        time.sleep(0.2)
-    page.screenshot(path=ROOT / "samples" / "app" / "shared_preset.png")
+    until(page, lambda: page.evaluate(
+        "[...document.querySelectorAll('#gallery img')].every(i => i.naturalWidth > 0)"),
+        "the gallery's thumbnails", timeout=TIMEOUT)
+    page.screenshot(path=artifacts / "shared_preset.png")
 
     # The other tabs keep the shared value; the override shows only where it applies.
     page.locator("#tab-texture").click()

@@ -1,7 +1,7 @@
 """The Video tab in a real browser (Chromium through playwright, the server and browser
 fixtures of tests/test_browser.py): a clip opened from the keyboard, its preview of coherent
 and screen-fixed frames, a render with progress and its MP4 downloaded; a bad file after a
-good one; the wide and phone layouts (screenshots in samples/app/).
+good one; the wide and phone layouts (screenshots in test-artifacts/).
 
 The clip is made here: the astronaut photograph panned (3, 1) pixels a frame
 (:mod:`stylize.video.synthetic`), 8 frames of 320x180, encoded with PyAV.
@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 from . import test_browser
-from .test_browser import CHROMIUM, TIMEOUT, open_page, shot, wait_attr
-from .test_browser_access import open_chooser
+from .test_browser import CHROMIUM, TIMEOUT, open_chooser, open_page, shot, wait_attr
 from .test_server import channel_std
 
 server = test_browser.server
@@ -63,7 +62,8 @@ def halves(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return image[:, : width // 2 - 4], image[:, width // 2 + 4:]
 
 
-def test_open_preview_render_and_download_by_keyboard(browser, server, clip, tmp_path):
+def test_open_preview_render_and_download_by_keyboard(browser, server, clip, tmp_path,
+                                                     artifacts):
     import av
 
     page = open_page(browser, server, "#video", WIDE)
@@ -104,7 +104,7 @@ def test_open_preview_render_and_download_by_keyboard(browser, server, clip, tmp
     assert float(progress.get_attribute("value")) == float(progress.get_attribute("max")) \
         == CLIP_FRAMES
     assert page.locator("#video-cancel").is_hidden()
-    page.screenshot(path=ROOT / "samples" / "app" / "video_tab.png")
+    page.screenshot(path=artifacts / "video_tab.png")
     link = page.get_by_role("link", name="Download MP4")
     link.focus()
     with page.expect_download() as download:
@@ -157,6 +157,6 @@ def test_the_phone_stacks_the_video_panels_without_sideways_scroll(browser, serv
     assert page.locator("#video-canvas").get_attribute("data-layout") == "rows"
     panel = page.locator("#panel").bounding_box()
     assert panel["y"] >= stage["y"] + stage["height"] - 1, "the editor is below the preview"
-    page.screenshot(path=ROOT / "samples" / "app" / "video_tab_phone.png")
+    page.screenshot(path=artifacts / "video_tab_phone.png")
     assert page.problems == []
     page.context.close()
