@@ -54,10 +54,12 @@ def photos(folder: Path, count: int) -> Path:
 
 
 def manifest(folder: Path) -> list[dict]:
+    """The manifest's records. A running driver may be in the middle of appending one: only
+    lines it has ended (with their newline) are read, the last piece is a line to come."""
     path = folder / MANIFEST_NAME
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines()]
+    return [json.loads(line) for line in path.read_text().split("\n")[:-1]]
 
 
 def visible(folder: Path) -> dict[str, bytes]:
@@ -161,6 +163,7 @@ def test_resume_finishes_only_what_an_interrupted_run_left(tmp_path, cluster_env
     assert len(manifest(out)) == len(first) + len(again) + 10
 
 
+@pytest.mark.slow
 def test_without_ray_the_flag_exits_2_with_the_install_hint(tmp_path):
     source = photo(tmp_path / "in.png")
     code = ("import sys; sys.modules['ray'] = None; from stylize.cli import main; "
@@ -174,6 +177,7 @@ def test_without_ray_the_flag_exits_2_with_the_install_hint(tmp_path):
     assert not (tmp_path / "o.png").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flag", [["--workers", "2"], ["--gather"], ["--resume"]])
 def test_cluster_options_need_ray(tmp_path, flag):
     result = stylize(photo(tmp_path / "in.png"), "-o", tmp_path / "o.png", *flag)
@@ -203,6 +207,7 @@ def test_the_egl_device_of_a_gpu_is_found_by_its_pci_address(monkeypatch):
     assert gl.egl_device_for_gpu(0) is None  # llvmpipe only: the default device
 
 
+@pytest.mark.slow
 def test_the_local_command_loads_no_ray(tmp_path):
     source = photo(tmp_path / "in.png")
     code = ("import sys; from stylize.cli import main; "

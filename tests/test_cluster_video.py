@@ -65,8 +65,9 @@ def frames_of(folder: Path) -> dict[str, bytes]:
 
 
 def manifest(folder: Path) -> list[dict]:
+    # Only ended lines: a running driver may be in the middle of appending the last one.
     path = folder / MANIFEST_NAME
-    lines = path.read_text().splitlines() if path.exists() else []
+    lines = path.read_text().split("\n")[:-1] if path.exists() else []
     return [r for r in map(json.loads, lines) if "chunk" in r]
 
 
@@ -215,6 +216,7 @@ def test_resume_does_only_the_missing_chunks_of_a_video(pan, tmp_path, cluster_e
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mp4", "whole.mp4"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flag", [["--workers", "2"], ["--gather"], ["--warmup", "3"],
                                   ["--chunk-frames", "5"]])
 def test_cluster_options_need_ray(pan, tmp_path, flag):
@@ -223,6 +225,7 @@ def test_cluster_options_need_ray(pan, tmp_path, flag):
     assert f"{flag[0]} needs --ray" in result.stderr
 
 
+@pytest.mark.slow
 def test_without_ray_the_flag_exits_2_with_the_install_hint(pan, tmp_path):
     code = ("import sys; sys.modules['ray'] = None; from stylize.cli import main; "
             f"sys.exit(main(['video', {str(pan[0])!r}, '-o', {str(tmp_path / 'o.mp4')!r}, "
@@ -235,6 +238,7 @@ def test_without_ray_the_flag_exits_2_with_the_install_hint(pan, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_the_local_command_loads_no_ray(pan, tmp_path):
     code = ("import sys; from stylize.cli import main; "
             f"status = main(['video', {str(pan[0])!r}, '-o', {str(tmp_path / 'o')!r}, "

@@ -11,6 +11,7 @@ checks rely on (jobs started, cancelled, refused; cache bytes) come from ``/heal
 from __future__ import annotations
 
 import json
+import select
 import signal
 import socket
 import subprocess
@@ -35,6 +36,8 @@ from .test_server import (
     photo_available,
     png_bytes,
 )
+
+pytestmark = pytest.mark.slow
 
 HEADER_TIMEOUT = 1.0
 BODY_TIMEOUT = 1.5
@@ -276,19 +279,38 @@ def test_slow_clients_are_dropped_and_health_stays_fast(served):
     assert time.monotonic() - opened < HEADER_TIMEOUT + 5
 
 
-def test_connections_beyond_the_limit_replace_slow_ones_or_get_503(served):
-    # Idle connections (no headers yet): each one past the limit closes the oldest.
-    idle = [raw_connection(served) for _ in range(MAX_CONNECTIONS + 10)]
-    try:
-        time.sleep(0.3)  # well within the header timeout
-        closed = 0
-        for sock in idle:
+def closed_among(sockets: list[socket.socket], wanted: int, deadline: float) -> list:
+    """The sockets the server has closed, once ``wanted`` of them are or at ``deadline``
+    (a ``time.monotonic`` value): each wait is on the sockets themselves (``select``), which
+    wake when the server closes one."""
+    closed: list = []
+    while len(closed) < wanted:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            break
+        waiting = [sock for sock in sockets if sock not in closed]
+        readable, _, _ = select.select(waiting, [], [], remaining)
+        for sock in readable:
             sock.setblocking(False)
             try:
-                closed += sock.recv(4096) == b""
+                ended = sock.recv(4096) == b""
             except BlockingIOError:
-                pass
-        assert closed >= 10
+                ended = False
+            except ConnectionResetError:
+                ended = True
+            if ended:
+                closed.append(sock)
+    return closed
+
+
+def test_connections_beyond_the_limit_replace_slow_ones_or_get_503(served):
+    # Idle connections (no headers yet): each one past the limit closes the oldest.
+    # Only the limit closes them before the header timeout could have: the wait ends there.
+    opened = time.monotonic()
+    idle = [raw_connection(served) for _ in range(MAX_CONNECTIONS + 10)]
+    try:
+        closed = closed_among(idle, 10, deadline=opened + HEADER_TIMEOUT)
+        assert len(closed) >= 10, f"{len(closed)} closed before the header timeout"
         started = time.monotonic()
         assert served.client.get("/healthz").status_code == 200  # it takes a slow one's place
         assert time.monotonic() - started < 1.0

@@ -217,6 +217,7 @@ def test_preview_errors(client, uploaded):
 
 
 # -- render jobs -----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_render_reports_progress_and_downloads_an_mp4(client, uploaded, worker, tmp_path,
                                                       monkeypatch):
     from stylize.video.io import read_video_params
@@ -265,6 +266,7 @@ def test_render_reports_progress_and_downloads_an_mp4(client, uploaded, worker, 
     assert params["frequency"] == 60 and params["photo"]["source"]["video"]["flow"] == "auto"
 
 
+@pytest.mark.slow
 def test_cancel_stops_a_render_between_frames(client, uploaded, worker):
     from .test_server import blocked
 
@@ -318,8 +320,9 @@ def test_a_render_nobody_watches_is_cancelled(client, server, uploaded, worker, 
     with blocked(worker):
         job = client.post("/api/video/render", json={"video": uploaded["video"], **PRESET})
         assert job.status_code == 202, job.text
-        monkeypatch.setattr(video, "ABANDONED_S", 0.2)
-        time.sleep(0.3)  # nobody asks meanwhile
+        # With no grace at all, the job is abandoned at its first frame boundary: nobody
+        # asks after it from here on, and the clock has moved since it was posted.
+        monkeypatch.setattr(video, "ABANDONED_S", 0.0)
     render = videos.jobs[job.json()["job"]]
     deadline = time.monotonic() + 30
     while render.active:
