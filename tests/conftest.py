@@ -13,6 +13,19 @@ ROOT = Path(__file__).resolve().parent.parent
 ARTIFACTS = ROOT / "test-artifacts"
 
 
+# Fixtures that make every test using them slow: a Chromium page, a Ray cluster, pyrender's
+# own renders to compare with, a benchmark run.
+SLOW_FIXTURES = {"browser", "cluster_env", "pyrender_renders", "quick_run"}
+
+
+def pytest_collection_modifyitems(items):
+    """Mark ``slow`` every test that needs one of :data:`SLOW_FIXTURES` (the others that
+    take a second or more say so themselves), for the quick loop ``./test.sh -m "not slow"``."""
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _private_cache(tmp_path_factory):
     """Measured tone curves go to a folder of this run, never the user's cache."""

@@ -44,6 +44,7 @@ def test_only_the_renderer_creates_gpu_objects():
     assert offenders == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", [
     "stylize.model", "stylize.presets", "stylize.kernel_pack", "stylize.gaussmath", "stylize.mesh",
     "stylize.control_maps", "stylize.mesh.settings", "stylize.photo.style",
@@ -144,6 +145,7 @@ def test_the_photo_help_quotes_the_core_defaults(capsys):
     assert f"(default {FIG7_MAPPING}, the paper's Fig. 7)" in text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["photo", "texture"])
 def test_rendering_a_picture_loads_no_mesh_benchmark_or_server_code(command, tmp_path):
     import numpy as np

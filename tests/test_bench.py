@@ -58,6 +58,7 @@ def quick_run(tmp_path_factory):
     return json.loads(json_path.read_text()), plot_path, done.stdout
 
 
+@pytest.mark.slow
 def test_quick_json_has_every_row(quick_run):
     report, _, stdout = quick_run
     rows = report["rows"]
@@ -78,6 +79,7 @@ def test_quick_json_has_every_row(quick_run):
     assert report["renderer"] in stdout  # the tables name the renderer too
 
 
+@pytest.mark.slow
 def test_quick_counts_follow_their_definitions(quick_run):
     report, _, _ = quick_run
     for row in report["rows"]:
@@ -141,6 +143,7 @@ def _saved(report: dict, folder) -> str:
     return str(path)
 
 
+@pytest.mark.slow
 def test_plot_from_a_saved_report(quick_run, tmp_path):
     report, plot_path, _ = quick_run
     out = plot_from_report(_saved(report, tmp_path), tmp_path / "again.png")

@@ -72,6 +72,7 @@ def test_prefiltered_tables_tend_to_the_exemplar_mean():
         assert np.abs(tables.rgb(top[0]) - rgb.mean(axis=0)).max() <= 1e-3 * np.ptp(rgb)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "filter_", "uv"), [
     ("moss", "none", (0.3, 0.2, 0.3 + 24 / 256, 0.2 + 18 / 256)),
     ("rust", "none", (0.1, 0.2, 3.1, 2.45)),

@@ -33,6 +33,7 @@ def test_bundled_presets_include_fig6_and_five_more():
     assert len(names - FIG6) >= 5
 
 
+@pytest.mark.slow
 def test_exr_has_the_contract_channels_and_info_round_trips(tmp_path):
     out = tmp_path / "a.exr"
     stylize("texture", "hive", "-o", str(out), "--size", "40x24", "--uv", "0.2,0.1,0.6,0.5",
@@ -53,6 +54,7 @@ def test_exr_has_the_contract_channels_and_info_round_trips(tmp_path):
     assert np.array_equal(read_image(out).pixels, read_image(again).pixels)
 
 
+@pytest.mark.slow
 def test_png_is_srgb_albedo_and_deterministic(tmp_path):
     a, b, exr = tmp_path / "a.png", tmp_path / "b.png", tmp_path / "a.exr"
     for path in (a, b, exr):
@@ -67,6 +69,7 @@ def test_png_is_srgb_albedo_and_deterministic(tmp_path):
     assert np.abs(srgb_encode(decoded) - srgb_encode(linear)).max() <= 0.5 / 255 + 1e-6
 
 
+@pytest.mark.slow
 def test_normal_map_and_16_bit(tmp_path):
     out, normal = tmp_path / "a.png", tmp_path / "n.exr"
     stylize("texture", "hive", "-o", str(out), "--size", "24", "--bits", "16",
@@ -78,6 +81,7 @@ def test_normal_map_and_16_bit(tmp_path):
     assert np.all(n[..., 2] > 0)
 
 
+@pytest.mark.slow
 def test_presets_lists_every_bundled_name():
     result = stylize("presets")
     for name in bundled_preset_names():
@@ -144,12 +148,14 @@ def test_write_failure_leaves_no_file(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_doctor_names_the_renderer():
     result = stylize("doctor")
     assert "GL renderer" in result.stdout and "llvmpipe" in result.stdout.lower() or \
         "GL renderer" in result.stdout
 
 
+@pytest.mark.slow
 def test_python_api_example_from_the_readme():
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
     start = readme.index("```python\n", readme.index("## Python API")) + len("```python\n")
@@ -159,6 +165,7 @@ def test_python_api_example_from_the_readme():
     assert result.returncode == 0, result.stderr
 
 
+@pytest.mark.slow
 def test_gallery_renders_every_texture_preset_and_a_sheet(tmp_path):
     from stylize.commands.gallery import texture_presets
 
@@ -173,6 +180,7 @@ def test_gallery_renders_every_texture_preset_and_a_sheet(tmp_path):
     assert sheet.shape[1] == 4 * 32
 
 
+@pytest.mark.slow
 def test_gallery_names_a_missing_sample_photo(tmp_path):
     result = stylize("gallery", str(tmp_path), "--size", "16", "--photo", "nope.jpg",
                      check=False)

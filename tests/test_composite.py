@@ -94,6 +94,7 @@ def stylize(*args: str, check: bool = True) -> subprocess.CompletedProcess:
     return result
 
 
+@pytest.mark.slow
 def test_texture_writes_a_composite_with_its_channels_and_normals(tmp_path):
     out, normal = tmp_path / "c.exr", tmp_path / "n.exr"
     stylize("texture", "cobblestones", "-o", str(out), "--size", "48x32", "--normal",
@@ -115,6 +116,7 @@ def test_texture_writes_a_composite_with_its_channels_and_normals(tmp_path):
     assert np.array_equal(read_image(again).pixels, pixels)
 
 
+@pytest.mark.slow
 def test_bad_composite_exits_2_with_one_line(tmp_path):
     result = stylize("texture", "cobblestones", "-o", str(tmp_path / "x.png"), "--set",
                      "composite.layers.1.mask.edges=[1,1]", check=False)
@@ -125,6 +127,7 @@ def test_bad_composite_exits_2_with_one_line(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.slow
 def test_bands_equal_the_whole_image(renderer):
     # Each band is its own uv window over the same pixel centres: the same pixels.
     from stylize.composite_render import render_composite_bands
@@ -140,6 +143,7 @@ def test_bands_equal_the_whole_image(renderer):
     assert np.abs(stacked - whole.albedo).max() < 1e-4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", COMPOSITES)
 def test_each_bundled_composite_shows_all_its_layers(renderer, name):
     # Every layer covers a visible share of the texture (its weight over 0.5 on at least 3 %
@@ -151,6 +155,7 @@ def test_each_bundled_composite_shows_all_its_layers(renderer, name):
     assert result.albedo.std() > 0.02
 
 
+@pytest.mark.slow
 def test_preset_layers_and_their_relief(renderer):
     # A spot-noise layer is the layer preset's own render at the same pixels, and its relief
     # is added where it covers: with a threshold the mask never passes (weight 0), the
@@ -174,6 +179,7 @@ def test_preset_layers_and_their_relief(renderer):
             assert np.abs(result.height - mask.height).max() < 1e-5
 
 
+@pytest.mark.slow
 def test_the_app_renders_composites_and_their_thumbnails():
     # The app's Texture tab posts the preset by name or as an object, as for any preset.
     import cv2

@@ -30,6 +30,7 @@ _NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(40)
 _WEIGHTS = _WEIGHTS / _WEIGHTS.sum()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "sigma"), [("cobblestones", (0.05, 0.08)),
                                              ("leopard", (0.03, 0.03)),
                                              ("hive", (0.12, 0.04))])
@@ -54,6 +55,7 @@ def test_filtered_second_moment_against_brute_force(name, sigma):
         assert m2 - m1 * m1 >= -1e-12  # a variance
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["cobblestones", "leopard"])
 def test_gpu_mask_variance_matches_float64(renderer, name):
     # Footprints inside the far field's limit (no clamping), so the GPU's variance is the
@@ -98,6 +100,7 @@ def test_expected_transfer_against_quadrature(transfer):
     np.testing.assert_array_equal(expected_transfer(transfer, means, 0.0), transfer(means))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mask", [{"transfer": "threshold", "at": 0.45},
                                   {"transfer": "smoothstep", "edges": [0.35, 0.6]},
                                   {"transfer": "smoothstep", "edges": [0.6, 0.35]}])
@@ -122,6 +125,7 @@ def relative_rmse(image: np.ndarray, reference: np.ndarray) -> float:
     return float(np.sqrt(np.mean((image - reference) ** 2) / np.mean(reference**2)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("width", [0.5, 2.0, 6.0])
 def test_joint_filter_against_the_supersampled_reference(renderer, width):
     # A threshold of the cobblestones' height between black and white, zoomed out from 2 to 24
@@ -142,6 +146,7 @@ def test_joint_filter_against_the_supersampled_reference(renderer, width):
     assert errors["joint"] <= 0.25 * errors["point"]
 
 
+@pytest.mark.slow
 def test_far_field_weights_tend_to_the_plane_average(renderer):
     # Footprints thousands of cells wide: the far field's contrast is below 10⁻³, every pixel
     # takes the weight measured over the plane (float32 of the same number), and that number
@@ -159,6 +164,7 @@ def test_far_field_weights_tend_to_the_plane_average(renderer):
     assert abs(float(reference.weight.mean()) - plane) < 0.02
 
 
+@pytest.mark.slow
 def test_mask_footprint_limit_keeps_the_gathered_count_under_the_cap():
     """composite.mask_footprint_limit against a count of the Gaussians the mask's window
     gathers (composite_mask.glsl's test: a Gaussian j of a spot of scale s, mean μ, is kept

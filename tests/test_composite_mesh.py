@@ -61,6 +61,7 @@ def grazing_renders(meshes, name: str) -> dict:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(MEASURED))
 def test_the_joint_filter_against_the_supersampled_reference_on_the_grazing_plane(meshes, name):
     """Each mode's RMSE against the reference is its error plus the reference's own noise
@@ -95,6 +96,7 @@ def test_the_joint_filter_against_the_supersampled_reference_on_the_grazing_plan
         assert albedo["joint"] <= 0.5 * albedo["layers"], albedo
 
 
+@pytest.mark.slow
 def test_point_sampling_on_a_front_facing_plane_equals_the_flat_point_samples(meshes, renderer):
     """Seen from the front, the plane's uv is affine in the pixel: the flat composite's point
     samples (``render_composite(filter="none")``) over the window that fits the mesh's own uv
@@ -140,6 +142,7 @@ def preset_layer_composite() -> dict:
     return data
 
 
+@pytest.mark.slow
 def test_a_composite_with_a_preset_layer_is_shaded_from_its_bake(meshes, tmp_path):
     """A spot-noise preset layer is not evaluated per pixel: the analytic filter shades the
     mipmapped bake, the very same render as the mipmap filter, and the run says so."""
@@ -160,6 +163,7 @@ def test_a_composite_with_a_preset_layer_is_shaded_from_its_bake(meshes, tmp_pat
             "shade a 64² bake of it") in result.stderr
 
 
+@pytest.mark.slow
 def test_a_composite_without_preset_layers_is_evaluated_per_pixel_and_the_run_says_so(
         meshes, tmp_path):
     """The analytic filter no longer shades the bake (its render differs from mipmap's), and

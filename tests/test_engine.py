@@ -44,6 +44,7 @@ def test_gpu_matches_float64_reference(renderer, name, filter_, uv):
     assert relative_error(gpu.dhdv, ref["dhdv"]) < REFERENCE_TOLERANCE
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("culling", [False, True])
 def test_windows_of_several_128_impulse_chunks_match_the_reference(renderer, culling):
     # lcsn_evaluate tests a window's impulses 128 at a time and then evaluates the ones it

@@ -116,6 +116,7 @@ def test_photo_output_that_is_its_input_is_refused(tmp_path, capsys, monkeypatch
     assert hidden(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_photo_overwrite_replaces_a_single_input_once_read(tmp_path):
     source = picture(tmp_path / "x.png")
     before = source.read_bytes()
@@ -252,6 +253,7 @@ def test_batch_output_folder_under_a_file(tmp_path, capsys):
     assert_unchanged(before)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
 def test_stdout_on_a_full_disk(tmp_path):
     image = with_description(tmp_path / "a.png", preset_text())
@@ -262,6 +264,7 @@ def test_stdout_on_a_full_disk(tmp_path):
         one_error_line(done.stderr, "standard output: cannot write (No space left")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [["presets"], ["presets", "--json"], ["info", "{image}"]])
 def test_stdout_to_a_closed_pipe_is_quiet(tmp_path, args):
     image = with_description(tmp_path / "a.png", preset_text())
@@ -289,6 +292,7 @@ GARBAGE_MESHES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "expect"), [
     ("random.obj", "not a mesh file"), ("binary.off", "not a mesh file"),
     ("random.stl", "not a mesh file"), ("text.obj", "no triangles"),
@@ -304,6 +308,7 @@ def test_bad_mesh_files_are_one_line_without_warnings(tmp_path, capsys, name, ex
     assert not (tmp_path / "m.png").exists()
 
 
+@pytest.mark.slow
 def test_nan_vertices_print_one_line_and_no_warning(tmp_path):
     mesh = tmp_path / "nan.obj"
     mesh.write_bytes(GARBAGE_MESHES["nan.obj"])
@@ -351,6 +356,7 @@ def test_reading_a_damaged_image_names_it(tmp_path, ext, how):
     read_image(tmp_path / f"whole{ext}")  # the whole file reads
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ext", [".jpg", ".png"])
 def test_photo_refuses_a_truncated_input_and_control_image(tmp_path, ext):
     path = damaged(tmp_path, ext, "truncated")
@@ -379,6 +385,7 @@ HELD_WRITE = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP])
 def test_a_signal_during_a_write_leaves_no_temporary(tmp_path, signum):
     child = subprocess.Popen(
@@ -400,6 +407,7 @@ def test_a_signal_during_a_write_leaves_no_temporary(tmp_path, signum):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_large_render_leaves_no_temporary(tmp_path):
     # The real thing, unpatched: SIGTERM once the output's temporary file exists.
     child = subprocess.Popen(

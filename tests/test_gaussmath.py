@@ -451,6 +451,7 @@ def simulate_spot_noise(rng, intensity, amps, means, covs, cells):
     return noise
 
 
+@pytest.mark.slow
 def test_noise_mean_and_variance_match_poisson_simulation():
     amps = [1.0, -0.6]
     means = [np.array([0.08, 0.0]), np.array([-0.05, 0.06])]

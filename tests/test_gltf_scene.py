@@ -258,6 +258,7 @@ def stylize(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_the_cli_uses_the_files_camera_and_lights(spot, files, tmp_path):
     from stylize.images import read_image, read_params
 
@@ -276,6 +277,7 @@ def test_the_cli_uses_the_files_camera_and_lights(spot, files, tmp_path):
     assert {"camera", "light"}.isdisjoint(read_params(out)["mesh"])
 
 
+@pytest.mark.slow
 def test_the_cli_tints_the_albedo_with_the_files_material(files, tmp_path):
     from stylize.images import read_image
 
@@ -330,6 +332,7 @@ def test_a_primitive_without_a_material_keeps_its_uvs_and_takes_the_preset_alone
         (1.0, 1.0, 1.0), None, 0.0, None)
 
 
+@pytest.mark.slow
 def test_camera_flag_overrides_the_files_camera(files, tmp_path):
     out = tmp_path / "front.png"
     done = stylize(str(files["scene"]), "-o", str(out), "--size", "40x30", "--camera", "front")
@@ -338,6 +341,7 @@ def test_camera_flag_overrides_the_files_camera(files, tmp_path):
     assert "using its 1 light (point)" in done.stderr
 
 
+@pytest.mark.slow
 def test_the_default_size_takes_the_cameras_aspect(files, tmp_path):
     from stylize.images import read_image
 

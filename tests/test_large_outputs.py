@@ -117,6 +117,7 @@ def test_the_normal_map_streams_alongside(renderer, tmp_path, monkeypatch, norma
     _assert_same_file(tmp_path / normal_name, tmp_path / ("m" + normal_name[1:]))
 
 
+@pytest.mark.slow
 def test_peak_memory_is_bounded_by_the_band_not_the_image(renderer, tmp_path):
     # Bytes held per pixel of a band, at the worst moment (8-bit PNG plus a PNG normal map):
     # the band's float32 albedo, height and slopes (24); the normals and their 0.5 + 0.5 n

@@ -115,6 +115,7 @@ def test_camera_motion_is_the_orbit_reprojected():
     assert motion[0, 0].tolist() == [0.0, 0.0]
 
 
+@pytest.mark.slow
 def test_the_live_job_honours_the_strokes_toggle(renderer, monkeypatch):
     """Along the orbit, the warping error over the torus (its exact flow: the motion
     vectors the job computed) is at most 0.35x the screen-fixed strokes' with motion vectors
@@ -131,6 +132,7 @@ def test_the_live_job_honours_the_strokes_toggle(renderer, monkeypatch):
     assert errors["uv"] < errors["screen"], errors
 
 
+@pytest.mark.slow
 def test_the_stream_echoes_and_checks_the_strokes(server):  # noqa: F811
     with connect(ws_url(server)) as ws:
         for request_id, strokes in enumerate(LIVE_STROKES, 1):

@@ -162,6 +162,7 @@ def picture():
     return read_image(ROOT / "samples" / "photos" / "astronaut.png").rgb()[::4, ::4]
 
 
+@pytest.mark.slow
 def test_strokes_move_with_a_textured_quad(renderer, preset, picture):
     """With the quad's motion vectors the strokes move with it: the warping error is at most
     0.35x that of the screen-fixed strokes (the README's goal for live frames), which slide
@@ -195,6 +196,7 @@ def test_without_motion_vectors_strokes_stay_on_the_screen(renderer, preset):
         assert change(moving, t).mean() >= 0.02, change(moving, t).mean()
 
 
+@pytest.mark.slow
 def test_a_still_scene_gives_still_frames(renderer, preset, picture):
     """Motion vectors of a still scene (all zero) over 60 frames, more than two seconds: the
     layers never stretch, so never renew, and every frame is the one before to within 2/255
@@ -245,6 +247,7 @@ def fade_length(life: int) -> int:
     return min(max(math.floor(0.5 * life + 0.5), SHORTEST_FADE), FADE_FRAMES)
 
 
+@pytest.mark.slow
 def test_a_zoom_renews_the_layer_it_stretched(renderer, preset, picture):
     """Motion vectors of a zoom about the frame's centre: the layer shown is renewed on the
     first frame after its stretch passes log 1.5 over more than a tenth of the frame (it is
@@ -269,6 +272,7 @@ FAST_ZOOM = 1.1
 """A zoom that stretches a layer past 1.5x within log 1.5 / log 1.1 = 4.3 frames."""
 
 
+@pytest.mark.slow
 def test_a_fast_zoom_fades_over_half_the_layers_life(renderer, preset, picture):
     """Where the motion stretches a layer within fewer frames than the longest fade, each
     fade lasts half the life of the layer it replaces (counted from its own renewal), and no
@@ -303,6 +307,7 @@ def bilinear_at_pixels(coarse: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return along_x[y0] * (1 - fy[:, :, None]) + along_x[y1] * fy[:, :, None]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["stipple", "hatching"])
 def test_moving_strokes_read_the_control_maps_resampled_to_the_frame(renderer, picture, name):
     """The control maps that moving strokes read, one texel a pixel: the bilinear interpolant

@@ -13,6 +13,7 @@ import sys
 
 import numpy as np
 import OpenImageIO as oiio
+import pytest
 import trimesh
 
 from stylize.images import read_image, read_params
@@ -25,6 +26,7 @@ def stylize(*args: str) -> subprocess.CompletedProcess:
     return result
 
 
+@pytest.mark.slow
 def test_mesh_without_uvs_to_exr_says_so_and_keeps_linear_channels(tmp_path):
     mesh = tmp_path / "ball.obj"
     trimesh.creation.icosphere(subdivisions=2).export(mesh)
@@ -42,6 +44,7 @@ def test_mesh_without_uvs_to_exr_says_so_and_keeps_linear_channels(tmp_path):
     assert np.all(np.isfinite(rgb)) and rgb[covered].std() > 0.0
 
 
+@pytest.mark.slow
 def test_png_settings_round_trip_through_info(tmp_path):
     first = tmp_path / "a.png"
     stylize("mesh", "plane", "-o", str(first), "--size", "48x36", "--camera", "grazing",
@@ -63,6 +66,7 @@ def test_png_settings_round_trip_through_info(tmp_path):
     assert 0.05 < image.mean() < 0.9 and image.std() > 0.02
 
 
+@pytest.mark.slow
 def test_compare_writes_the_figure_and_the_metrics(tmp_path):
     out = tmp_path / "fig.png"
     result = stylize("compare", "plane", "-o", str(out), "--size", "32x24", "--spp", "8",

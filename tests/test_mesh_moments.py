@@ -201,6 +201,7 @@ def _pair_quadrature(spots, footprint, x):
     return second, first
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_cross_moments_of_overlapping_gaussians_match_quadrature(seed):
     # Three Gaussians of random covariances, means, signed amplitudes and a random footprint,
@@ -265,6 +266,7 @@ def test_stationary_slope_variance_of_a_ring_matches_simulation():
     assert_stationary_variance_matches_simulation(preset, seed=2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_noise_slope_covariance_with_overlapping_spots_matches_quadrature(seed):
     # Spots overlapping on purpose (three per cell, reaching 0.5 cell), rotated and scaled at
@@ -384,6 +386,7 @@ def test_a_point_footprint_keeps_one_lobe():
     assert share == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cov, mean, amplitude, footprint, x", CASES)
 def test_one_spot_share_matches_its_fourth_moment_far_away(cov, mean, amplitude, footprint, x):
     """One spot under a footprint much wider than itself: the lobe's share q = G(C)/M4 is
@@ -398,6 +401,7 @@ def test_one_spot_share_matches_its_fourth_moment_far_away(cov, mean, amplitude,
     assert share == pytest.approx(_gaussian_fourth(hidden) / centred, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_stationary_excess_matches_the_sum_over_spots_far_away():
     """The far field's excess per unit intensity (``u_slope_excess_unit``) against the sum of
     every spot's excess under a footprint 2.5 cells wide, at 8 points: Σ_i k_P(d_i) f_i

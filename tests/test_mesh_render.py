@@ -67,6 +67,7 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return rgb @ np.array([0.2126, 0.7152, 0.0722])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shade, versus_none", [("albedo", 0.25), ("lit", 0.5)])
 def test_grazing_analytic_beats_none_and_mipmap(grazing, artifacts, shade, versus_none):
     modes = grazing.metrics["modes"]
@@ -81,6 +82,7 @@ def test_grazing_analytic_beats_none_and_mipmap(grazing, artifacts, shade, versu
     write_image(artifacts / "mesh_grazing_compare.png", figure(grazing))
 
 
+@pytest.mark.slow
 def test_slope_variance_brings_grazing_lit_closer(grazing):
     modes = grazing.metrics["modes"]
     assert modes["analytic"]["lit_rmse"] < 0.8 * modes["analytic_mean_slopes"]["lit_rmse"]
@@ -88,6 +90,7 @@ def test_slope_variance_brings_grazing_lit_closer(grazing):
     assert modes["analytic"]["albedo_rmse"] == modes["analytic_mean_slopes"]["albedo_rmse"]
 
 
+@pytest.mark.slow
 def test_slope_variance_of_a_signed_kernel_beats_mean_slopes(meshes):
     """Bubbles' rings, differences of two Gaussians, at their own bump (0.01): the cross terms
     between a kernel's Gaussians cancel most of their separate slope variances. Without them
@@ -103,6 +106,7 @@ def test_slope_variance_of_a_signed_kernel_beats_mean_slopes(meshes):
     assert lit["analytic"] < 0.8 * lit["none"], lit
 
 
+@pytest.mark.slow
 def test_no_dark_horizon_band(meshes, grazing):
     """Far-field handling on a mesh (paper Fig. 3): the rows nearest the horizon are the
     analytic mean, not darker. Checked with the engine's default filter_reach (1.5), where the
@@ -303,6 +307,7 @@ def test_lobe_share_matches_the_reference_on_isolated_spots(meshes):
     assert np.corrcoef(gpu, ref)[0, 1] > 0.85
 
 
+@pytest.mark.slow
 def test_two_part_lobe_on_sparse_steep_spots(meshes):
     """Sparkles at bump 0.01 on the grazing plane: sparse steep stars on a dark ground, whose
     pixels near the horizon are a spike of flat ground plus a wide tail. One Gaussian lobe of
@@ -337,6 +342,7 @@ def test_a_mesh_without_uvs_renders_with_box_projection(meshes, tmp_path):
     assert albedo.std() > 0.1 * expected
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pairs", [False, True])
 @pytest.mark.parametrize("uv_scale", [0.6, 1.8])
 def test_slope_covariance_with_spot_pairs_matches_float64(meshes, pairs, uv_scale):

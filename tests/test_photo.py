@@ -110,6 +110,7 @@ def test_strokes_follow_straight_stripes(renderer, tangent_deg):
     assert np.rad2deg(orientation_error(want, np.deg2rad(tangent_deg))) < 0.5
 
 
+@pytest.mark.slow
 def test_strokes_follow_concentric_rings(renderer, artifacts):
     # Pixel by pixel the output's orientation is noisier than its mean: a 4 px tensor window
     # holds a few segments, whose ends add gradients along them (measured median 2.9°), and
@@ -148,6 +149,7 @@ FAITHFUL = ["photo.saturation=1", "photo.color_variation=0", "photo.tint_variati
             "photo.impasto=0", "photo.base_photo=1", "photo.lines=false"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["painterly", "pointillism", "mosaic"])
 def test_colour_presets_keep_the_photo_colours(renderer, name):
     # Each spot takes the (slightly blurred) photo colour at its impulse and spreads it over
@@ -164,6 +166,7 @@ def test_colour_presets_keep_the_photo_colours(renderer, name):
     assert np.all(np.abs(difference.mean(axis=(0, 1))) < 0.005)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["painterly", "mosaic"])
 def test_shipped_colour_presets_stay_close(renderer, name):
     # As shipped, saturation 1.05 and the random tints move colours a little (painterly
@@ -191,6 +194,7 @@ def ink_per_band(out: np.ndarray, paper, bands: int = 8) -> np.ndarray:
     return np.array([b.mean() for b in np.array_split(ink, bands, axis=1)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["stipple", "hatching"])
 def test_darker_regions_get_more_ink(renderer, name):
     # Eight bands, L* steps of 0.106: a tone-following preset puts more ink in each darker
@@ -281,6 +285,7 @@ def test_photo_presets_are_listed():
     assert "hive" not in names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_every_photo_preset_depicts_the_photo(renderer, name):
     # Blurred over ~10 px, the stylized picture's lightness must follow the photo's

@@ -50,6 +50,7 @@ def files_in(folder: Path) -> set[str]:
     return {p.name for p in folder.iterdir()}
 
 
+@pytest.mark.slow
 def test_one_photo_keeps_its_size_and_records_parameters(tmp_path):
     source = photo(tmp_path / "in.png", 48, 32)
     out = tmp_path / "out.png"
@@ -71,6 +72,7 @@ def test_one_photo_keeps_its_size_and_records_parameters(tmp_path):
     np.testing.assert_array_equal(read_image(again).pixels, image.pixels)
 
 
+@pytest.mark.slow
 def test_exif_orientation_is_honoured(tmp_path):
     # Orientation 6: the stored 48x32 picture is shown turned 90° clockwise, 32x48.
     source = tmp_path / "turned.jpg"
@@ -85,6 +87,7 @@ def test_exif_orientation_is_honoured(tmp_path):
     assert read_image(tmp_path / "out.png").size == (32, 48)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("size", "want"), [("24x16", (24, 16)), ("96", (96, 64))])
 def test_size_option(tmp_path, size, want):
     source = photo(tmp_path / "in.png", 48, 32)
@@ -93,6 +96,7 @@ def test_size_option(tmp_path, size, want):
     assert read_image(tmp_path / "out.png").size == want
 
 
+@pytest.mark.slow
 def test_formats_in_a_folder(tmp_path):
     # A folder of inputs, written as EXR (float, linear) and 16-bit PNG from 16-bit input.
     inputs = tmp_path / "in"
@@ -131,6 +135,7 @@ def bad_inputs(folder: Path) -> dict[str, Path]:
             "over the pixel limit": huge, "missing": dangling}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["not an image", "empty", "truncated",
                                   "over the pixel limit", "missing"])
 def test_bad_input_exits_2_names_the_file_writes_nothing(tmp_path, case):
@@ -153,6 +158,7 @@ def test_unreadable_input_exits_2(tmp_path):
     assert not (tmp_path / "out.png").exists()
 
 
+@pytest.mark.slow
 def test_batch_skips_a_bad_file_and_exits_1(tmp_path):
     inputs = tmp_path / "in"
     inputs.mkdir()
@@ -169,6 +175,7 @@ def test_batch_skips_a_bad_file_and_exits_1(tmp_path):
     assert read_image(out / "b.jpg").size == (48, 32)
 
 
+@pytest.mark.slow
 def test_batch_of_files_into_a_new_folder(tmp_path):
     a, b = photo(tmp_path / "a.png"), photo(tmp_path / "b.png", seed=2)
     result = stylize(a, b, "-o", tmp_path / "new" / "folder", *FAST)
@@ -176,6 +183,7 @@ def test_batch_of_files_into_a_new_folder(tmp_path):
     assert files_in(tmp_path / "new" / "folder") == {"a.png", "b.png"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("args", "message"), [
     (["--map", "density=G"], "--map needs --control"),
     (["--set", "photo.density=\"sparkle\""], "photo.density:"),
@@ -194,6 +202,7 @@ def test_bad_usage_exits_2(tmp_path, args, message):
     assert not (tmp_path / "out.png").exists()
 
 
+@pytest.mark.slow
 def test_control_image_with_the_fig7_mapping(tmp_path):
     # Green drives density: a control image black on the left, green on the right puts the
     # dots on the right only (the default mapping is the paper's Fig. 7).

@@ -29,6 +29,8 @@ from .test_photo import (
     orientation_error,
 )
 
+pytestmark = pytest.mark.slow
+
 
 def upload(ctx, rgb: np.ndarray) -> moderngl.Texture:
     height, width = rgb.shape[:2]

@@ -121,6 +121,7 @@ def wedge_results(renderer):
                    for name in sorted(SHIPPED)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_presets_reproduce_a_step_wedge_and_a_ramp(wedge_results, name):
     photo, results = wedge_results
@@ -137,6 +138,7 @@ def test_presets_reproduce_a_step_wedge_and_a_ramp(wedge_results, name):
         assert step_error <= TONE_BOUND, f"{name}: step {step} is off by {step_error:.1f}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_black_stays_ink_and_white_stays_paper(wedge_results, name):
     photo, results = wedge_results
@@ -205,6 +207,7 @@ def test_lines_key_parses_and_names_bad_fields():
         photo_style(load_preset("painterly", ['photo.lines={"width": 99}']))
 
 
+@pytest.mark.slow
 def test_line_layer_inks_thin_lines_that_strokes_alone_lose(renderer):
     # One-pixel dark lines on mid-grey: at 120 px high, painterly's strokes (3 px per cell)
     # smear them; with the line layer the ink lies on them.

@@ -99,23 +99,26 @@ def _node(scene, name):
     return next(n for n in scene.nodes if n.name == name)
 
 
+PYRENDER_KINDS = ("perspective", "orthographic", "backfaces", "backfaces-kept")
+
+
 @pytest.fixture(scope="module")
 def pyrender_renders(tmp_path_factory):
-    """pyrender's (color, depth) of the scene, per camera kind, from a child process."""
+    """pyrender's (color, depth) of the scene, per camera kind, from one child process
+    (pyrender's context would share this one's state; one child pays its start once)."""
     folder = tmp_path_factory.mktemp("pyrender")
+    env = {**os.environ, "PYOPENGL_PLATFORM": "egl",
+           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, __file__, str(folder)], capture_output=True,
+                          text=True, env=env, timeout=300)
+    if done.returncode != 0:
+        if "egl" in done.stderr.lower() or "context" in done.stderr.lower():
+            pytest.skip(f"pyrender cannot make an OpenGL context here: "
+                        f"{done.stderr.strip().splitlines()[-1]}")
+        raise AssertionError(done.stderr)
     renders = {}
-    for kind in ("perspective", "orthographic", "backfaces", "backfaces-kept"):
-        out = folder / f"{kind}.npz"
-        env = {**os.environ, "PYOPENGL_PLATFORM": "egl",
-               "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-        done = subprocess.run([sys.executable, __file__, kind, str(out)], capture_output=True,
-                              text=True, env=env, timeout=300)
-        if done.returncode != 0:
-            if "egl" in done.stderr.lower() or "context" in done.stderr.lower():
-                pytest.skip(f"pyrender cannot make an OpenGL context here: "
-                            f"{done.stderr.strip().splitlines()[-1]}")
-            raise AssertionError(done.stderr)
-        with np.load(out) as data:
+    for kind in PYRENDER_KINDS:
+        with np.load(folder / f"{kind}.npz") as data:
             renders[kind] = (data["color"], data["depth"])
     return renders
 
@@ -154,6 +157,7 @@ def test_arrays_are_shaped_as_pyrender_returns_them(spot):
     assert np.array_equal(only, depth)
 
 
+@pytest.mark.slow
 def test_coverage_and_depth_agree_with_pyrender(spot, pyrender_renders):
     from stylize.mesh.offscreen import PYRENDER_DEPTH_SAMPLE
 
@@ -169,6 +173,7 @@ def test_coverage_and_depth_agree_with_pyrender(spot, pyrender_renders):
     assert median_relative(depth, theirs) <= 1e-4
 
 
+@pytest.mark.slow
 def test_orthographic_coverage_agrees_with_pyrender(spot, pyrender_renders):
     from stylize.mesh.offscreen import PYRENDER_DEPTH_SAMPLE
 
@@ -364,6 +369,7 @@ def test_emission_adds_the_emissive_factor_times_its_texture(spot):
                        atol=1e-5)
 
 
+@pytest.mark.slow
 def test_occlusion_scales_the_ambient_light_only(spot):
     import pyrender
 
@@ -451,20 +457,23 @@ def test_every_filter_and_shade_draws_the_same_pixels(spot, filter, shade):
     assert luminance(color)[depth > 0].std() > 1.0  # shaded, not flat
 
 
-def _pyrender_main(kind: str, out: str) -> None:
+def _pyrender_main(folder: str) -> None:
+    """Write pyrender's render of each of :data:`PYRENDER_KINDS` to ``folder/KIND.npz``."""
     import pyrender
 
     renderer = pyrender.OffscreenRenderer(*SIZE)
     try:
-        if kind.startswith("backfaces"):
-            flags = pyrender.RenderFlags.SKIP_CULL_FACES if kind == "backfaces-kept" else 0
-            color, depth = renderer.render(build_backface_scene(), flags=flags)
-        else:
-            color, depth = renderer.render(build_scene(kind))
+        for kind in PYRENDER_KINDS:
+            if kind.startswith("backfaces"):
+                flags = (pyrender.RenderFlags.SKIP_CULL_FACES if kind == "backfaces-kept"
+                         else 0)
+                color, depth = renderer.render(build_backface_scene(), flags=flags)
+            else:
+                color, depth = renderer.render(build_scene(kind))
+            np.savez(Path(folder) / f"{kind}.npz", color=color, depth=depth)
     finally:
         renderer.delete()
-    np.savez(out, color=color, depth=depth)
 
 
 if __name__ == "__main__":
-    _pyrender_main(sys.argv[1], sys.argv[2])
+    _pyrender_main(sys.argv[1])

@@ -204,6 +204,7 @@ def test_healthz(client):
     assert body["limits"]["max_upload_bytes"] > 0
 
 
+@pytest.mark.slow
 def test_presets_list_every_bundled_preset_with_valid_data(client):
     r = client.get("/api/presets")
     assert r.status_code == 200
@@ -217,6 +218,7 @@ def test_presets_list_every_bundled_preset_with_valid_data(client):
         assert single.status_code == 200 and single.json() == row["data"]
 
 
+@pytest.mark.slow
 def test_preset_names_never_reach_files(client):
     hive_file = ROOT / "stylize" / "presets" / "hive.json"
     for name in ("nope", "hive.json", "..%2Fpresets%2Fhive", "%2Fetc%2Fpasswd"):
@@ -236,6 +238,7 @@ def test_thumbnail_is_a_rendered_png(client):
     assert channel_std(image) > 10, "a thumbnail of hive has visible spots, not a flat colour"
 
 
+@pytest.mark.slow
 def test_page_and_its_files_are_served_with_a_strict_policy(client):
     r = client.get("/")
     assert r.status_code == 200 and "text/html" in r.headers["content-type"]
@@ -394,6 +397,7 @@ def test_stylize_overrides_params_and_exr(fclient, tmp_path):
     assert no_params.status_code == 200
 
 
+@pytest.mark.slow
 def test_stylize_bad_requests(fclient, tmp_path):
     good = png_bytes(photo(20, 20))
     cases = [
@@ -457,6 +461,7 @@ def test_photo_route_without_the_feature_is_503(worker):
         assert httpx.get(s.url + "healthz").json()["features"]["photo"] is False
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not photo_available(), reason="stylize.photo.stylize_photo not installed")
 def test_real_photo_stylization(client):
     presets = [row["name"] for row in client.get("/api/presets").json() if row["kind"] == "photo"]
@@ -473,6 +478,7 @@ def test_real_photo_stylization(client):
     assert out.std() > 5 and np.abs(out.astype(int) - original).mean() > 2
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not photo_available(), reason="stylize.photo.stylize_photo not installed")
 def test_control_image_and_mapping(client):
     image = png_bytes(np.full((40, 60, 3), 128, np.uint8))
@@ -745,6 +751,7 @@ def test_stream_refuses_cross_site_pages(server):
 
 
 # -- the command ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_serve_command_prints_its_url_and_serves(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "stylize", "serve", "--port", "0"],

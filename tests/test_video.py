@@ -170,6 +170,7 @@ def test_still_clip_stays_still(renderer, preset, source):
         assert np.mean(np.abs(now - before)) <= 2.0 / 255.0
 
 
+@pytest.mark.slow
 def test_pan_strokes_move_with_the_picture(renderer, preset, source):
     """Warping error with the exact flow: the strokes follow the pan (at most 0.35x the
     screen-fixed strokes' error, the goal of the design)."""
@@ -181,6 +182,7 @@ def test_pan_strokes_move_with_the_picture(renderer, preset, source):
     assert auto <= 0.35 * fixed, (auto, fixed)
 
 
+@pytest.mark.slow
 def test_zoom_does_not_boil(renderer, preset, source):
     """On a zoom the coherent strokes change less than screen-fixed ones and far less than
     strokes re-seeded every frame (boiling). Zooms move by fractions of a pixel, so E keeps
@@ -195,6 +197,7 @@ def test_zoom_does_not_boil(renderer, preset, source):
     assert auto <= 0.5 * boiling, (auto, boiling)
 
 
+@pytest.mark.slow
 def test_renewal_fades_without_a_jump_in_tone(renderer, preset, source):
     """A fast zoom (8 % a frame, the exact flow given) stretches the strokes past the 1.5x
     limit within a few frames: a fresh layer fades in, and through the fade the frame keeps
@@ -262,6 +265,7 @@ def probe(path: Path) -> dict:
                 "pixels": frames}
 
 
+@pytest.mark.slow
 def test_mp4_round_trip(tmp_path, source):
     from stylize.video.io import read_video_params
 
@@ -281,6 +285,7 @@ def test_mp4_round_trip(tmp_path, source):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.slow
 def test_folder_in_folder_out(tmp_path, source):
     frames, _, _ = clip(source, "pan", 3)
     folder = tmp_path / "frames"
@@ -304,6 +309,7 @@ def test_folder_in_folder_out(tmp_path, source):
     assert again.returncode == 0, again.stderr
 
 
+@pytest.mark.slow
 def test_exr_sequence_stays_linear(tmp_path, source):
     """EXR in, EXR out: float, linear. The tone calibration keeps the picture's mean
     luminance (about 0.28 for this crop), which sRGB-encoded values would lift to ~0.5."""
@@ -324,6 +330,7 @@ def test_exr_sequence_stays_linear(tmp_path, source):
     assert abs(result.mean() - frames[0].mean()) < 0.06
 
 
+@pytest.mark.slow
 def test_resume_keeps_the_frames_already_written(tmp_path, source):
     frames, _, _ = clip(source, "pan", 3)
     (tmp_path / "in").mkdir()
@@ -345,6 +352,7 @@ def one_error_line(done: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_truncated_video_exits_2(tmp_path, source):
     frames, _, _ = clip(source, "pan", 5)
     movie = make_mp4(tmp_path / "in.mp4", frames, audio=False)
@@ -399,6 +407,7 @@ def live_frames(renderer, preset, frames, motions=None, uvs=None):
     return out
 
 
+@pytest.mark.slow
 def test_live_strokes_follow_motion_vectors(renderer, preset, source):
     """A picture moving by known amounts, its exact motion vectors given: the strokes move
     with it (warping error at most 0.35x the screen-fixed strokes'); without them the
@@ -413,6 +422,7 @@ def test_live_strokes_follow_motion_vectors(renderer, preset, source):
     assert np.array_equal(still[0], still[1])
 
 
+@pytest.mark.slow
 def test_live_strokes_on_the_surface_uv(renderer, preset, source):
     """With the surface's own parameterization (a quad sliding with the picture) the strokes
     are drawn in it: the same bound as with motion vectors."""
