@@ -454,16 +454,15 @@ def test_mesh_orbits_by_dragging_and_live_frames_keep_coming(browser, server, ar
     page.mouse.move(box["x"] + 200, box["y"] + 160, steps=4)
     page.mouse.up()
     # Dragging 100 px left and 40 up turns the orbit by +50 degrees and -20 degrees.
-    wait_attr(page, "#mesh-canvas", "data-camera", lambda v: v == "80,0,2.8", timeout=60)
+    wait_attr(page, "#mesh-canvas", "data-camera", lambda v: v == "80,0,2.8")
     assert camera == "30,20,2.8"
     assert channel_std(shot(page, "#mesh-canvas")) > 10
     page.screenshot(path=artifacts / "app-mesh.png")
 
     page.locator("#tab-live").click()
     wait_attr(page, "body", "data-tab", lambda v: v == "live")
-    first = int(wait_attr(page, "#live-canvas", "data-frame-id", lambda v: int(v) >= 1,
-                          timeout=60))
-    wait_attr(page, "#live-canvas", "data-frame-id", lambda v: int(v) >= first + 3, timeout=60)
+    first = int(wait_attr(page, "#live-canvas", "data-frame-id", lambda v: int(v) >= 1))
+    wait_attr(page, "#live-canvas", "data-frame-id", lambda v: int(v) >= first + 3)
     assert float(page.locator("#status-fps").text_content().split()[0]) > 0
     page.screenshot(path=artifacts / "app-live.png")
     assert page.problems == []

@@ -388,8 +388,7 @@ def canvas_range(page, selector: str) -> list[int]:
 def test_mesh_without_a_filter_clears_the_stage_and_says_so(browser, server, artifacts):
     page = open_page(browser, server, "#mesh", {"width": 760, "height": 480})
     sent, received = record_stream(page)
-    first = int(wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1,
-                          timeout=60))
+    first = int(wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1))
     message = page.locator("#mesh-message")
     assert message.is_hidden()
     lo, hi = canvas_range(page, "#mesh-canvas")
@@ -416,7 +415,7 @@ def test_mesh_without_a_filter_clears_the_stage_and_says_so(browser, server, art
     page.screenshot(path=artifacts / "app-mesh-no-filter.png")
 
     page.locator('.mesh-filter[value="analytic"]').check()
-    wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) > first, timeout=60)
+    wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) > first)
     assert message.is_hidden()
     assert canvas.get_attribute("data-filters") == "analytic"
     assert channel_std(shot(page, "#mesh-canvas")) > 10

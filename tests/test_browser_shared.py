@@ -166,7 +166,7 @@ def test_the_mesh_tab_uploads_a_glb_by_keyboard_and_sees_through_its_camera(
     assert chooser.element.get_attribute("id") == "mesh-file"
     count = len(sent)
     chooser.set_files(str(path))
-    wait_attr(page, "#mesh-canvas", "data-camera", lambda v: v == "file", timeout=60)
+    wait_attr(page, "#mesh-canvas", "data-camera", lambda v: v == "file")
     request = next_mesh_request(page, sent, count)
     assert request["mesh"].startswith("upload:") and request["camera"] == "file"
     assert page.locator("#mesh-shape").input_value() == request["mesh"]

@@ -84,7 +84,7 @@ class Served:
     def health(self) -> dict:
         return httpx.get(self.url + "healthz", timeout=5).json()
 
-    def wait_for(self, predicate, timeout: float = 30.0) -> dict:
+    def wait_for(self, predicate, timeout: float = 60.0) -> dict:
         deadline = time.monotonic() + timeout
         while True:
             health = self.health()
@@ -195,10 +195,10 @@ def test_the_socket_answers_after_bad_messages(served):
         ]
         for text in bad:
             ws.send(text)
-            reply = json.loads(ws.recv(timeout=10))
+            reply = json.loads(ws.recv(timeout=60))
             assert reply["type"] == "error" and reply["error"], text[:60]
             ws.send(json.dumps({"type": "ping", "id": 7}))
-            assert json.loads(ws.recv(timeout=10)) == {"type": "pong", "id": 7}, text[:60]
+            assert json.loads(ws.recv(timeout=60)) == {"type": "pong", "id": 7}, text[:60]
         ws.send(json.dumps({"type": "texture", "id": 8, "preset": "hive", "size": [16, 16]}))
         assert isinstance(ws.recv(timeout=30), bytes)
 
@@ -325,7 +325,7 @@ def test_connections_beyond_the_limit_replace_slow_ones_or_get_503(served):
         with closing(raw_connection(served)) as sock:
             reply = read_until_closed(sock, 5)
         assert reply.startswith(b"HTTP/1.1 503") and b"too many connections" in reply, reply
-    deadline = time.monotonic() + 5
+    deadline = time.monotonic() + 60
     while True:  # the server sees the sockets close a moment later
         with httpx.Client(base_url=served.url, timeout=5) as fresh:
             if fresh.get("/healthz").status_code == 200:

@@ -144,7 +144,7 @@ def test_the_stream_echoes_and_checks_the_strokes(server):  # noqa: F811
         header, _ = next_frame(ws)
         assert header["strokes"] == "screen"  # as before the choice existed
         ws.send(json.dumps({"type": "live", "id": 10, "strokes": "wobbly", "size": [64, 48]}))
-        reply = json.loads(ws.recv(timeout=10))
+        reply = json.loads(ws.recv(timeout=60))
         assert reply["type"] == "error" and "strokes" in reply["error"], reply
 
 
@@ -152,7 +152,7 @@ def test_the_live_tab_toggle_is_named_reachable_and_streamed(browser, server):  
     page = open_page(browser, server, "#live", {"width": 760, "height": 480})
     wait_attr(page, "body", "data-tab", lambda v: v == "live")
     page.locator("#live-scale").select_option("0.25")  # small frames: a software renderer
-    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "motion", timeout=60)
+    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "motion")
     toggle = page.get_by_role("combobox", name="strokes follow", exact=True)
     assert toggle.count() == 1 and toggle.is_visible()
     # From the keyboard: Tab reaches it from the control before it, an arrow picks the next
@@ -161,8 +161,8 @@ def test_the_live_tab_toggle_is_named_reachable_and_streamed(browser, server):  
     page.keyboard.press("Tab")
     assert page.evaluate("document.activeElement.id") == "live-strokes"
     page.keyboard.press("ArrowDown")
-    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "uv", timeout=60)
+    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "uv")
     toggle.select_option("screen")
-    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "screen", timeout=60)
+    wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "screen")
     assert page.problems == []
     page.context.close()

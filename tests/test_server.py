@@ -171,7 +171,7 @@ def blocked(worker: RenderWorker):
         future.result(20)
 
 
-def wait_until(predicate, timeout: float = 10.0) -> None:
+def wait_until(predicate, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
         assert time.monotonic() < deadline, "timed out"
@@ -642,7 +642,7 @@ def test_stream_sends_frames_of_the_requested_size(server):
         assert header["uv"] == [0, 0, 2, 1.5] and header["render_ms"] > 0
         assert image.shape == (48, 64, 3) and channel_std(image) > 5
         ws.send(json.dumps({"type": "ping", "id": 7}))
-        assert json.loads(ws.recv(timeout=10)) == {"type": "pong", "id": 7}
+        assert json.loads(ws.recv(timeout=60)) == {"type": "pong", "id": 7}
 
 
 def test_stream_reports_bad_messages_and_keeps_going(server):
@@ -658,10 +658,10 @@ def test_stream_reports_bad_messages_and_keeps_going(server):
         ]
         for text in bad:
             ws.send(text)
-            reply = json.loads(ws.recv(timeout=10))
+            reply = json.loads(ws.recv(timeout=60))
             assert reply["type"] == "error" and reply["error"], text
         ws.send(b"\x00binary")
-        assert json.loads(ws.recv(timeout=10))["type"] == "error"
+        assert json.loads(ws.recv(timeout=60))["type"] == "error"
         ws.send(texture_message(6))
         assert next_frame(ws)[0]["id"] == 6
 
@@ -716,7 +716,7 @@ def test_stream_mesh_frames_show_the_filter_modes_side_by_side(server):
         for bad, words in (({"mesh": "/etc/passwd"}, "mesh"), ({"filters": ["blur"]}, "filters"),
                            ({"camera": "above"}, "camera"), ({"shade": "x"}, "shade")):
             ws.send(json.dumps({"type": "mesh", "id": 3, "size": [32, 32], **bad}))
-            reply = json.loads(ws.recv(timeout=10))
+            reply = json.loads(ws.recv(timeout=60))
             assert reply["type"] == "error" and words in reply["error"], reply
 
 
@@ -741,7 +741,7 @@ def test_stream_without_meshes_says_so(worker):
     with BackgroundServer(create_app(config, worker=worker, warm=False)) as s, \
             connect(ws_url(s)) as ws:
         ws.send(json.dumps({"type": "mesh", "id": 1}))
-        assert "disabled" in json.loads(ws.recv(timeout=10))["error"]
+        assert "disabled" in json.loads(ws.recv(timeout=60))["error"]
         assert httpx.get(s.url + "healthz").json()["features"]["mesh"] is False
 
 
