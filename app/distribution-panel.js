@@ -6,7 +6,7 @@ import { colorRow, getPath, setPath, slider } from "./sliders.js";
 
 const PI = Math.PI;
 // Slider ranges are what is useful to drag through; the server validates the full ranges
-// (stylize/model.py), and a slider widens to show a value outside its range.
+// (stylize/engine/model.py), and a slider widens to show a value outside its range.
 const DISTRIBUTION = [
   { key: "frequency", label: "frequency", min: 0.5, max: 256, log: true, hard: [1e-3, 4096] },
   { key: "impulses_per_cell", label: "impulses/cell", min: 1, max: 32, step: 1, hard: [1, 64] },

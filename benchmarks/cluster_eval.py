@@ -61,7 +61,7 @@ def files(folder: Path) -> dict[str, Path]:
 def make_photos(folder: Path, count: int, size: int) -> None:
     import cv2
 
-    from stylize.images import read_image, write_image
+    from stylize.io.images import read_image, write_image
 
     folder.mkdir()
     sources = [read_image(p).rgb() for p in sorted((ROOT / "samples" / "photos").glob("*.png"))]
@@ -98,8 +98,8 @@ def photos(args, work: Path, env) -> None:
 
 
 def clip(args, work: Path, env) -> None:
-    from stylize.cluster import MANIFEST_NAME
-    from stylize.images import read_image, srgb_encode, write_image
+    from stylize.cluster.pool import MANIFEST_NAME
+    from stylize.io.images import read_image, srgb_encode, write_image
     from stylize.video.synthetic import MOTIONS, synthetic_clip, warping_error
 
     width, height = map(int, args.size.split("x"))
@@ -157,9 +157,9 @@ def clip(args, work: Path, env) -> None:
 
 
 def tracking(frames, preset_flags, size) -> None:
-    from stylize.core.photo import photo_preset
-    from stylize.presets import parse_assignment
-    from stylize.renderer import Renderer
+    from stylize.engine.presets import parse_assignment
+    from stylize.engine.renderer import Renderer
+    from stylize.photo.jobs import photo_preset
     from stylize.video.pipeline import ClipStylizer
 
     overrides = [parse_assignment(t) for t in preset_flags[3:4]]

@@ -49,9 +49,9 @@ SHADES = ("albedo", "lit")
 def job_for(preset_name: str, bump: str, size) -> object:
     """The ``stylize compare plane --uv-scale 4`` job of the composite (its own bump unless
     ``bump`` is a number)."""
-    from stylize.cli import build_parser
-    from stylize.commands.mesh import cli_mesh_job
-    from stylize.core.mesh import COMPARE_DEFAULTS
+    from stylize.cli.command_line import build_parser
+    from stylize.cli.commands.mesh import cli_mesh_job
+    from stylize.mesh.jobs import COMPARE_DEFAULTS
 
     argv = ["compare", "plane", "-o", "unused.png", "--preset", preset_name,
             "--size", f"{size[0]}x{size[1]}", "--uv-scale", "4", "--quiet"]
@@ -84,9 +84,9 @@ def best_seconds(render) -> float:
 
 
 def measure(meshes, preset_name: str, bump: str, size, spp: int) -> dict:
-    from stylize.commands.mesh import load_scene_for
+    from stylize.cli.commands.mesh import load_scene_for
+    from stylize.engine.model import preset_from_dict
     from stylize.mesh.comparison import compare, rmse
-    from stylize.model import preset_from_dict
 
     job = job_for(preset_name, bump, size)
     scene = load_scene_for(job, True)
@@ -156,9 +156,9 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> int:
     from stylize.benchmark.report import write_results
+    from stylize.engine.model import parse_size
+    from stylize.engine.renderer import Renderer
     from stylize.mesh.shading import MeshRenderer
-    from stylize.model import parse_size
-    from stylize.renderer import Renderer
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default=str(ROOT / "build" / "composite_mesh"))

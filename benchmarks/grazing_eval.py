@@ -35,11 +35,11 @@ HEADERS = ("none", "mipmap", "mean slopes", "one lobe", "two-part", "with pairs"
 def measure(meshes, preset_name: str, bump: float, size, spp: int) -> dict:
     from dataclasses import replace
 
-    from stylize.cli import build_parser
-    from stylize.commands.mesh import cli_mesh_job, load_scene_for
-    from stylize.core.mesh import COMPARE_DEFAULTS
+    from stylize.cli.command_line import build_parser
+    from stylize.cli.commands.mesh import cli_mesh_job, load_scene_for
+    from stylize.engine.model import preset_from_dict
     from stylize.mesh.comparison import compare
-    from stylize.model import preset_from_dict
+    from stylize.mesh.jobs import COMPARE_DEFAULTS
 
     args = build_parser().parse_args(
         ["compare", "plane", "-o", "unused.png", "--preset", preset_name, "--bump", str(bump),
@@ -75,10 +75,10 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> int:
     from stylize.benchmark.report import write_results
+    from stylize.engine.model import parse_size
+    from stylize.engine.presets import bundled_preset_names
+    from stylize.engine.renderer import Renderer
     from stylize.mesh.shading import MeshRenderer
-    from stylize.model import parse_size
-    from stylize.presets import bundled_preset_names
-    from stylize.renderer import Renderer
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("-o", "--output", default=str(ROOT / "build" / "grazing"))

@@ -50,11 +50,11 @@ sys.path.insert(0, str(ROOT / "samples"))
 
 from live_demo import FAR, NEAR, STROKES, Scene, stylize_frame  # noqa: E402
 
-from stylize import gl  # noqa: E402
-from stylize.live import FramePostProcessor  # noqa: E402
-from stylize.model import parse_size  # noqa: E402
-from stylize.presets import load_preset  # noqa: E402
-from stylize.renderer import Renderer  # noqa: E402
+from stylize.engine import gl  # noqa: E402
+from stylize.engine.model import parse_size  # noqa: E402
+from stylize.engine.presets import load_preset  # noqa: E402
+from stylize.engine.renderer import Renderer  # noqa: E402
+from stylize.live.postprocess import FramePostProcessor  # noqa: E402
 from stylize.video.coherent import stretch  # noqa: E402
 from stylize.video.flow import sample_grid  # noqa: E402
 from stylize.video.synthetic import warping_error  # noqa: E402

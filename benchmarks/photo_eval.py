@@ -54,7 +54,7 @@ def build_set(folder: Path) -> list[Path]:
     import numpy as np
     import skimage.data
 
-    from stylize.images import read_image, srgb_decode, srgb_encode, write_image
+    from stylize.io.images import read_image, srgb_decode, srgb_encode, write_image
 
     folder.mkdir(parents=True, exist_ok=True)
     written = []
@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     sys.path.insert(0, str(ROOT))
-    from stylize.cli import main as stylize
+    from stylize.cli.command_line import main as stylize
 
     start = time.perf_counter()
     photos = build_set(Path(args.photos))

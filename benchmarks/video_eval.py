@@ -38,12 +38,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from stylize.core.photo import photo_preset  # noqa: E402
-from stylize.images import read_image, srgb_decode, srgb_encode  # noqa: E402
-from stylize.model import parse_size  # noqa: E402
+from stylize.engine.model import parse_size  # noqa: E402
+from stylize.engine.renderer import Renderer  # noqa: E402
+from stylize.io.images import read_image, srgb_decode, srgb_encode  # noqa: E402
 from stylize.photo import stylize_photo  # noqa: E402
 from stylize.photo.evaluation import contact_sheet, labelled_tile  # noqa: E402
-from stylize.renderer import Renderer  # noqa: E402
+from stylize.photo.jobs import photo_preset  # noqa: E402
 from stylize.video.coherent import CoherentStylizer  # noqa: E402
 from stylize.video.flow import sample_grid  # noqa: E402
 from stylize.video.synthetic import MOTIONS, synthetic_clip, warping_error  # noqa: E402
@@ -97,7 +97,7 @@ def live_report(renderer, preset, source, size, count):
     jobs on the machine slow all three alike): screen-fixed, with the exact motion vectors,
     and with the surface's uv; warping error and median time per frame after the first
     (each frame read back, so the GPU's work is included)."""
-    from stylize.live import FramePostProcessor
+    from stylize.live.postprocess import FramePostProcessor
     from stylize.video.coherent import screen_coords
 
     frames, flows, masks = synthetic_clip(source, size, count, MOTIONS["pan"])

@@ -31,12 +31,12 @@ import moderngl
 import numpy as np
 import trimesh
 
-from stylize import gl
-from stylize.images import write_image
-from stylize.live import FramePostProcessor
-from stylize.model import parse_size
-from stylize.presets import load_preset
-from stylize.renderer import Renderer
+from stylize.engine import gl
+from stylize.engine.model import parse_size
+from stylize.engine.presets import load_preset
+from stylize.engine.renderer import Renderer
+from stylize.io.images import write_image
+from stylize.live.postprocess import FramePostProcessor
 
 NEAR, FAR = 0.5, 20.0
 FOV_Y = math.radians(45)

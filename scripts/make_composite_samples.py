@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from stylize import Renderer, load_preset
-from stylize.commands.gallery import labelled
-from stylize.composite_render import render_composite, render_composite_reference
-from stylize.core.texture import texture_job
-from stylize.images import write_image
-from stylize.model import preset_from_dict
+from stylize.cli.commands.gallery import labelled
+from stylize.engine.composite_render import render_composite, render_composite_reference
+from stylize.engine.model import preset_from_dict
+from stylize.io.images import write_image
+from stylize.texture.jobs import texture_job
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "samples" / "composite"
@@ -152,7 +152,7 @@ def pictures(renderer) -> None:
 def meshes() -> None:
     """The composite on meshes: a sphere by the CLI (its settings in the file's metadata) and
     the grazing plane in every mode."""
-    from stylize.core.mesh import BACKGROUND, mesh_preset
+    from stylize.mesh.jobs import BACKGROUND, mesh_preset
     from stylize.mesh.scene import load_scene
     from stylize.mesh.settings import Shading
     from stylize.mesh.shading import MeshRenderer

@@ -1,8 +1,8 @@
-"""Make the bundled exemplars of the by-example noise (stylize/exemplars/).
+"""Make the bundled exemplars of the by-example noise (stylize/engine/exemplars/).
 
-Three are photographs from scikit-image's sample data (CC0, see stylize/exemplars/LICENSES.md),
-reduced to 256 x 256 grey; the others are made here from filtered white noise, periodic because
-the filtering is done in the Fourier domain. Usage:
+Three are photographs from scikit-image's sample data (CC0, see
+stylize/engine/exemplars/LICENSES.md), reduced to 256 x 256 grey; the others are made here
+from filtered white noise, periodic because the filtering is done in the Fourier domain. Usage:
 
     python scripts/make_exemplars.py [SKIMAGE_DATA_FOLDER]
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-OUT = Path(__file__).resolve().parent.parent / "stylize" / "exemplars"
+OUT = Path(__file__).resolve().parent.parent / "stylize" / "engine" / "exemplars"
 SIDE = 256
 
 

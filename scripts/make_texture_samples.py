@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from stylize import Renderer, load_preset
-from stylize.commands.gallery import labelled
-from stylize.images import write_image
+from stylize.cli.commands.gallery import labelled
+from stylize.io.images import write_image
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -52,7 +52,7 @@ bool inside_frame(ivec2 texel)
 
 // A point at distance `distance` (one frame apart, or a pixel apart in one frame) is on the
 // surface of one at `reference`: it moves by a few percent of its distance a frame
-// (DISOCCLUSION_DEPTH in stylize/live.py).
+// (DISOCCLUSION_DEPTH in stylize/live/postprocess.py).
 bool near_distance(float distance, float reference)
 {
     return abs(distance - reference) <= u_depth_tolerance * reference;

@@ -1,7 +1,8 @@
 """stylize: filtered local spot noise (Cavalier, Gilet, Ghazanfarpour 2019) on the GPU.
 
 The names below are loaded on first use (PEP 562), so that importing a pure module such as
-:mod:`stylize.model` or :mod:`stylize.core` does not load the GPU stack.
+:mod:`stylize.engine.model` or a job description such as :mod:`stylize.photo.jobs`
+does not load the GPU stack.
 """
 
 from importlib import import_module
@@ -9,14 +10,14 @@ from importlib import import_module
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "ControlMaps": "control_maps",
-    "Gaussian": "model",
-    "Preset": "model",
-    "preset_from_dict": "model",
-    "load_preset": "presets",
-    "Renderer": "renderer",
-    "TextureResult": "renderer",
-    "StylizeError": "errors",
+    "ControlMaps": "engine.control_maps",
+    "Gaussian": "engine.model",
+    "Preset": "engine.model",
+    "preset_from_dict": "engine.model",
+    "load_preset": "engine.presets",
+    "Renderer": "engine.renderer",
+    "TextureResult": "engine.renderer",
+    "StylizeError": "base.errors",
 }
 
 

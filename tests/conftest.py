@@ -27,7 +27,7 @@ def _private_cache(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def gl_context():
-    from stylize import gl
+    from stylize.engine import gl
 
     ctx = gl.create_context()
     yield ctx
@@ -37,7 +37,7 @@ def gl_context():
 
 @pytest.fixture(scope="session")
 def renderer(gl_context):
-    from stylize.renderer import Renderer
+    from stylize.engine.renderer import Renderer
 
     with Renderer(ctx=gl_context) as r:
         yield r

@@ -21,8 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from stylize.commands._common import cli_message
-from stylize.errors import FieldError, OverrideError
+from stylize.base.errors import FieldError, OverrideError, cli_message
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "stylize"
@@ -38,16 +37,18 @@ def _sources(folder: Path):
 
 def test_only_the_renderer_creates_gpu_objects():
     offenders = [f"{p.relative_to(ROOT)}:{n}"
-                 for p in _sources(PACKAGE) if p.name not in GPU_OWNERS or p.parent != PACKAGE
+                 for p in _sources(PACKAGE)
+                 if p.name not in GPU_OWNERS or p.parent != PACKAGE / "engine"
                  for n, line in enumerate(p.read_text("utf-8").splitlines(), start=1)
                  if GPU_FACTORIES.search(line)]
     assert offenders == []
 
 
 @pytest.mark.parametrize("module", [
-    "stylize.model", "stylize.presets", "stylize.kernel_pack", "stylize.gaussmath", "stylize.mesh",
-    "stylize.control_maps", "stylize.mesh.settings", "stylize.photo.style",
-    "stylize.core.texture", "stylize.core.mesh", "stylize.core.photo",
+    "stylize.engine.model", "stylize.engine.presets", "stylize.engine.kernel_pack",
+    "stylize.engine.gaussmath", "stylize.mesh",
+    "stylize.engine.control_maps", "stylize.mesh.settings", "stylize.photo.style",
+    "stylize.texture.jobs", "stylize.mesh.jobs", "stylize.photo.jobs",
 ])
 def test_plain_modules_import_no_gpu_or_server_code(module):
     # A fresh interpreter: this one has loaded everything already.
@@ -101,7 +102,7 @@ def _modules_after(statement: str) -> tuple[object, set[str]]:
     then loaded."""
     code = textwrap.dedent(f"""
         import contextlib, io, json, sys
-        from stylize.cli import build_parser, main
+        from stylize.cli.command_line import build_parser, main
         status = 0
         with contextlib.redirect_stdout(io.StringIO()):
             try:
@@ -133,9 +134,9 @@ def test_building_the_parser_loads_no_heavy_module(statement):
 
 
 def test_the_photo_help_quotes_the_core_defaults(capsys):
-    # The help writes them out so as not to load the core (see stylize/commands/photo.py).
-    from stylize.cli import main
-    from stylize.core.photo import DEFAULT_PHOTO_PRESET, FIG7_MAPPING
+    # The help writes them out so as not to load the core (see stylize/cli/commands/photo.py).
+    from stylize.cli.command_line import main
+    from stylize.photo.jobs import DEFAULT_PHOTO_PRESET, FIG7_MAPPING
 
     with pytest.raises(SystemExit):
         main(["photo", "--help"])
@@ -148,7 +149,7 @@ def test_the_photo_help_quotes_the_core_defaults(capsys):
 def test_rendering_a_picture_loads_no_mesh_benchmark_or_server_code(command, tmp_path):
     import numpy as np
 
-    from stylize.images import write_image
+    from stylize.io.images import write_image
 
     out = tmp_path / "out.png"
     if command == "photo":

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 import pytest
 
-from stylize import cli
+from stylize.base.errors import StylizeError
 from stylize.benchmark import (
     FLOOR,
     FLOOR_STEP,
@@ -34,10 +34,10 @@ from stylize.benchmark import (
     plot_from_report,
     sweep_preset,
 )
-from stylize.errors import StylizeError
-from stylize.images import read_image, srgb_encode
-from stylize.kernel_pack import pack_kernel
-from stylize.presets import load_preset
+from stylize.cli import command_line as cli
+from stylize.engine.kernel_pack import pack_kernel
+from stylize.engine.presets import load_preset
+from stylize.io.images import read_image, srgb_encode
 
 REQUIRED_KEYS = {"scene", "variant", "culling", "width", "height", "gaussians_per_pixel",
                  "evaluated_per_pixel", "ms_median", "ms_min", "ms_max", "renderer"}

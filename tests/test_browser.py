@@ -17,10 +17,10 @@ import cv2
 import numpy as np
 import pytest
 
-from stylize.images import srgb_encode, write_image
-from stylize.kernel_pack import analytic_mean
-from stylize.model import preset_from_dict
-from stylize.presets import load_preset_data
+from stylize.engine.kernel_pack import analytic_mean
+from stylize.engine.model import preset_from_dict
+from stylize.engine.presets import load_preset_data
+from stylize.io.images import srgb_encode, write_image
 from stylize.server import BackgroundServer, create_app
 
 from .test_server import channel_std, mesh_available, photo_available

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from stylize.images import write_image
+from stylize.io.images import write_image
 
 from . import test_browser
 from .test_browser import (

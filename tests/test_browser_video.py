@@ -38,7 +38,7 @@ pytestmark = [
 def clip(tmp_path_factory) -> Path:
     pytest.importorskip("av")
     pytest.importorskip("stylize.photo")
-    from stylize.images import read_image
+    from stylize.io.images import read_image
     from stylize.video.synthetic import MOTIONS, synthetic_clip
 
     from .test_server_video import make_clip

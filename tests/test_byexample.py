@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stylize import byexample, load_preset
-from stylize.composite_render import render_composite
-from stylize.model import preset_from_dict
+from stylize import load_preset
+from stylize.engine import byexample
+from stylize.engine.composite_render import render_composite
+from stylize.engine.model import preset_from_dict
 
 EXEMPLARS = ("moss", "gravel", "fur_light", "rust")
 

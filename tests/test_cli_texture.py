@@ -11,9 +11,9 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from stylize.cli import main
-from stylize.images import read_image
-from stylize.presets import bundled_preset_names
+from stylize.cli.command_line import main
+from stylize.engine.presets import bundled_preset_names
+from stylize.io.images import read_image
 
 FIG6 = {"hive", "fiber", "sparkles"}
 
@@ -62,7 +62,7 @@ def test_png_is_srgb_albedo_and_deterministic(tmp_path):
     # half a step, 0.5/255, in encoded values; read_image decodes it back).
     linear = read_image(exr).pixels[..., :3]
     decoded = read_image(a).pixels
-    from stylize.images import srgb_encode
+    from stylize.io.images import srgb_encode
 
     assert np.abs(srgb_encode(decoded) - srgb_encode(linear)).max() <= 0.5 / 255 + 1e-6
 
@@ -133,7 +133,7 @@ def test_unwritable_output_folder(tmp_path, capsys):
 
 def test_write_failure_leaves_no_file(tmp_path, monkeypatch):
     # Simulate a full disk during the write: the temporary file is removed, OUT never appears.
-    from stylize import images
+    from stylize.io import images
 
     def failing_replace(src, dst):
         raise OSError(28, "No space left on device")
@@ -160,7 +160,7 @@ def test_python_api_example_from_the_readme():
 
 
 def test_gallery_renders_every_texture_preset_and_a_sheet(tmp_path):
-    from stylize.commands.gallery import texture_presets
+    from stylize.cli.commands.gallery import texture_presets
 
     stylize("gallery", str(tmp_path), "--size", "32", "--no-photos")
     names = texture_presets()

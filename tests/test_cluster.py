@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from stylize.cluster import MANIFEST_NAME, TEST_DELAY_VARIABLE
+from stylize.cluster.pool import MANIFEST_NAME, TEST_DELAY_VARIABLE
 from tests.test_photo_cli import FAST, photo
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -163,7 +163,7 @@ def test_resume_finishes_only_what_an_interrupted_run_left(tmp_path, cluster_env
 
 def test_without_ray_the_flag_exits_2_with_the_install_hint(tmp_path):
     source = photo(tmp_path / "in.png")
-    code = ("import sys; sys.modules['ray'] = None; from stylize.cli import main; "
+    code = ("import sys; sys.modules['ray'] = None; from stylize.cli.command_line import main; "
             f"sys.exit(main(['photo', {str(source)!r}, '-o', {str(tmp_path / 'o.png')!r}, "
             "'--ray']))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -182,7 +182,7 @@ def test_cluster_options_need_ray(tmp_path, flag):
 
 
 def test_the_egl_device_of_a_gpu_is_found_by_its_pci_address(monkeypatch):
-    from stylize import gl
+    from stylize.engine import gl
 
     devices = [{"index": 0, "software": False, "drm": "/dev/dri/card1", "cuda": 1},
                {"index": 1, "software": False, "drm": "/dev/dri/card0", "cuda": 0},
@@ -205,7 +205,7 @@ def test_the_egl_device_of_a_gpu_is_found_by_its_pci_address(monkeypatch):
 
 def test_the_local_command_loads_no_ray(tmp_path):
     source = photo(tmp_path / "in.png")
-    code = ("import sys; from stylize.cli import main; "
+    code = ("import sys; from stylize.cli.command_line import main; "
             f"status = main(['photo', {str(source)!r}, '-o', {str(tmp_path / 'o.png')!r}, "
             f"*{FAST!r}]); print(status, any(m.split('.')[0] == 'ray' for m in sys.modules))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

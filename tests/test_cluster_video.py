@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stylize.cluster import MANIFEST_NAME, TEST_DELAY_VARIABLE
-from stylize.images import read_image, write_image
+from stylize.cluster.pool import MANIFEST_NAME, TEST_DELAY_VARIABLE
+from stylize.io.images import read_image, write_image
 from tests import test_cluster
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -78,7 +78,7 @@ def test_plan_covers_the_clip_and_balances_the_tracking():
     """Chunks tile [0, count) in order, the last open-ended; each costs the same (tracking
     its prefix at 0.2 of a frame, warming up, then its own frames) to within one frame,
     the rounding of the lengths to whole frames."""
-    from stylize.cluster_video import plan_chunks
+    from stylize.cluster.video import plan_chunks
 
     plan = plan_chunks(120, 3, 24, 0.2)
     assert len(plan) == 3 and plan[0][0] == 0 and plan[-1][1] is None
@@ -224,7 +224,7 @@ def test_cluster_options_need_ray(pan, tmp_path, flag):
 
 
 def test_without_ray_the_flag_exits_2_with_the_install_hint(pan, tmp_path):
-    code = ("import sys; sys.modules['ray'] = None; from stylize.cli import main; "
+    code = ("import sys; sys.modules['ray'] = None; from stylize.cli.command_line import main; "
             f"sys.exit(main(['video', {str(pan[0])!r}, '-o', {str(tmp_path / 'o.mp4')!r}, "
             "'--ray']))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -236,7 +236,7 @@ def test_without_ray_the_flag_exits_2_with_the_install_hint(pan, tmp_path):
 
 
 def test_the_local_command_loads_no_ray(pan, tmp_path):
-    code = ("import sys; from stylize.cli import main; "
+    code = ("import sys; from stylize.cli.command_line import main; "
             f"status = main(['video', {str(pan[0])!r}, '-o', {str(tmp_path / 'o')!r}, "
             f"'--frames', '2', '--quiet', *{FAST!r}]); "
             "print(status, any(m.split('.')[0] == 'ray' for m in sys.modules))")

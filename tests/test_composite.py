@@ -11,11 +11,11 @@ import OpenImageIO as oiio
 import pytest
 
 from stylize import load_preset
-from stylize.composite import parse_composite
-from stylize.composite_render import render_composite
-from stylize.errors import FieldError
-from stylize.images import read_image
-from stylize.model import preset_from_dict
+from stylize.base.errors import FieldError
+from stylize.engine.composite import parse_composite
+from stylize.engine.composite_render import render_composite
+from stylize.engine.model import preset_from_dict
+from stylize.io.images import read_image
 
 COMPOSITES = ("cobblestones", "leopard_fur", "rust_metal")
 
@@ -127,7 +127,7 @@ def test_bad_composite_exits_2_with_one_line(tmp_path):
 
 def test_bands_equal_the_whole_image(renderer):
     # Each band is its own uv window over the same pixel centres: the same pixels.
-    from stylize.composite_render import render_composite_bands
+    from stylize.engine.composite_render import render_composite_bands
 
     preset = load_preset("rust_metal")
     whole = render_composite(renderer, preset, (40, 30), (0.1, 0.2, 0.9, 0.8))

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from stylize import load_preset
-from stylize.composite import Transfer, expected_transfer, mask_moments, normal_pdf
-from stylize.composite_render import render_composite, render_composite_reference
-from stylize.model import preset_from_dict
-from stylize.reference import evaluate, texture_points
+from stylize.engine.composite import Transfer, expected_transfer, mask_moments, normal_pdf
+from stylize.engine.composite_render import render_composite, render_composite_reference
+from stylize.engine.model import preset_from_dict
+from stylize.engine.reference import evaluate, texture_points
 
 
 def black_and_white(name: str, mask: dict):
@@ -108,7 +108,7 @@ def test_gpu_expected_transfer_matches_float64(renderer, mask):
     preset = black_and_white("cobblestones", mask)
     size, uv = (16, 12), (0.0, 0.0, 1.3, 0.9)
     gpu = render_composite(renderer, preset, size, uv)
-    from stylize.composite import parse_composite
+    from stylize.engine.composite import parse_composite
 
     transfer = parse_composite(preset.extra["composite"]).layers[1].transfer
     expected = expected_transfer(transfer, gpu.height.astype(np.float64),
@@ -148,7 +148,7 @@ def test_far_field_weights_tend_to_the_plane_average(renderer):
     # is the average of the supersampled reference over a 64-cell-wide window within the
     # sampling error of both (16384 points and 64² pixels x 64 samples of a pattern correlated
     # over a cell: a few 10⁻³; bound 0.02).
-    from stylize.composite import parse_composite, stationary_weights
+    from stylize.engine.composite import parse_composite, stationary_weights
 
     preset = black_and_white("cobblestones", {"transfer": "threshold", "at": 0.5})
     plane = stationary_weights(preset, parse_composite(preset.extra["composite"]))[1]
@@ -169,10 +169,10 @@ def test_mask_footprint_limit_keeps_the_gathered_count_under_the_cap():
     footprint's part is the same for all), so the mean count is below E: measured 88.7
     against 90.0, held within (0.85 E, E]. 99 % of points stay within the cap (measured 107,
     at most 114)."""
-    from stylize.composite import MAX_MASK_TERMS, mask_footprint_limit
+    from stylize.engine.composite import MAX_MASK_TERMS, mask_footprint_limit
+    from stylize.engine.model import REACH_SIGMAS
+    from stylize.engine.reference import spots as reference_spots
     from stylize.mesh.moments import spot_gaussians
-    from stylize.model import REACH_SIGMAS
-    from stylize.reference import spots as reference_spots
 
     preset = load_preset("leopard_fur", ["filter_reach=4"])
     reach2 = REACH_SIGMAS**2 * mask_footprint_limit(preset)

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from stylize import load_preset, preset_from_dict
-from stylize.composite_render import render_composite
-from stylize.core.mesh import COMPARE_DEFAULTS, mesh_preset
+from stylize.engine.composite_render import render_composite
 from stylize.mesh.comparison import GOLDEN_SHIFT, rmse
+from stylize.mesh.jobs import COMPARE_DEFAULTS, mesh_preset
 from stylize.mesh.scene import load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer, pixel_filter_offsets

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from stylize import ControlMaps, load_preset
-from stylize.kernel_pack import analytic_mean
-from stylize.model import preset_from_dict
-from stylize.reference import evaluate_texture
+from stylize.engine.kernel_pack import analytic_mean
+from stylize.engine.model import preset_from_dict
+from stylize.engine.reference import evaluate_texture
 
 from .helpers import rms
 
@@ -159,7 +159,7 @@ def test_no_seams_at_cell_borders(renderer):
     # v = 1/8. What remains: the trapezoid rule's error, Δ³/12 times the third derivative (1e-6
     # of the peak at 0.001 cells per pixel), and spots cut at 4.5σ where a pixel's window ends,
     # each at most exp(-4.5²/2)·|λ|·w_max; two such tails may meet, hence the factor 2.
-    from stylize.model import REACH_SIGMAS
+    from stylize.engine.model import REACH_SIGMAS
 
     preset = load_preset("fiber")
     n = 96
@@ -223,8 +223,8 @@ def reach_in_pixels(preset, size, uv=(0.0, 0.0, 1.0, 1.0)) -> int:
     """How far (pixels along u) a filtered spot of ``preset`` can reach from its impulse:
     s_max·max_j(|μ_j| + 4.5σ_j) + 4.5σ_P (lcsn.glsl's window bound), plus the impulse's own
     cell, since a control map is read at the impulse and the impulse may sit anywhere in it."""
-    from stylize.kernel_pack import pack_kernel
-    from stylize.model import REACH_SIGMAS
+    from stylize.engine.kernel_pack import pack_kernel
+    from stylize.engine.model import REACH_SIGMAS
 
     cells_per_pixel = (uv[2] - uv[0]) * preset.frequency / size[0]
     footprint_sigma = 0.5 * cells_per_pixel
@@ -278,7 +278,7 @@ def test_rotation_and_color_maps_act_where_they_say(renderer):
 
 
 def test_control_maps_are_validated(renderer):
-    from stylize.errors import StylizeError
+    from stylize.base.errors import StylizeError
 
     preset = load_preset("hive")
     bad = [

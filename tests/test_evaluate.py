@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from stylize.cli import build_parser, main
-from stylize.commands import evaluate
-from stylize.images import read_image, write_image
+from stylize.cli.command_line import build_parser, main
+from stylize.cli.commands import evaluate
+from stylize.io.images import read_image, write_image
 from stylize.photo import evaluation as ev
 
 

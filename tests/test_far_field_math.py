@@ -9,7 +9,7 @@ exact ratios of standard deviations there. Brute force: quadrature of ∫g̃² a
 import numpy as np
 import pytest
 
-from stylize import gaussmath
+from stylize.engine import gaussmath
 
 
 def quadrature(f, half, n=601):

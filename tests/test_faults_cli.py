@@ -2,7 +2,7 @@
 (``stylize: error: ...``), an input is never replaced unless ``--overwrite`` allows it and
 it has been read, and no hidden temporary file outlives a run, a signal included.
 
-Refusals that come before any rendering run in this process through ``stylize.cli.main``;
+Refusals that come before any rendering run in this process through ``stylize.cli.command_line``;
 whatever needs its own process (a GL context, a pipe, /dev/full, a signal, the exact text on
 stderr with NumPy's warnings) runs ``python -m stylize``.
 """
@@ -24,9 +24,9 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from stylize.cli import BROKEN_PIPE_STATUS, main
-from stylize.errors import ImageError
-from stylize.images import read_image, write_image
+from stylize.base.errors import ImageError
+from stylize.cli.command_line import BROKEN_PIPE_STATUS, main
+from stylize.io.images import read_image, write_image
 
 FAST = ["--preset", "stipple", "--set", "frequency=60"]  # a photo preset cheap to render
 HUGE_INT = "9" * 5000  # past Python's 4300-digit int/str conversion limit
@@ -90,7 +90,7 @@ def with_description(path: Path, text: str) -> Path:
 
 
 def preset_text(**changes) -> str:
-    from stylize.presets import bundled_preset_data
+    from stylize.engine.presets import bundled_preset_data
 
     data = bundled_preset_data("hive")
     data.update(changes)
@@ -193,8 +193,8 @@ def test_evaluate_into_its_photo_folder_is_refused(tmp_path, capsys):
 
 
 def test_same_file_rules():
-    from stylize.errors import StylizeError
-    from stylize.files import FileUse, check_file_uses
+    from stylize.base.errors import StylizeError
+    from stylize.io.files import FileUse, check_file_uses
 
     here = Path(__file__)
     read = [FileUse(here, "the input", 1)]
@@ -374,7 +374,7 @@ HELD_WRITE = textwrap.dedent("""
         print("writing", src, flush=True)
         time.sleep(60)
     os.replace = held_replace
-    from stylize.cli import main
+    from stylize.cli.command_line import main
     sys.exit(main(sys.argv[1:]))
 """)
 

@@ -1,4 +1,4 @@
-"""Brute-force checks of every closed form in :mod:`stylize.gaussmath`.
+"""Brute-force checks of every closed form in :mod:`stylize.engine.gaussmath`.
 
 docs/MATH.md asks for each formula to be checked against brute force, because a printed formula
 can be wrong (the paper's Section 6 filtered slope is). The references here are written
@@ -46,7 +46,7 @@ import math
 import numpy as np
 import pytest
 
-from stylize.gaussmath import (
+from stylize.engine.gaussmath import (
     covariance,
     filtered_gaussian,
     filtered_gaussian_gradient,

@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from stylize.glsl import ShaderSourceError, load_shader, shader_root, translate_log
-from stylize.renderer import ShaderCompileError
+from stylize.engine.glsl import ShaderSourceError, load_shader, shader_root, translate_log
+from stylize.engine.renderer import ShaderCompileError
 
 
 class FakeRoot:
@@ -83,7 +83,7 @@ def test_compile_error_names_the_library_file_and_line(renderer, tmp_path, monke
                     'vec4(oops_value()); }\n',
         "lib/oops.glsl": "float oops_value()\n{\n    return undefined_name;\n}\n",
     }
-    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(broken))
+    monkeypatch.setattr("stylize.engine.glsl.shader_root", lambda: FakeRoot(broken))
     with pytest.raises(ShaderCompileError, match=r"lib/oops\.glsl:3"):
         renderer.program("fullscreen.vert", "bad.frag")
 
@@ -111,7 +111,7 @@ def fragment_output(renderer, monkeypatch, library: str, main: str, uniforms: di
         # A name per library: the renderer keeps programs by their files' names.
         f"test_{library}.frag": main,
     }
-    monkeypatch.setattr("stylize.glsl.shader_root", lambda: FakeRoot(files))
+    monkeypatch.setattr("stylize.engine.glsl.shader_root", lambda: FakeRoot(files))
     program = renderer.program("fullscreen.vert", f"test_{library}.frag")
     for name, data in uniforms.items():
         program[name].write(data)

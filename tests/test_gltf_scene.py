@@ -233,7 +233,7 @@ def test_the_material_colour_tints_the_albedo(spot, files):
 
 
 def test_a_scene_without_lights_is_lit_by_the_ambient_light_only(spot, files):
-    from stylize.images import srgb_decode, srgb_encode
+    from stylize.io.images import srgb_decode, srgb_encode
 
     scene = gltf_scene(files["dark"], ambient=(0.1, 0.1, 0.1))
     assert not scene.light_nodes
@@ -259,7 +259,7 @@ def stylize(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_the_cli_uses_the_files_camera_and_lights(spot, files, tmp_path):
-    from stylize.images import read_image, read_params
+    from stylize.io.images import read_image, read_params
 
     out = tmp_path / "scene.exr"
     done = stylize(str(files["scene"]), "-o", str(out), "--size", f"{SIZE[0]}x{SIZE[1]}",
@@ -277,7 +277,7 @@ def test_the_cli_uses_the_files_camera_and_lights(spot, files, tmp_path):
 
 
 def test_the_cli_tints_the_albedo_with_the_files_material(files, tmp_path):
-    from stylize.images import read_image
+    from stylize.io.images import read_image
 
     albedo = {}
     for key in ("scene", "white"):
@@ -339,7 +339,7 @@ def test_camera_flag_overrides_the_files_camera(files, tmp_path):
 
 
 def test_the_default_size_takes_the_cameras_aspect(files, tmp_path):
-    from stylize.images import read_image
+    from stylize.io.images import read_image
 
     document, binary = unpack_glb(glb(lights=()))
     document["cameras"][0]["perspective"]["aspectRatio"] = 2.0

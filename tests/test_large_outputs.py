@@ -9,10 +9,10 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from stylize.core.texture import BAND_PIXELS, default_band_rows, texture_job
-from stylize.errors import ImageError
-from stylize.images import ImageWriter, normals_as_data, write_image
-from stylize.presets import load_preset
+from stylize.base.errors import ImageError
+from stylize.engine.presets import load_preset
+from stylize.io.images import ImageWriter, normals_as_data, write_image
+from stylize.texture.jobs import BAND_PIXELS, default_band_rows, texture_job
 
 SMALL = (150, 70)
 BAND = 16  # 70 rows: four whole bands and a last one of 6 rows
@@ -169,7 +169,7 @@ def test_write_image_converts_in_bands_to_the_same_file(tmp_path, monkeypatch, n
     whole.parent.mkdir()
     banded.parent.mkdir()
     write_image(whole, pixels, ["R", "G", "B"], {"seed": 1}, bits=bits)  # one call
-    monkeypatch.setattr("stylize.images.WRITE_BAND_PIXELS", 150 * BAND)
+    monkeypatch.setattr("stylize.io.images.WRITE_BAND_PIXELS", 150 * BAND)
     calls = []
     write = ImageWriter.write
     monkeypatch.setattr(ImageWriter, "write", lambda self, rows: (calls.append(len(rows)),

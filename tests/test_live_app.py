@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-from stylize.core.mesh import LIVE_STROKES, LiveViewJob
-from stylize.core.photo import photo_preset
-from stylize.presets import parse_assignment
+from stylize.engine.presets import parse_assignment
+from stylize.mesh.jobs import LIVE_STROKES, LiveViewJob
+from stylize.photo.jobs import photo_preset
 from stylize.video.synthetic import warping_error
 
 from .test_browser import browser, open_page, wait_attr  # noqa: F401  (fixtures)

@@ -11,9 +11,9 @@ import moderngl
 import numpy as np
 import pytest
 
-from stylize.control_maps import FLAG_ROTATION
-from stylize.images import read_image
-from stylize.live import SHORTEST_FADE, FramePostProcessor
+from stylize.engine.control_maps import FLAG_ROTATION
+from stylize.io.images import read_image
+from stylize.live.postprocess import SHORTEST_FADE, FramePostProcessor
 from stylize.video.coherent import FADE_FRAMES, RENEW_STRETCH
 from stylize.video.synthetic import warping_error
 
@@ -151,8 +151,8 @@ def run(renderer, preset, frames: int, picture, follow: bool, velocity=VELOCITY,
 
 @pytest.fixture(scope="module")
 def preset():
-    from stylize.core.photo import photo_preset
-    from stylize.presets import parse_assignment
+    from stylize.engine.presets import parse_assignment
+    from stylize.photo.jobs import photo_preset
 
     return photo_preset("stipple", [parse_assignment("frequency=40")])
 
@@ -199,7 +199,7 @@ def test_a_still_scene_gives_still_frames(renderer, preset, picture):
     """Motion vectors of a still scene (all zero) over 60 frames, more than two seconds: the
     layers never stretch, so never renew, and every frame is the one before to within 2/255
     (the README's bound for still frames, sRGB-encoded)."""
-    from stylize.images import srgb_encode
+    from stylize.io.images import srgb_encode
 
     states = []
     out = run(renderer, preset, 60, picture, True, velocity=(0.0, 0.0), states=states)
@@ -310,8 +310,8 @@ def test_moving_strokes_read_the_control_maps_resampled_to_the_frame(renderer, p
     8 fractional bits: each axis's weight off by 2⁻⁸ moves the value by 2⁻⁸ of the largest
     difference between neighbouring texels along it, plus float32 rounding), and the rotation
     (hatching's, an angle) the nearest control texel exactly."""
-    from stylize.core.photo import photo_preset
-    from stylize.presets import parse_assignment
+    from stylize.engine.presets import parse_assignment
+    from stylize.photo.jobs import photo_preset
 
     preset = photo_preset(name, [parse_assignment("frequency=40")])
     quad = QuadProgram(renderer.ctx, picture)

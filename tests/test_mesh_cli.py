@@ -15,7 +15,7 @@ import numpy as np
 import OpenImageIO as oiio
 import trimesh
 
-from stylize.images import read_image, read_params
+from stylize.io.images import read_image, read_params
 
 
 def stylize(*args: str) -> subprocess.CompletedProcess:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from stylize.cli import main
+from stylize.cli.command_line import main
 from stylize.mesh.geometry import BUILTIN_SHAPES, MeshArrays, builtin, triangle_uv_derivatives
 from stylize.mesh.scene import MeshError, load_scene, parse_camera
 from stylize.mesh.settings import PIXEL_SIGMA

@@ -25,7 +25,9 @@ import numpy as np
 import pytest
 
 from stylize import load_preset, preset_from_dict
-from stylize.gaussmath import covariance
+from stylize.engine.gaussmath import covariance
+from stylize.engine.reference import evaluate
+from stylize.engine.reference import spots as reference_spots
 from stylize.mesh.moments import (
     _gaussian_ball_probability,
     excess_scale,
@@ -48,8 +50,6 @@ from stylize.mesh.moments import (
     stationary_slope_excess_unit,
     stationary_slope_variance_unit,
 )
-from stylize.reference import evaluate
-from stylize.reference import spots as reference_spots
 
 CASES = [
     # docs/MATH.md's worked case ("Slopes and normals"): Σ1, μ1, λ1, footprint Σ2, point x.

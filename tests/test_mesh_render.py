@@ -33,15 +33,15 @@ import pytest
 import trimesh
 
 from stylize import load_preset, preset_from_dict
-from stylize.images import write_image
-from stylize.kernel_pack import analytic_mean
+from stylize.engine.kernel_pack import analytic_mean
+from stylize.engine.reference import evaluate
+from stylize.io.images import write_image
 from stylize.mesh.comparison import compare, figure
 from stylize.mesh.geometry import builtin
 from stylize.mesh.gltf import pack_glb
 from stylize.mesh.scene import LightSpec, load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer
-from stylize.reference import evaluate
 
 from .helpers import unpack_glb
 
@@ -137,7 +137,7 @@ def _bump_preset(bump: float) -> dict:
 
 
 def test_normals_are_unit_and_match_the_cpu_reference(meshes):
-    """Point-sampled normals of the front plane against stylize.reference through the frame
+    """Point-sampled normals of the front plane against stylize.engine.reference through the frame
     T = +x, B = -y (v down), N = +z: checks slopes, the uv chain rule, Eq. 9 and handedness."""
     preset = preset_from_dict(_bump_preset(0.06) | {"jitter": 0.6, "density": 0.8})
     scene = load_scene("plane", "front")

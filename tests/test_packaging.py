@@ -15,12 +15,12 @@ def test_wheel_ships_shaders_presets_and_app(tmp_path):
     wheel = next(tmp_path.glob("stylize-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     for required in ("stylize/shaders/lib/lcsn.glsl", "stylize/shaders/texture.frag",
-                     "stylize/shaders/fullscreen.vert", "stylize/presets/hive.json"):
+                     "stylize/shaders/fullscreen.vert", "stylize/engine/presets/hive.json"):
         assert required in names, required
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
                     str(target), str(wheel)], check=True, capture_output=True, timeout=120)
-    probe = ("import stylize, stylize.glsl as g; "
+    probe = ("import stylize, stylize.engine.glsl as g; "
              "print(stylize.__file__); print(len(g.load_shader('texture.frag').text))")
     result = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True,
                             text=True, env={"PYTHONPATH": str(target), "PATH": "/usr/bin"},

@@ -10,9 +10,11 @@ import cv2
 import numpy as np
 import pytest
 
-from stylize.errors import PresetError, StylizeError
-from stylize.images import read_image, srgb_encode, write_image
-from stylize.model import preset_from_dict
+from stylize.base.errors import PresetError, StylizeError
+from stylize.engine.model import preset_from_dict
+from stylize.engine.presets import load_preset
+from stylize.engine.renderer import TextureResult
+from stylize.io.images import read_image, srgb_encode, write_image
 from stylize.photo import (
     analysis,
     parse_mapping,
@@ -22,8 +24,6 @@ from stylize.photo import (
     stylize_photo,
 )
 from stylize.photo.compose import composite_layer, stroke_shading
-from stylize.presets import load_preset
-from stylize.renderer import TextureResult
 
 PHOTOS = Path(__file__).resolve().parent.parent / "samples" / "photos"
 SHIPPED = {"painterly", "stipple", "hatching", "mosaic", "pointillism", "sketch"}

@@ -15,8 +15,8 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from stylize.images import read_image, read_params, write_image
-from stylize.limits import MAX_PIXELS
+from stylize.base.limits import MAX_PIXELS
+from stylize.io.images import read_image, read_params, write_image
 
 FAST = ["--preset", "stipple", "--set", "frequency=60"]  # cheap to render: one Gaussian
 

@@ -13,12 +13,12 @@ import moderngl
 import numpy as np
 import pytest
 
-from stylize.errors import StylizeError
-from stylize.glsl import load_shader
-from stylize.images import read_image
-from stylize.live import FramePostProcessor
+from stylize.base.errors import StylizeError
+from stylize.engine.glsl import load_shader
+from stylize.engine.presets import load_preset
+from stylize.io.images import read_image
+from stylize.live.postprocess import FramePostProcessor
 from stylize.photo import stylize_photo
-from stylize.presets import load_preset
 
 from .test_photo import (
     MEAN_DIRECTION_TOLERANCE_DEG,

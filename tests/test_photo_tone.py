@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 
-from stylize.images import srgb_decode
+from stylize.engine.presets import load_preset
+from stylize.io.images import srgb_decode
 from stylize.photo import analysis, calibration, evaluation, photo_style, stylize_photo
 from stylize.photo.tone import ToneCurve, contrast, fill_weight, tone_of, with_tone
-from stylize.presets import load_preset
 
 from .test_photo import SHIPPED, orientation_error
 
@@ -193,7 +193,7 @@ def test_structure_flat_turns_flat_areas_to_the_flat_angle():
 # -- the line layer in a preset ----------------------------------------------------------------
 
 def test_lines_key_parses_and_names_bad_fields():
-    from stylize.errors import PresetError
+    from stylize.base.errors import PresetError
 
     assert photo_style(load_preset("painterly")).lines is None
     assert photo_style(load_preset("hatching")).lines is not None

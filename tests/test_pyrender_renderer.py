@@ -207,7 +207,7 @@ def test_back_faces_are_culled_as_pyrender_culls_them(spot, pyrender_renders):
 def test_linear_float_colour_is_the_shading_before_encoding(spot):
     from pyrender import RenderFlags
 
-    from stylize.images import srgb_encode
+    from stylize.io.images import srgb_encode
     from stylize.mesh.offscreen import LINEAR_FLOAT
 
     scene = build_scene()
@@ -227,7 +227,7 @@ def test_linear_float_colour_is_the_shading_before_encoding(spot):
 def test_sixteen_lights_shade_and_a_seventeenth_is_refused(spot):
     import pyrender
 
-    from stylize.errors import StylizeError
+    from stylize.base.errors import StylizeError
 
     scene = build_scene(lights=False)
     _, depth = spot.render(scene)
@@ -303,7 +303,7 @@ def test_a_node_preset_changes_only_that_nodes_pixels(spot):
 
 
 def test_a_preset_for_no_node_is_refused(spot):
-    from stylize.errors import StylizeError
+    from stylize.base.errors import StylizeError
 
     with pytest.raises(StylizeError, match="'boxx' is not the name of a mesh node"):
         spot.render(build_scene(), presets={"boxx": "weave"})

@@ -7,10 +7,10 @@ import moderngl
 import numpy as np
 import pytest
 
-from stylize.errors import StylizeError
-from stylize.presets import load_preset
-from stylize.renderer import Renderer, noise_defines
-from stylize.resources import set_uniforms
+from stylize.base.errors import StylizeError
+from stylize.engine.presets import load_preset
+from stylize.engine.renderer import Renderer, noise_defines
+from stylize.engine.resources import set_uniforms
 
 
 def _released(obj) -> bool:

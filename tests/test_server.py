@@ -28,10 +28,10 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from stylize.errors import GLUnavailableError
-from stylize.images import read_image, read_params, srgb_encode, write_image
-from stylize.model import preset_from_dict
-from stylize.presets import bundled_preset_names, load_preset, load_preset_data
+from stylize.base.errors import GLUnavailableError
+from stylize.engine.model import preset_from_dict
+from stylize.engine.presets import bundled_preset_names, load_preset, load_preset_data
+from stylize.io.images import read_image, read_params, srgb_encode, write_image
 from stylize.server import BackgroundServer, RenderWorker, ServerConfig, create_app
 from stylize.server.imaging import decode_upload
 from stylize.server.stream import unpack_frame
@@ -62,7 +62,7 @@ def photo_available() -> bool:
 
 def mesh_available() -> bool:
     try:
-        import stylize.live  # noqa: F401
+        import stylize.live.postprocess  # noqa: F401
         import stylize.mesh.shading  # noqa: F401
     except ImportError:
         return False
@@ -218,11 +218,11 @@ def test_presets_list_every_bundled_preset_with_valid_data(client):
 
 
 def test_preset_names_never_reach_files(client):
-    hive_file = ROOT / "stylize" / "presets" / "hive.json"
+    hive_file = ROOT / "stylize" / "engine" / "presets" / "hive.json"
     for name in ("nope", "hive.json", "..%2Fpresets%2Fhive", "%2Fetc%2Fpasswd"):
         assert_json_error(client.get(f"/api/presets/{name}"), 404)
     # load_preset_data would read a path: the server must only ever accept bundled names.
-    for spec in (str(hive_file), "../stylize/presets/hive.json", "/etc/passwd"):
+    for spec in (str(hive_file), "../stylize/engine/presets/hive.json", "/etc/passwd"):
         r = client.post("/api/texture", json={"preset": spec, "size": [8, 8]})
         assert_json_error(r, 404, "unknown preset")
         assert_json_error(client.get(f"/api/presets/{spec}/thumbnail.png"), 404)
@@ -687,7 +687,7 @@ def test_two_streams_each_get_their_own_frames(server):
 
 @pytest.mark.skipif(not mesh_available(), reason="stylize.mesh / stylize.live not installed")
 def test_stream_mesh_frames_show_the_filter_modes_side_by_side(server):
-    from stylize.core.mesh import BACKGROUND
+    from stylize.mesh.jobs import BACKGROUND
 
     with connect(ws_url(server)) as ws:
         ws.send(json.dumps({"type": "mesh", "id": 1, "mesh": "sphere", "preset": "hive",

@@ -19,7 +19,7 @@ import httpx
 import numpy as np
 import pytest
 
-from stylize.images import srgb_encode
+from stylize.io.images import srgb_encode
 from stylize.server import BackgroundServer, RenderWorker, ServerConfig, create_app
 
 av = pytest.importorskip("av")

@@ -9,10 +9,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from stylize import ControlMaps, load_preset
-from stylize.errors import FieldError
-from stylize.model import preset_from_dict
-from stylize.reference import evaluate_texture, impulses
-from stylize.thinning import TILE, rank_tile
+from stylize.base.errors import FieldError
+from stylize.engine.model import preset_from_dict
+from stylize.engine.reference import evaluate_texture, impulses
+from stylize.engine.thinning import TILE, rank_tile
 
 from .test_engine import REFERENCE_TOLERANCE, relative_error
 
@@ -156,8 +156,8 @@ def test_random_thinning_is_the_default_bit_for_bit(renderer):
     assert implicit.height.tobytes() == explicit.height.tobytes()
     assert implicit.albedo.tobytes() == explicit.albedo.tobytes()
 
-    from stylize.kernel_pack import seed_base
-    from stylize.reference import hash_unit, pcg3d
+    from stylize.engine.kernel_pack import seed_base
+    from stylize.engine.reference import hash_unit, pcg3d
 
     preset = stipple("random", 0.3)
     _, kept = impulses(preset, (0, 0), (31, 31))

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stylize.images import read_image, read_params, srgb_encode, write_image
+from stylize.io.images import read_image, read_params, srgb_encode, write_image
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = (160, 120)
@@ -28,8 +28,8 @@ def source():
 
 @pytest.fixture(scope="module")
 def preset():
-    from stylize.core.photo import photo_preset
-    from stylize.presets import parse_assignment
+    from stylize.engine.presets import parse_assignment
+    from stylize.photo.jobs import photo_preset
 
     return photo_preset("stipple", [parse_assignment("frequency=60")])
 
@@ -62,7 +62,7 @@ def test_screen_grid_coordinates_give_the_photo_noise(renderer, preset):
     Jacobian from differences is the grid's own step up to float32 rounding (uv ~ 1, so
     ~1e-7 relative). The maps are uniform, where the advected pass's bilinear lookups and
     the photo's nearest texels agree."""
-    from stylize.control_maps import ControlMaps
+    from stylize.engine.control_maps import ControlMaps
     from stylize.video.coherent import screen_coords
     from stylize.video.noise import AdvectedNoisePass
 
@@ -86,7 +86,7 @@ def test_control_maps_are_read_through_the_coordinates(renderer, preset):
     shifted: the maps, which cover the screen, are read at each impulse's screen position
     (the map's local inverse), not at its noise position. Compared away from the edges,
     where the shifted maps wrap around."""
-    from stylize.control_maps import ControlMaps
+    from stylize.engine.control_maps import ControlMaps
     from stylize.video.coherent import screen_coords
     from stylize.video.noise import AdvectedNoisePass
 
@@ -380,7 +380,7 @@ def test_unwritable_output_exits_2(tmp_path, source):
 # -- live frames ---------------------------------------------------------------------------
 def live_frames(renderer, preset, frames, motions=None, uvs=None):
     """Each frame through a FramePostProcessor, with the given per-frame motion or uv maps."""
-    from stylize.live import FramePostProcessor
+    from stylize.live.postprocess import FramePostProcessor
 
     width, height = SIZE
     out = []

@@ -24,10 +24,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from stylize.core.photo import output_size
-from stylize.images import read_image
+from stylize.io.images import read_image
 from stylize.photo import evaluation as ev
 from stylize.photo.analysis import resize_map
+from stylize.photo.jobs import output_size
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from stylize.commands.gallery import labelled
-from stylize.images import read_image, write_image
+from stylize.cli.commands.gallery import labelled
+from stylize.engine.presets import load_preset
+from stylize.engine.renderer import Renderer
+from stylize.io.images import read_image, write_image
 from stylize.photo import stylize_photo
-from stylize.presets import load_preset
-from stylize.renderer import Renderer
 
 HERE = Path(__file__).resolve().parent
 PHOTOS = HERE.parent / "photos"

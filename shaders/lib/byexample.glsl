@@ -1,7 +1,7 @@
 // High-performance by-example noise: Heitz and Neyret 2018, "High-Performance By-Example Noise
 // using a Histogram-Preserving Blending Operator". The tables (the Gaussianized exemplar with
 // its mipmaps, the prefiltered inverse tables, the decorrelated colour space) are computed once
-// on the CPU by stylize/byexample.py, which also holds the float64 reference of these functions.
+// on the CPU by stylize/engine/byexample.py, which also holds the float64 reference of these functions.
 //
 // Coordinates are exemplar units: the exemplar repeats once per unit.
 

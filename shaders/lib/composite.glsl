@@ -2,7 +2,7 @@
 // for the flat pass, shaders/composite.frag, and the mesh pass, shaders/mesh.frag), transfer
 // functions of the mask (a spot-noise height) and their expectations under a Gaussian
 // distribution of the mask over the pixel footprint, after Heitz et al. 2013, "Filtering Color
-// Mapped Textures and Surfaces". stylize/composite.py holds the float64 counterparts
+// Mapped Textures and Surfaces". stylize/engine/composite.py holds the float64 counterparts
 // (expected_transfer) and docs/MATH.md, "Composite textures", the derivations.
 
 #define COMPOSITE_THRESHOLD 0

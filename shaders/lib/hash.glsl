@@ -2,7 +2,7 @@
 //
 // pcg3d from Jarzynski & Olano, "Hash Functions for GPU Rendering", JCGT 9(3), 2020: three
 // rounds of an LCG step plus cross-lane mixing. Integer-only, so every driver (and the float64
-// numpy reference in stylize/reference.py) produces the same bits; fract(sin(x)) does not.
+// numpy reference in stylize/engine/reference.py) produces the same bits; fract(sin(x)) does not.
 
 // pcg3d after its first step, the LCG v * 1664525 + 1013904223: a caller hashing a run of keys
 // that differ in one lane (impulses k = 0, 1, ... of a cell) steps that lane by 1664525 times

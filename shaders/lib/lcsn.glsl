@@ -59,7 +59,7 @@ LcsnSample lcsn_evaluate(vec2 p, vec3 footprint)
     LcsnSample near = LcsnSample(0.0, vec3(0.0), vec2(0.0), 0.0);
 #endif
 
-    // The walk over the window's impulses, in the order of stylize/reference.py (cells row by
+    // The walk over the window's impulses, in the order of stylize/engine/reference.py (cells row by
     // row, impulses k = 0..n-1 in each), 128 at a time. A first loop tests each impulse (one
     // hash, a distance, the density test) and marks those that may contribute in a 128-bit
     // mask; where scales vary, a second one drops the marked impulses that their own scale

@@ -1,5 +1,5 @@
 // Local spot noise, impulses: where each impulse of a cell lies and what it draws, from integer
-// hashes of (cell, seed, k) so that the GPU and stylize/reference.py agree bit for bit. Its
+// hashes of (cell, seed, k) so that the GPU and stylize/engine/reference.py agree bit for bit. Its
 // position (jittered in its cell), the density test that keeps it (paper §3, δ(ξ < d)), its
 // weight w, rotation φ and scale s; lib/lcsn.glsl walks them and lib/lcsn_spot.glsl evaluates
 // the kernel each one carries.
@@ -13,7 +13,7 @@
 // (y) and scale (z), each hashed with pcg3d. This is pcg3d's first step (its LCG) for the first
 // key; the second key's is this plus LCSN_LCG_STEP, the next impulse's plus 2 LCSN_LCG_STEP:
 // the same bits for three multiplies fewer per key. Negative cells wrap to large unsigned
-// values, as uint32 does in numpy (stylize/reference.py).
+// values, as uint32 does in numpy (stylize/engine/reference.py).
 #define LCSN_LCG_STEP 1664525u
 uvec3 lcsn_impulse_lcg(ivec2 cell, int k)
 {

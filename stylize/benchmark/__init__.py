@@ -40,7 +40,14 @@ programs, resource sets and timer queries; the scene descriptions, targets, tabl
 plot are plain Python and numpy.
 """
 
-from .config import QUICK_CONFIG, BenchConfig, bench_config
+from .config import (
+    DEFAULT_SAMPLE_MS,
+    MIN_REPEATS,
+    QUICK_CONFIG,
+    TIMERS,
+    BenchConfig,
+    bench_config,
+)
 from .paper import PAPER_FIG5_SIZE, PAPER_TABLE1_MS, PAPER_TABLE1_SIZE
 from .plot import (
     PAPER_COLORS,
@@ -52,7 +59,7 @@ from .plot import (
     write_plot,
 )
 from .report import evaluate_targets, format_report, report_json
-from .runner import culling_agreement, run_bench
+from .runner import bench_scenes, culling_agreement, run_bench
 from .scenes import (
     FLOOR,
     FULL_MODEL,
@@ -63,14 +70,10 @@ from .scenes import (
     WINDOW_MARGIN,
     BenchScene,
     Variant,
-    bench_scenes,
     sweep_preset,
 )
 from .timing import (
-    DEFAULT_SAMPLE_MS,
     FLOOR_STEP,
-    MIN_REPEATS,
-    TIMERS,
     FrameTimer,
     choose_timer,
     floor_program,

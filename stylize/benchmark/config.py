@@ -7,11 +7,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ..errors import StylizeError
-from ..model import MAX_GAUSSIANS
+from ..base.errors import StylizeError
+from ..engine.model import MAX_GAUSSIANS
 from .paper import PAPER_FIG5_SIZE, PAPER_TABLE1_SIZE
 from .scenes import SWEEP_KERNELS, TABLE1_SCENES, VARIANT_NAMES
-from .timing import DEFAULT_SAMPLE_MS, MIN_REPEATS, TIMERS
+
+MIN_REPEATS = 5
+"""The benchmark's rule: the median of at least five timed samples."""
+DEFAULT_SAMPLE_MS = 25.0
+"""A timed sample repeats a draw until it lasts this long (FrameTimer.measure)."""
+TIMERS = ("auto", "query", "clock")
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import StylizeError
-from ..images import srgb_decode, write_image
+from ..base.errors import StylizeError
+from ..io.images import srgb_decode, write_image
 from .config import BenchConfig
 from .paper import PAPER_TABLE1_GAUSSIANS_PER_CELL, PAPER_TABLE1_MS_BY_GPU, PAPER_TABLE1_SIZE
 from .scenes import FLOOR, FULL_MODEL, VARIANT_NAMES, VARIANTS

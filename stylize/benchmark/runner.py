@@ -10,14 +10,38 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import gl
-from ..renderer import Renderer, TextureResult, noise_defines
+from ..engine import gl
+from ..engine.presets import load_preset
+from ..engine.renderer import Renderer, TextureResult, noise_defines
 from .config import BenchConfig
 from .report import evaluate_targets
-from .scenes import FLOOR, VARIANTS, bench_scenes
+from .scenes import (
+    FLOOR,
+    SWEEP_FREQUENCY,
+    SWEEP_PIXELS_PER_CELL,
+    VARIANTS,
+    BenchScene,
+    sweep_preset,
+)
 from .timing import FrameTimer, bind_scene_view, choose_timer, floor_program, fullscreen_draw
 
 SCHEMA = "stylize-bench/1"
+
+
+
+def bench_scenes(config: BenchConfig) -> list[BenchScene]:
+    """The sweep scenes (SWEEP_PIXELS_PER_CELL, square pixels), then the Table 1 scenes."""
+    scenes = []
+    width, height = config.sweep_size
+    cells = SWEEP_FREQUENCY * SWEEP_PIXELS_PER_CELL
+    uv = (0.0, 0.0, width / cells, height / cells)
+    for n in config.sweep_kernels:
+        scenes.append(BenchScene(f"sweep{n}", "fig5", sweep_preset(n), config.sweep_size, uv))
+    for name in config.scenes:
+        preset = load_preset(name)
+        scenes.append(BenchScene(name, "table1", preset, config.scene_size,
+                                 preset.uv or (0.0, 0.0, 1.0, 1.0)))
+    return scenes
 
 
 def _peak_error(culled: np.ndarray, unculled: np.ndarray) -> float:

@@ -10,14 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
-from ..model import REACH_SIGMAS, Preset, preset_from_dict
-from ..presets import load_preset
+from ..engine.model import REACH_SIGMAS, Preset, preset_from_dict
 from .paper import PAPER_TABLE1_MS
-
-if TYPE_CHECKING:
-    from .config import BenchConfig
 
 
 @dataclass(frozen=True)
@@ -112,17 +107,3 @@ def sweep_preset(gaussians_per_kernel: int) -> Preset:
         "kernel": kernel,
     })
 
-
-def bench_scenes(config: BenchConfig) -> list[BenchScene]:
-    """The sweep scenes (SWEEP_PIXELS_PER_CELL, square pixels), then the Table 1 scenes."""
-    scenes = []
-    width, height = config.sweep_size
-    cells = SWEEP_FREQUENCY * SWEEP_PIXELS_PER_CELL
-    uv = (0.0, 0.0, width / cells, height / cells)
-    for n in config.sweep_kernels:
-        scenes.append(BenchScene(f"sweep{n}", "fig5", sweep_preset(n), config.sweep_size, uv))
-    for name in config.scenes:
-        preset = load_preset(name)
-        scenes.append(BenchScene(name, "table1", preset, config.scene_size,
-                                 preset.uv or (0.0, 0.0, 1.0, 1.0)))
-    return scenes

@@ -7,8 +7,8 @@ wall clock. Warm-up draws first (llvmpipe compiles a shader on its first draw), 
 median, minimum and maximum of at least five samples; a sample is the time per draw of as many
 consecutive draws as last ``sample_ms`` together (one draw when it is 0).
 
-Every GPU object comes from the :class:`~stylize.renderer.Renderer` (its resource sets, timer
-queries and programs); uniforms are set through :func:`~stylize.resources.set_uniforms`.
+Every GPU object comes from the :class:`~stylize.engine.renderer.Renderer` (its resource sets, timer
+queries and programs); uniforms are set through :func:`~stylize.engine.resources.set_uniforms`.
 """
 
 from __future__ import annotations
@@ -19,22 +19,17 @@ from collections.abc import Callable
 
 import moderngl
 
-from .. import gl
-from ..errors import StylizeError
-from ..model import MAX_GAUSSIANS
-from ..renderer import Renderer, bind_view
-from ..resources import set_uniforms
+from ..base.errors import StylizeError
+from ..engine import gl
+from ..engine.model import MAX_GAUSSIANS
+from ..engine.renderer import Renderer, bind_view
+from ..engine.resources import set_uniforms
 from .scenes import BenchScene
-
-MIN_REPEATS = 5
-"""The benchmark's rule: the median of at least five timed samples."""
-DEFAULT_SAMPLE_MS = 25.0
-"""A timed sample repeats a draw until it lasts this long (FrameTimer.measure)."""
-TIMERS = ("auto", "query", "clock")
 
 
 def choose_timer(renderer: Renderer, requested: str) -> tuple[str, str]:
-    """("query" or "clock", why), for ``requested`` (one of TIMERS) on ``renderer``'s device."""
+    """("query" or "clock", why), for ``requested`` (one of :data:`~.config.TIMERS`) on
+    ``renderer``'s device."""
     if requested == "clock":
         return "clock", "asked for"
     if requested == "auto" and gl.is_software(renderer.info["renderer"]):

@@ -17,8 +17,8 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from ..images import srgb_decode, srgb_encode
-from ..model import Preset
+from ..engine.model import Preset
+from ..io.images import srgb_decode, srgb_encode
 from .scene import MeshScene
 from .settings import ANISOTROPY, Shading
 from .shading import MeshRenderer, MeshResult, pixel_filter_offsets

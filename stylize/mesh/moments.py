@@ -7,7 +7,7 @@ roughness; these closed forms give it for Gaussian kernels, per Gaussian. They a
 statements of what ``shaders/lib/lcsn.glsl`` accumulates under ``LCSN_MOMENTS``, and each one
 is checked by quadrature in ``tests/test_mesh_moments.py``.
 
-Conventions as in :mod:`stylize.gaussmath`: ``g(x) = λ exp(-½ eᵀ Σ⁻¹ e)``, ``e = x - μ``, and
+Conventions as in :mod:`stylize.engine.gaussmath`: ``g(x) = λ exp(-½ eᵀ Σ⁻¹ e)``, ``e = x - μ``, and
 the footprint ``k_P = N(0, Σ_P)`` is normalised; ``E_P[f](x) = ∫ f(y) k_P(y - x) dy``.
 
 Derivation (checked numerically). ``∇g = -g Σ⁻¹ e`` so ``∇g ∇gᵀ = g² Σ⁻¹ e eᵀ Σ⁻¹``, and
@@ -39,8 +39,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..gaussmath import _as_cov, _det, _inv, _offset, filtered_gaussian_gradient
-from ..model import Preset
+from ..engine.gaussmath import as_cov, det_2x2, filtered_gaussian_gradient, inv_2x2, point_offset
+from ..engine.model import Preset
 
 __all__ = [
     "slope_second_moment",
@@ -70,16 +70,16 @@ def slope_second_moment(
 
     ``footprint_cov`` is symmetric positive semi-definite (zero gives ``∇g ∇gᵀ``).
     """
-    sigma = _as_cov(cov)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    sigma = as_cov(cov)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     half = 0.5 * sigma
     widened = half + footprint
-    w_inv = _inv(widened)
-    d = _offset(x, mean)
+    w_inv = inv_2x2(widened)
+    d = point_offset(x, mean)
     wd = d @ w_inv  # W⁻¹ d (W symmetric)
     quad = np.sum(d * wd, axis=-1)
-    scale = 0.25 * float(amplitude) ** 2 * math.sqrt(_det(half) / _det(widened))
-    lost = _inv(half) @ footprint @ w_inv  # S⁻¹ - W⁻¹, in the form that does not cancel
+    scale = 0.25 * float(amplitude) ** 2 * math.sqrt(det_2x2(half) / det_2x2(widened))
+    lost = inv_2x2(half) @ footprint @ w_inv  # S⁻¹ - W⁻¹, in the form that does not cancel
     lost = 0.5 * (lost + lost.T)
     outer = wd[..., :, None] * wd[..., None, :]
     return (scale * np.exp(-0.5 * quad))[..., None, None] * (lost + outer)
@@ -105,8 +105,8 @@ def slope_energy(amplitude: float, cov: ArrayLike) -> NDArray[np.float64]:
     s², so this is scale-invariant: spots that shrink get steeper by as much as they get
     smaller, and the stationary slope variance depends on the spot count only.
     """
-    sigma = _as_cov(cov)
-    return float(amplitude) ** 2 * 0.5 * math.pi * math.sqrt(_det(sigma)) * _inv(sigma)
+    sigma = as_cov(cov)
+    return float(amplitude) ** 2 * 0.5 * math.pi * math.sqrt(det_2x2(sigma)) * inv_2x2(sigma)
 
 
 def stationary_slope_variance_unit(preset: Preset) -> float:
@@ -145,19 +145,19 @@ def slope_fourth_moment(
     Gaussian in ``e`` of covariance ``C = S W⁻¹ Σ_P`` and mean ``m = S W⁻¹ d`` (``W = S + Σ_P``,
     ``d = x - μ``), under which the quartic is :func:`_quadratic_form_second_moment`.
     """
-    sigma = _as_cov(cov)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    sigma = as_cov(cov)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     quarter = 0.25 * sigma
     widened = quarter + footprint
-    w_inv = _inv(widened)
-    d = _offset(x, mean)
+    w_inv = inv_2x2(widened)
+    d = point_offset(x, mean)
     quad = np.sum(d * (d @ w_inv), axis=-1)
     gain = quarter @ w_inv
     posterior = gain @ footprint
     posterior = 0.5 * (posterior + posterior.T)
-    inverse = _inv(sigma)
+    inverse = inv_2x2(sigma)
     quartic = _quadratic_form_second_moment(inverse @ inverse, d @ gain.T, posterior)
-    scale = float(amplitude) ** 4 * math.sqrt(_det(quarter) / _det(widened))
+    scale = float(amplitude) ** 4 * math.sqrt(det_2x2(quarter) / det_2x2(widened))
     return scale * np.exp(-0.5 * quad) * quartic
 
 
@@ -165,9 +165,9 @@ def quartic_slope_energy(amplitude: float, cov: ArrayLike) -> float:
     """``∫ |∇g|⁴ dx = λ⁴ (π/2) √|Σ| ((tr Σ⁻¹)²/16 + tr Σ⁻²/8)``: the wide-footprint limit of
     :func:`slope_fourth_moment` divided by the footprint's density (``C = Σ/4``, ``m = 0``).
     Scaling the Gaussian by s divides it by s²."""
-    sigma = _as_cov(cov)
-    inverse = _inv(sigma)
-    return float(amplitude) ** 4 * 0.5 * math.pi * math.sqrt(_det(sigma)) * (
+    sigma = as_cov(cov)
+    inverse = inv_2x2(sigma)
+    return float(amplitude) ** 4 * 0.5 * math.pi * math.sqrt(det_2x2(sigma)) * (
         np.trace(inverse) ** 2 / 16.0 + np.trace(inverse @ inverse) / 8.0)
 
 
@@ -242,14 +242,14 @@ def _pair_product(mean_a, cov_a, mean_b, cov_b):
     ``A = Σ_a⁻¹``, ``B = Σ_b⁻¹``; completing the square gives the precision ``S⁻¹ = A + B``,
     ``μ_ab = S (A μ_a + B μ_b)`` and ``c = exp(-½ δᵀ (Σ_a + Σ_b)⁻¹ δ)``, ``δ = μ_a - μ_b``.
     """
-    a = _inv(_as_cov(cov_a, "cov_a"))
-    b = _inv(_as_cov(cov_b, "cov_b"))
+    a = inv_2x2(as_cov(cov_a, "cov_a"))
+    b = inv_2x2(as_cov(cov_b, "cov_b"))
     mean_a = np.asarray(mean_a, dtype=np.float64)
     mean_b = np.asarray(mean_b, dtype=np.float64)
-    product_cov = _inv(a + b)
+    product_cov = inv_2x2(a + b)
     product_mean = product_cov @ (a @ mean_a + b @ mean_b)
     delta = mean_a - mean_b
-    c = math.exp(-0.5 * float(delta @ _inv(_as_cov(cov_a) + _as_cov(cov_b)) @ delta))
+    c = math.exp(-0.5 * float(delta @ inv_2x2(as_cov(cov_a) + as_cov(cov_b)) @ delta))
     return c, product_mean, product_cov, a, b, mean_a, mean_b
 
 
@@ -274,10 +274,10 @@ def slope_cross_moment(
     """
     c, product_mean, product_cov, a, b, mean_a, mean_b = _pair_product(
         mean_a, cov_a, mean_b, cov_b)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     widened = product_cov + footprint
-    w_inv = _inv(widened)
-    d = _offset(x, product_mean)
+    w_inv = inv_2x2(widened)
+    d = point_offset(x, product_mean)
     quad = np.sum(d * (d @ w_inv), axis=-1)
     gain = product_cov @ w_inv  # S W⁻¹
     posterior_cov = gain @ footprint  # S - S W⁻¹ S, in the form that does not cancel
@@ -286,7 +286,7 @@ def slope_cross_moment(
     ea = (m - mean_a) @ a  # A (m - μ_a), A symmetric
     eb = (m - mean_b) @ b
     scale = (float(amplitude_a) * float(amplitude_b) * c
-             * math.sqrt(_det(product_cov) / _det(widened)))
+             * math.sqrt(det_2x2(product_cov) / det_2x2(widened)))
     inner = a @ posterior_cov @ b + ea[..., :, None] * eb[..., None, :]
     return (scale * np.exp(-0.5 * quad))[..., None, None] * inner
 
@@ -306,7 +306,7 @@ def slope_cross_energy(
     ea = a @ (product_mean - mean_a)
     eb = b @ (product_mean - mean_b)
     weight = float(amplitude_a) * float(amplitude_b) * c * 2.0 * math.pi * math.sqrt(
-        _det(product_cov))
+        det_2x2(product_cov))
     return weight * (a @ product_cov @ b + np.outer(ea, eb))
 
 
@@ -318,7 +318,7 @@ def _gaussians(kernel) -> list[tuple[float, NDArray[np.float64], NDArray[np.floa
             amplitude, mean, cov = g
         else:
             amplitude, mean, cov = g.amplitude, g.offset, g.covariance()
-        out.append((float(amplitude), np.asarray(mean, np.float64), _as_cov(cov)))
+        out.append((float(amplitude), np.asarray(mean, np.float64), as_cov(cov)))
     return out
 
 
@@ -331,7 +331,7 @@ def kernel_slope_covariance(
     or a list of ``(λ, μ, Σ)``.
     """
     gaussians = _gaussians(kernel)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     second = 0.0
     gradient = 0.0
     for j, (la, ma, ca) in enumerate(gaussians):
@@ -357,7 +357,7 @@ def kernel_slope_energy(kernel) -> NDArray[np.float64]:
 
 def spot_gaussians(preset: Preset, spots: dict[str, np.ndarray]) -> list[list[tuple]]:
     """Each spot's Gaussians in noise space, ``[(w λ_j, x_i + s R μ_j, s² R Σ_j Rᵀ), …]`` per
-    spot, for :func:`stylize.reference.spots`' output (docs/MATH.md, "The kernel, rotated and
+    spot, for :func:`stylize.engine.reference.spots`' output (docs/MATH.md, "The kernel, rotated and
     scaled per impulse")."""
     out = []
     for position, weight, angle, scale in zip(spots["position"], spots["weight"],
@@ -381,12 +381,12 @@ def noise_slope_covariance(
     reach of ``x`` (no control maps); pairs of spots that do not overlap contribute under e⁻¹⁰
     of their peak and are skipped.
     """
-    from ..kernel_pack import pack_kernel
-    from ..model import REACH_SIGMAS
-    from ..reference import spots as reference_spots
+    from ..engine.kernel_pack import pack_kernel
+    from ..engine.model import REACH_SIGMAS
+    from ..engine.reference import spots as reference_spots
 
     x = np.asarray(x, dtype=np.float64)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     kernel_reach = pack_kernel(preset, dtype=np.float64).kernel_reach
     largest = preset.scale * 2.0 ** preset.scale_randomness
     extent = largest * kernel_reach + REACH_SIGMAS * math.sqrt(np.linalg.eigvalsh(footprint)[-1])
@@ -428,8 +428,8 @@ def kernel_pair_constants(preset: Preset, size: int) -> tuple[NDArray[np.float64
     4.5 standard deviations of Σ_a + Σ_b apart), the reach the engine culls Gaussians at: the
     shader skips them.
     """
-    from ..kernel_pack import pack_kernel
-    from ..model import REACH_SIGMAS
+    from ..engine.kernel_pack import pack_kernel
+    from ..engine.model import REACH_SIGMAS
 
     pack = pack_kernel(preset, dtype=np.float64)
     product = np.zeros((size * size, 4))

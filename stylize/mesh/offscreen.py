@@ -30,10 +30,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import StylizeError
-from ..images import srgb_decode, srgb_encode
-from ..model import Preset
-from ..renderer import Renderer
+from ..base.errors import StylizeError
+from ..engine.model import Preset
+from ..engine.renderer import Renderer
+from ..io.images import srgb_decode, srgb_encode
 from .geometry import MeshArrays
 from .scene import (
     MeshDraw,
@@ -193,7 +193,7 @@ class SpotNoiseRenderer:
             return source
         import json
 
-        from ..core.mesh import mesh_preset
+        from .jobs import mesh_preset
 
         key = json.dumps(source, sort_keys=True) if isinstance(source, dict) else source
         if key not in self._presets:

@@ -2,7 +2,7 @@
 
 Why pyrender only describes, and ModernGL draws (pyrender could have drawn too):
 
-* the spot-noise shading is GLSL compiled by :class:`stylize.renderer.Renderer`; pyrender's
+* the spot-noise shading is GLSL compiled by :class:`stylize.engine.renderer.Renderer`; pyrender's
   own shaders can only be replaced through its private program cache, and they gamma-correct
   (1/2.2) and clamp, so none of its modes would give linear values to measure;
 * ``pyrender.OffscreenRenderer`` makes its own EGL context current, which would fight the
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import FieldError, StylizeError
+from ..base.errors import FieldError, StylizeError
 from .geometry import BUILTIN_SHAPES, MeshArrays, builtin, make_arrays
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")

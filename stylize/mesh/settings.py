@@ -1,9 +1,9 @@
 """Settings of a mesh render: a preset's ``mesh`` section, then the caller's values on top.
 
-The ``mesh`` object of a preset (``stylize.model`` keeps it as ``Preset.extra["mesh"]``) may set
-any of :data:`KEYS`; outputs store the settings they were made with there, so
-``stylize info out.png > p.json; stylize mesh plane --preset p.json -o again.png`` repeats a
-render, as ``stylize texture`` does with ``size``, ``uv`` and ``filter``.
+The ``mesh`` object of a preset (``stylize.engine.model`` keeps it as
+``Preset.extra["mesh"]``) may set any of :data:`KEYS`; outputs store the settings they were
+made with there, so ``stylize info out.png > p.json; stylize mesh plane --preset p.json -o
+again.png`` repeats a render, as ``stylize texture`` does with ``size``, ``uv`` and ``filter``.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import json
 import math
 from dataclasses import dataclass
 
-from ..errors import FieldError
-from ..model import Preset, choice, parse_size, ranged_number
+from ..base.errors import FieldError
+from ..engine.model import Preset, choice, parse_size, ranged_number
 from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
 
 MESH_FILTERS = ("analytic", "none", "mipmap")
@@ -32,7 +32,7 @@ SHADING_RANGES = {
     "roughness": (0.01, 2.0),  # Beckmann α; below 0.01 the lobe is narrower than float32 slopes
     "specular": (0.0, 1.0),
     "ambient": (0.0, 100.0),
-    "bump": (0.0, 100.0),  # the preset's own range (stylize.model)
+    "bump": (0.0, 100.0),  # the preset's own range (stylize.engine.model)
 }
 """Allowed (low, high) of each numeric :class:`Shading` field."""
 

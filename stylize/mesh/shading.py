@@ -43,11 +43,11 @@ from statistics import NormalDist
 import moderngl
 import numpy as np
 
-from ..errors import FieldError, StylizeError
-from ..kernel_pack import KernelPack, pack_kernel
-from ..model import MAX_GAUSSIANS, Preset
-from ..renderer import TILE, Renderer, noise_defines
-from ..resources import set_uniforms
+from ..base.errors import FieldError, StylizeError
+from ..engine.kernel_pack import KernelPack, pack_kernel
+from ..engine.model import MAX_GAUSSIANS, Preset
+from ..engine.renderer import TILE, Renderer, noise_defines
+from ..engine.resources import set_uniforms
 from .geometry import MeshArrays
 from .moments import (
     STATIONARY_SLOPE_WINDOW,
@@ -134,7 +134,7 @@ def is_composite(preset: Preset) -> bool:
 def composite_needs_bake(preset: Preset) -> bool:
     """Whether meshes shade the composite ``preset`` from its bake whatever the filter: it has
     a spot-noise preset layer, which the mesh pass does not evaluate per pixel."""
-    from ..composite import check_composite, has_preset_layer
+    from ..engine.composite import check_composite, has_preset_layer
 
     return is_composite(preset) and has_preset_layer(check_composite(preset))
 
@@ -313,8 +313,8 @@ class MeshRenderer:
         """A bundled exemplar's Gaussianized image and inverse tables on the GPU
         (``composite_render.upload_exemplar``), made once per renderer."""
         if name not in self._exemplars:
-            from .. import byexample
-            from ..composite_render import upload_exemplar
+            from ..engine import byexample
+            from ..engine.composite_render import upload_exemplar
 
             self._exemplars[name] = upload_exemplar(self._gpu, byexample.bundled_tables(name))
         return self._exemplars[name]
@@ -347,7 +347,7 @@ class MeshRenderer:
         if key not in self._bakes:
             size = (self.bake_size, self.bake_size)
             if is_composite(preset):
-                from ..composite_render import render_composite
+                from ..engine.composite_render import render_composite
 
                 flat = render_composite(self.renderer, preset, size, window)
             else:
@@ -396,7 +396,7 @@ class MeshRenderer:
         shading.validate()
         if filter not in MESH_FILTERS:
             raise StylizeError(f"filter: {filter!r} is not one of {', '.join(MESH_FILTERS)}")
-        from ..composite_render import HIERARCHIES
+        from ..engine.composite_render import HIERARCHIES
 
         if hierarchy not in HIERARCHIES:
             raise StylizeError(f"hierarchy: {hierarchy!r} is not one of "
@@ -553,8 +553,8 @@ class MeshRenderer:
         shades its noise's own albedo), for a program compiled with ``MESH_COMPOSITE``."""
         if not is_composite(preset) or composite_needs_bake(preset):
             return {"u_layer_count": 0}
-        from ..composite import check_composite
-        from ..composite_render import joint_uniforms, layer_uniforms
+        from ..engine.composite import check_composite
+        from ..engine.composite_render import joint_uniforms, layer_uniforms
 
         composite = check_composite(preset)
         values = layer_uniforms(composite, _COMPOSITE_UNIT)

@@ -20,7 +20,7 @@ _EXPORTS = {
 
 def __getattr__(name: str):
     if name == "photo_preset_names":
-        return import_module("..presets", __name__).photo_preset_names
+        return import_module("..engine.presets", __name__).photo_preset_names
     if name in _EXPORTS:
         return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
     raise AttributeError(f"module 'stylize.photo' has no attribute {name!r}")

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..images import srgb_decode
-from ..renderer import Renderer
+from ..engine.renderer import Renderer
+from ..io.images import srgb_decode
 from .layers import render_layers
 from .maps import PhotoAnalysis
 from .style import PhotoStyle

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..images import srgb_encode
-from ..renderer import TextureResult
+from ..engine.renderer import TextureResult
+from ..io.images import srgb_encode
 from .analysis import resize_map
 from .maps import blur
 from .style import LayerStyle, LineStyle, PhotoStyle

@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
-from ..images import srgb_encode
+from ..io.images import srgb_encode
 
 BLUR_SIGMA = 4.0
 """Pixels; at 512 px this is about the size of a stroke of the coarser presets."""

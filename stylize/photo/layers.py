@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..renderer import TILE, Renderer
+from ..engine.renderer import TILE, Renderer
 from . import analysis, tone
 from .compose import base_canvas, composite_layer, residual
 from .maps import PhotoAnalysis, layer_controls, target_tone

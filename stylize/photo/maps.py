@@ -3,8 +3,9 @@
 The photo is reduced once to a *working image* (longer side at most ``WORKING_SIDE``, area
 averaged) and every map is made at that size: the analysis of :mod:`.analysis` runs there
 (its spatial parameters are working pixels), and the maps cover the output's uv window like
-any :class:`~stylize.control_maps.ControlMaps`, so the output may be larger than the maps. A map
-only has to resolve the spots (a few working pixels per grid cell), not the output pixels.
+any :class:`~stylize.engine.control_maps.ControlMaps`, so the output may be larger than the
+maps. A map only has to resolve the spots (a few working pixels per grid cell), not the
+output pixels.
 
 A user's own control image (paper Fig. 7) overrides any map through a *mapping*
 ``{"rotation": "B", "density": "G", "randomness": "A"}``: the channel's value v in [0, 1]
@@ -27,10 +28,10 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from ..control_maps import ControlMaps
-from ..errors import FieldError, StylizeError
-from ..images import srgb_decode
-from ..model import Preset
+from ..base.errors import FieldError, StylizeError
+from ..engine.control_maps import ControlMaps
+from ..engine.model import Preset
+from ..io.images import srgb_decode
 from . import analysis, tone
 from .lines import LineSettings, line_coverage
 from .style import LayerStyle, PhotoStyle

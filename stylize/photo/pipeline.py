@@ -11,9 +11,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import StylizeError
-from ..model import Preset
-from ..renderer import Renderer
+from ..base.errors import StylizeError
+from ..engine.model import Preset
+from ..engine.renderer import Renderer
 from .calibration import tone_curve
 from .compose import ink_fill, ink_lines
 from .layers import output_photo, progress_steps, render_layers

@@ -74,8 +74,8 @@ import copy
 import json
 from dataclasses import dataclass, field, replace
 
-from ..errors import PresetError
-from ..model import Preset, preset_from_dict, ranged_number, ranged_vector
+from ..base.errors import PresetError
+from ..engine.model import Preset, preset_from_dict, ranged_number, ranged_vector
 from .lines import RANGES as LINE_RANGES
 from .lines import LineSettings
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..images import srgb_decode, srgb_encode
+from ..io.images import srgb_decode, srgb_encode
 from . import analysis
 
 DARK_Y = 1e-4

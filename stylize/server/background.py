@@ -23,7 +23,7 @@ import h11
 import uvicorn
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
-from ..errors import StylizeError
+from ..base.errors import StylizeError
 from .config import ServerConfig
 
 

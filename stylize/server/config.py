@@ -9,7 +9,7 @@ import socket
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..core.texture import PREVIEW_SIZE
+from ..texture.jobs import PREVIEW_SIZE
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "[::1]")
 MIB = 1 << 20
@@ -22,7 +22,7 @@ class ServerConfig:
 
     max_upload_bytes: int = 32 << 20
     max_upload_pixels: int = 25_000_000
-    """25 Mpx: a 6000x4000 camera photo. Far below :data:`stylize.limits.MAX_PIXELS`: the
+    """25 Mpx: a 6000x4000 camera photo. Far below :data:`stylize.base.limits.MAX_PIXELS`: the
     server holds several float32 copies of every upload while stylizing it."""
     max_texture_pixels: int = 4096 * 4096
     max_stream_pixels: int = 1600 * 1200
@@ -35,7 +35,7 @@ class ServerConfig:
     """Host names (and addresses) the server answers to (DNS rebinding: a page must not
     reach the server through a name of its own); ``("*",)`` turns the check off."""
     meshes: bool = True
-    """The mesh and live tabs (when stylize.mesh and stylize.live are installed)."""
+    """The mesh and live tabs (when stylize.mesh and stylize.live.postprocess are installed)."""
     photo: object = "auto"
     """The photo stylizer: "auto" imports ``stylize.photo.stylize_photo``; None disables it;
     a callable with its signature replaces it (tests)."""

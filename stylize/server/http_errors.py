@@ -13,7 +13,7 @@ from starlette.exceptions import HTTPException
 from starlette.requests import ClientDisconnect, Request
 from starlette.responses import JSONResponse
 
-from ..errors import GLUnavailableError, NotFound, OverrideError, StylizeError
+from ..base.errors import GLUnavailableError, NotFound, OverrideError, StylizeError
 from .imaging import UploadTooLarge
 from .jobs import PhotoUnavailable
 from .request_bodies import BodyTimeout

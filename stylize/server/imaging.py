@@ -1,6 +1,6 @@
-"""Uploaded bytes in, encoded bytes out, through :mod:`stylize.images`.
+"""Uploaded bytes in, encoded bytes out, through :mod:`stylize.io.images`.
 
-``stylize.images`` reads and writes paths, so an upload is written to a private temporary
+``stylize.io.images`` reads and writes paths, so an upload is written to a private temporary
 folder first. Before anything decodes it, the bytes must start like one of the formats below
 (so no OpenImageIO plug-in ever interprets a text file or a format that refers to other files),
 and the pixel count is checked from the header alone.
@@ -16,8 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..errors import ImageError
-from ..images import read_header, read_image, srgb_encode, write_image
+from ..base.errors import ImageError
+from ..io.images import read_header, read_image, srgb_encode, write_image
 
 # (magic prefix, offset of the prefix, file suffix) of the formats uploads may use.
 _SIGNATURES = (

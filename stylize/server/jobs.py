@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.texture import TextureJob
-from ..errors import StylizeError
+from ..base.errors import StylizeError
+from ..texture.jobs import TextureJob
 
 
 class PhotoUnavailable(StylizeError):
@@ -61,7 +61,7 @@ def photo_mapping(value) -> dict[str, str] | None:
     if value is None or value == "" or value == {}:
         return None
     try:
-        from ..core.photo import control_mapping  # optional, as photo_stylizer
+        from ..photo.jobs import control_mapping  # optional, as photo_stylizer
     except ImportError as exc:
         raise PhotoUnavailable(f"control images need the photo feature ({exc})") from None
     return control_mapping(value).mapping

@@ -9,14 +9,14 @@ errors name the JSON key.
 
 from __future__ import annotations
 
-from ..core.mesh import LiveViewJob, MeshViewJob, live_view_job, mesh_preset, mesh_view_job
-from ..core.texture import DEFAULT_TEXTURE_PRESET, TextureJob, texture_job
-from ..errors import StylizeError
-from ..jsontext import JSONTextError, MalformedJSON
-from ..jsontext import parse_json as parse_json_text
-from ..model import Preset
-from ..presets import Override
-from ..presets import resolve_preset as resolve_source
+from ..base.errors import StylizeError
+from ..engine.model import Preset
+from ..engine.presets import Override
+from ..engine.presets import resolve_preset as resolve_source
+from ..io.jsontext import JSONTextError, MalformedJSON
+from ..io.jsontext import parse_json as parse_json_text
+from ..mesh.jobs import LiveViewJob, MeshViewJob, live_view_job, mesh_preset, mesh_view_job
+from ..texture.jobs import DEFAULT_TEXTURE_PRESET, TextureJob, texture_job
 
 
 def request_overrides(value) -> list[Override]:
@@ -36,7 +36,7 @@ def resolve_preset(spec, overrides: dict | None = None, default: str = DEFAULT_T
 
 
 def parse_json(text: str | bytes, what: str = "the body") -> object:
-    """JSON from a client through :func:`stylize.jsontext.parse_json` (the CLI's rules:
+    """JSON from a client through :func:`stylize.io.jsontext.parse_json` (the CLI's rules:
     bounded nesting, numbers the interpreter can convert), every failure a one-line
     :class:`StylizeError` naming ``what`` (a 400), never the RecursionError or ValueError
     that 10⁵ brackets or a 5000-digit integer raise in :func:`json.loads`."""

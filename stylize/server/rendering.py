@@ -1,18 +1,18 @@
-"""The server's :class:`~stylize.renderer.Renderer`: one that waits for the GPU without
+"""The server's :class:`~stylize.engine.renderer.Renderer`: one that waits for the GPU without
 holding Python's GIL, so the event loop keeps answering (``/healthz`` within a second)
 while the render thread draws.
 
 moderngl keeps the GIL through a read-back, which waits for the draw before it: a 1024²
 tile of a photo layer takes a second or more on a CPU renderer, and every request of the
 server would wait that long. Each full-screen draw here is followed by
-:func:`stylize.gl.unlocked_finish` (the GIL released while the GPU works), and the mesh pass
+:func:`stylize.engine.gl.unlocked_finish` (the GIL released while the GPU works), and the mesh pass
 calls :meth:`ServerRenderer.wait_for_gpu` after each of its tiles.
 """
 
 from __future__ import annotations
 
-from .. import gl
-from ..renderer import Renderer
+from ..engine import gl
+from ..engine.renderer import Renderer
 
 
 class _WaitingVertexArray:

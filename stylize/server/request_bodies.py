@@ -10,7 +10,7 @@ import time
 
 from starlette.requests import Request
 
-from ..errors import StylizeError
+from ..base.errors import StylizeError
 from .imaging import UploadTooLarge
 from .params import parse_json
 

@@ -19,12 +19,12 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 
 from .. import __version__
-from ..core.mesh import default_live_preset
-from ..core.photo import default_photo_preset
-from ..errors import NotFound, PresetError, StylizeError
-from ..images import read_image
-from ..model import preset_from_dict
-from ..presets import bundled_preset_data, bundled_preset_names
+from ..base.errors import NotFound, PresetError, StylizeError
+from ..engine.model import preset_from_dict
+from ..engine.presets import bundled_preset_data, bundled_preset_names
+from ..io.images import read_image
+from ..mesh.jobs import default_live_preset
+from ..photo.jobs import default_photo_preset
 from .caches import ByteLRU
 from .config import ServerConfig
 from .http_errors import ClientGone
@@ -117,7 +117,7 @@ class StylizeServer:
     def mesh_upload(self, mesh: str):
         """The :class:`~.scenes.MeshUpload` an uploaded mesh's name stands for (None for a
         built-in); :class:`NotFound` once it has left the upload cache."""
-        from ..core.mesh import UPLOAD_PREFIX
+        from ..mesh.jobs import UPLOAD_PREFIX
 
         if not mesh.startswith(UPLOAD_PREFIX):
             return None
@@ -331,7 +331,7 @@ class StylizeServer:
         if not data:
             raise StylizeError("mesh: the file is empty")
         digest = hashlib.sha256(data).hexdigest()
-        from ..core.mesh import upload_name
+        from ..mesh.jobs import upload_name
 
         known = self.uploads.get(upload_name(digest))
         if known is None:

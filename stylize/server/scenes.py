@@ -1,7 +1,7 @@
 """The Mesh and Live tabs' work on the render thread: built-in meshes orbited, shaded with
 the spot noise (:mod:`stylize.mesh`), and a moving scene post-processed through the
 framebuffer API (:class:`stylize.live.FramePostProcessor`). The requests themselves are the
-core's :class:`~stylize.core.mesh.MeshViewJob` and :class:`~stylize.core.mesh.LiveViewJob`.
+core's :class:`~stylize.mesh.jobs.MeshViewJob` and :class:`~stylize.mesh.jobs.LiveViewJob`.
 
 Meshes are the built-in ones and uploaded GLB files (:func:`read_upload`: the strict glTF
 reader of :mod:`stylize.mesh.gltf`, then trimesh, on bytes kept by content digest; the file
@@ -24,15 +24,15 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
-from ..core.mesh import (
+from ..base.errors import StylizeError
+from ..engine.model import Preset
+from ..mesh.jobs import (
     LIVE_BACKGROUND,
     LiveViewJob,
     MeshViewJob,
     live_material,
     shaded_image,
 )
-from ..errors import StylizeError
-from ..model import Preset
 from .caches import ByteLRU, release_value
 from .config import ServerConfig
 from .jobs import Checkpoint, Rendered
@@ -49,7 +49,7 @@ class MeshUpload:
 
     name: str
     data: bytes
-    mesh: str  # stylize.core.mesh.upload_name of its digest
+    mesh: str  # stylize.mesh.jobs.upload_name of its digest
     view: object  # stylize.mesh.gltf.GltfView
     triangles: int
 
@@ -82,7 +82,7 @@ def _load_upload(data: bytes, name: str):
 def read_upload(data: bytes, filename: str | None) -> MeshUpload:
     """Check an uploaded mesh (no GL: any thread): a GLB container, its camera and lights,
     triangles trimesh can load. :class:`stylize.mesh.scene.MeshError` names the problem."""
-    from ..core.mesh import upload_name
+    from ..mesh.jobs import upload_name
 
     scene_module, _, _, _ = mesh_modules()
     from ..mesh.gltf import GLB_MAGIC, read_gltf
@@ -112,7 +112,7 @@ class _UploadedScene:
 def mesh_modules():
     """(scene, shading, settings, live) modules, or :class:`SceneUnavailable`."""
     try:  # pyrender and trimesh are an optional extra: the server runs without them
-        from .. import live
+        from ..live import postprocess as live
         from ..mesh import scene, settings, shading
     except ImportError as exc:
         raise SceneUnavailable(f"meshes are not available in this installation ({exc})") from None

@@ -50,7 +50,7 @@ import time
 
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from ..errors import StylizeError
+from ..base.errors import StylizeError
 from .http_errors import http_message
 from .imaging import encode_jpeg
 from .jobs import texture_job

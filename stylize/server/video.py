@@ -35,7 +35,7 @@ import numpy as np
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 
-from ..errors import NotFound, StylizeError
+from ..base.errors import NotFound, StylizeError
 from .caches import ByteLRU
 from .imaging import UploadTooLarge, display_name, encode_image
 from .jobs import PhotoUnavailable
@@ -166,8 +166,8 @@ def check_clip(data: bytes, filename: str | None, folder: Path, max_frame_pixels
 
 def fitted_size(size: tuple[int, int], side: int) -> tuple[int, int]:
     """``size`` scaled so that its long side is ``side`` (never up), both sides even: the
-    4:2:0 chroma of an MP4 needs even sides (as :func:`stylize.core.video.even_size`)."""
-    from ..core.video import even_size
+    4:2:0 chroma of an MP4 needs even sides (as :func:`stylize.video.jobs.even_size`)."""
+    from ..video.jobs import even_size
 
     width, height = size
     k = min(1.0, side / max(width, height))
@@ -397,7 +397,7 @@ class VideoRoutes:
     async def _render(self, job: VideoRender) -> None:
         """The job's frames, one render-thread job each, into an MP4 in the cache."""
         io, pipeline = video_modules()
-        from ..core.video import video_params
+        from ..video.jobs import video_params
 
         worker = self.server.worker
         holder = _ClipHolder(pipeline, job.preset, job.size, job.flow)

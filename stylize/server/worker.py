@@ -2,7 +2,7 @@
 
 A ModernGL context is current on one thread only, so every GL call the server makes runs on
 the thread of a :class:`RenderWorker`. Request handlers hand it jobs (functions of the
-:class:`~stylize.renderer.Renderer`) and await their futures. Two kinds of job share one
+:class:`~stylize.engine.renderer.Renderer`) and await their futures. Two kinds of job share one
 first-in, first-out line:
 
 * ordinary jobs (downloads, thumbnails, photos) each run once, in order;
@@ -15,7 +15,7 @@ first-in, first-out line:
 empty, so they never delay what a person is looking at.
 
 After every job the thread releases the GL objects Python dropped (``gc_mode="context_gc"``
-defers them to this thread, see :func:`stylize.gl.collect`) and binds framebuffer 0.
+defers them to this thread, see :func:`stylize.engine.gl.collect`) and binds framebuffer 0.
 
 Bounds: requests *reserve* the pixels of their work before they decode or queue anything
 (:meth:`RenderWorker.reserve`); beyond ``max_queued_pixels`` in flight a request is refused
@@ -39,13 +39,14 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import gl
-from ..errors import StylizeError
+from ..base.errors import StylizeError
+from ..engine import gl
 
 log = logging.getLogger("stylize.server")
 
 RenderJob = Callable[[Any], Any]
-"""A function of the worker's :class:`~stylize.renderer.Renderer`, run on the render thread."""
+"""A function of the worker's :class:`~stylize.engine.renderer.Renderer`, run on the render
+thread."""
 
 
 class Superseded(Exception):
@@ -118,7 +119,7 @@ def _default_renderer():
 
 
 class RenderWorker:
-    """One thread, one :class:`~stylize.renderer.Renderer`, a queue of jobs.
+    """One thread, one :class:`~stylize.engine.renderer.Renderer`, a queue of jobs.
 
     ``renderer_factory`` runs on the thread (the context must be made where it is used); if it
     raises (no OpenGL), every job fails with that error and :attr:`error` holds it.

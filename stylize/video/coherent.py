@@ -35,15 +35,15 @@ import math
 
 import numpy as np
 
-from ..control_maps import ControlMaps
-from ..model import Preset
+from ..engine.control_maps import ControlMaps
+from ..engine.model import Preset
+from ..engine.renderer import Renderer, TextureResult
 from ..photo import analysis
 from ..photo.calibration import tone_curve
 from ..photo.compose import base_canvas, composite_layer, ink_fill, ink_lines, residual
 from ..photo.layers import output_photo
 from ..photo.maps import PhotoAnalysis, layer_controls
 from ..photo.style import PhotoStyle, photo_style
-from ..renderer import Renderer, TextureResult
 from .flow import (
     FlowEstimator,
     advect_coords,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from ..images import srgb_encode
+from ..io.images import srgb_encode
 from ..photo.analysis import luminance
 
 CONSISTENCY_RELATIVE = 0.01

@@ -1,5 +1,5 @@
 """Reading and writing clips: video files through PyAV (FFmpeg), frame sequences (a folder or
-a printf pattern such as ``shots/a.%04d.exr``) through OpenImageIO (:mod:`stylize.images`).
+a printf pattern such as ``shots/a.%04d.exr``) through OpenImageIO (:mod:`stylize.io.images`).
 
 Frames travel as (H, W, 3) float32 linear RGB, row 0 at the top. Video files hold 8-bit
 sRGB-encoded frames; an EXR sequence holds linear floats, a PNG sequence sRGB-encoded 8 or 16
@@ -7,7 +7,7 @@ bit integers, as ``stylize photo`` writes them.
 
 Nothing partial is left behind: a video is written to a hidden temporary file beside the
 output and renamed into place once whole; each frame of a sequence is written atomically
-(:func:`stylize.images.write_image`), so an interrupted run leaves whole frames only, and a
+(:func:`stylize.io.images.write_image`), so an interrupted run leaves whole frames only, and a
 rerun with ``resume`` skips those already there.
 """
 
@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import StylizeError
-from ..files import reserve_temporary
-from ..images import read_header, read_image, srgb_decode, srgb_encode, write_image
+from ..base.errors import StylizeError
+from ..io.files import reserve_temporary
+from ..io.images import read_header, read_image, srgb_decode, srgb_encode, write_image
 
 VIDEO_EXTENSIONS = (".mp4", ".mov", ".mkv", ".webm", ".m4v", ".avi")
 """Files read and written as videos; anything else is a frame or a folder of frames."""
@@ -155,7 +155,7 @@ class FrameSource:
                 raise StylizeError(f"{spec}: no frames match the pattern")
             return sorted(found)
         if path.is_dir():
-            from ..core.photo import is_picture_name
+            from ..photo.jobs import is_picture_name
 
             files = sorted(p for p in path.iterdir()
                            if p.is_file() and not p.name.startswith(".") and is_picture_name(p))

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from ..control_maps import ControlMaps
-from ..model import Preset
-from ..renderer import TILE, Renderer, noise_defines
+from ..engine.control_maps import ControlMaps
+from ..engine.model import Preset
+from ..engine.renderer import TILE, Renderer, noise_defines
 
 COORDS_UNIT = 2
 """Texture unit of the coordinate map; bind_noise takes units 0 and 1 for the control maps."""

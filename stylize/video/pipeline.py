@@ -12,8 +12,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..model import Preset
-from ..renderer import Renderer
+from ..engine.model import Preset
+from ..engine.renderer import Renderer
 from .coherent import CoherentStylizer
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..images import srgb_encode
+from ..io.images import srgb_encode
 from .flow import inside, sample_grid
 
 

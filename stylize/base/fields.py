@@ -1,0 +1,41 @@
+"""Validating the values a caller passes for a job (not the preset's own keys).
+
+The validators of :mod:`stylize.engine.model` name the field they are given; a job's own fields
+(``size``, ``uv``, ``filter``...) go through :func:`requested`, which marks the error's
+origin so that each adapter can word it: the CLI as its flag, HTTP as the JSON key.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import TypeVar
+
+from .errors import FieldError
+
+T = TypeVar("T")
+
+
+def requested(field: str, parse: Callable[..., T], value, *args) -> T:
+    """``parse(value, field, *args)``, its :class:`FieldError` marked as the caller's."""
+    try:
+        return parse(value, field, *args)
+    except FieldError as exc:
+        raise exc.requested() from None
+
+
+def requested_number(field: str, value, low: float, high: float) -> float:
+    """A finite number in [low, high] passed for the job's ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            low <= value <= high):
+        raise FieldError(field, f"expected a number from {low:g} to {high:g}, got "
+                                f"{json.dumps(value)[:40]}", "request")
+    return float(value)
+
+
+def requested_choice(field: str, value, choices) -> str:
+    """``value`` if it is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise FieldError(field, f"{json.dumps(value)[:40]} is not one of {', '.join(choices)}",
+                         "request")
+    return value

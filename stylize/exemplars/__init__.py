@@ -1,2 +1,0 @@
-"""Exemplar images of the by-example noise (:mod:`stylize.byexample`); licences in
-LICENSES.md."""
