@@ -315,7 +315,8 @@ def test_nan_vertices_print_one_line_and_no_warning(tmp_path):
 def test_a_missing_optional_module_is_not_called_a_bad_file(tmp_path, monkeypatch):
     import trimesh
 
-    from stylize.mesh.scene import MeshError, load_scene
+    from stylize.mesh.errors import MeshError
+    from stylize.mesh.scene import load_scene
 
     def needs_module(*args, **kwargs):
         raise ImportError("No module named 'fancy_codec'", name="fancy_codec")

@@ -20,8 +20,9 @@ import pytest
 import trimesh
 from trimesh.transformations import quaternion_from_matrix, rotation_matrix
 
-from stylize.mesh.gltf import gltf_scene, pack_glb, read_gltf
-from stylize.mesh.scene import MeshError
+from stylize.mesh.errors import MeshError
+from stylize.mesh.file_view import gltf_scene
+from stylize.mesh.gltf import pack_glb, read_gltf
 
 from .helpers import unpack_glb
 
@@ -187,7 +188,7 @@ def spot(renderer):
 
 def equivalent_scene(lights: bool = True):
     """What the file describes, built with pyrender's classes from the test's own numbers."""
-    from stylize.mesh.scene import import_pyrender
+    from stylize.mesh.loading import import_pyrender
 
     pyrender = import_pyrender()
     scene = pyrender.Scene(bg_color=(0.0, 0.0, 0.0, 0.0), ambient_light=(0.1, 0.1, 0.1))

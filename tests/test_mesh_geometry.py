@@ -7,8 +7,10 @@ import pytest
 import trimesh
 
 from stylize.cli.command_line import main
+from stylize.mesh.camera import parse_camera
+from stylize.mesh.errors import MeshError
 from stylize.mesh.geometry import BUILTIN_SHAPES, MeshArrays, builtin, triangle_uv_derivatives
-from stylize.mesh.scene import MeshError, load_scene, parse_camera
+from stylize.mesh.scene import load_scene
 from stylize.mesh.settings import PIXEL_SIGMA
 from stylize.mesh.shading import pixel_filter_offsets
 

@@ -36,10 +36,11 @@ from stylize import load_preset, preset_from_dict
 from stylize.engine.kernel_pack import analytic_mean
 from stylize.engine.reference import evaluate
 from stylize.io.images import write_image
+from stylize.mesh.camera import LightSpec
 from stylize.mesh.comparison import compare, figure
 from stylize.mesh.geometry import builtin
 from stylize.mesh.gltf import pack_glb
-from stylize.mesh.scene import LightSpec, load_scene
+from stylize.mesh.scene import load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer
 

@@ -177,6 +177,8 @@ def _catch_stop_signals() -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``stylize`` command on ``argv`` (default the process's) and return its exit
+    status: 2 for a usage or input error, 128 + the signal's number when stopped."""
     stdout = sys.stdout
     sys.stdout = _GuardedStdout(stdout)
     handlers = _catch_stop_signals()

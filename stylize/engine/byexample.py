@@ -37,6 +37,7 @@ from statistics import NormalDist
 import numpy as np
 
 from ..base.errors import FieldError
+from .exemplars import exemplar_names
 
 LUT_SIZE = 256
 """Entries of the inverse table per channel (x_i = (i + ½)/L)."""
@@ -52,19 +53,13 @@ _HERMITE = np.polynomial.hermite_e.hermegauss(32)
 """Nodes and weights of ∫ f(z) e^{-z²/2} dz (probabilists' Hermite), for E[f(Z)]."""
 
 
-def exemplar_names() -> list[str]:
-    """The bundled exemplars (``stylize/engine/exemplars/*.png``), sorted."""
-    folder = resources.files("stylize.engine.exemplars")
-    return sorted(p.name[:-4] for p in folder.iterdir() if p.name.endswith(".png"))
-
-
 def load_exemplar(name: str, where: str = "exemplar") -> np.ndarray:
     """(H, W, 3) float64 linear RGB of the bundled exemplar ``name`` (grey ones repeated on
     three channels); an unknown name is a :class:`FieldError` naming ``where``."""
     import cv2
 
     from ..io.images import srgb_decode
-    from .model import shown
+    from .checks import shown
 
     names = exemplar_names()
     if name not in names:

@@ -2,8 +2,9 @@
 texture space between layers (by-example noises, plain colours, other spot-noise presets), and
 the filtering of that hierarchy as a whole.
 
-This module is plain Python: the ``composite`` section of a preset and its validation, and the
-float64 maths of the joint filter (docs/MATH.md, "Composite textures"):
+This module is plain Python: the ``composite`` section of a preset and its validation (in
+:mod:`.composite_spec`, below the preset model, and re-exported here), and the float64 maths
+of the joint filter (docs/MATH.md, "Composite textures"):
 
 - the mask's filtered first and second moments under a Gaussian pixel footprint, from the
   products of the kernel's Gaussians (:func:`mask_moments`);
@@ -33,194 +34,23 @@ T(h)). Descending smoothstep edges invert the ramp; ``"below": true`` inverts a 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
 
-from ..base.errors import FieldError, StylizeError
-
-MAX_LAYERS = 4
-"""Layers a composite holds (the shader's COMPOSITE_MAX_LAYERS: two texture units each)."""
-TRANSFERS = ("threshold", "smoothstep")
-LAYER_KINDS = ("color", "exemplar", "preset")
-_LAYER_KEYS = {"color", "exemplar", "preset", "tint", "tiles", "seed", "relief", "mask"}
-_MASK_KEYS = {"transfer", "at", "below", "edges"}
-_TILES_LIMITS = (1e-3, 4096.0)
-_HEIGHT_LIMITS = (-1000.0, 1000.0)
-
-
-@dataclass(frozen=True)
-class Transfer:
-    """T(h): ``threshold`` (1 where h > at, or below it) or ``smoothstep`` between two edges
-    (descending edges: 1 below)."""
-
-    kind: str
-    edges: tuple[float, float]  # threshold: (at, at); smoothstep: (e0, e1), e0 != e1
-    below: bool = False
-
-    def __call__(self, h: np.ndarray) -> np.ndarray:
-        h = np.asarray(h, np.float64)
-        if self.kind == "threshold":
-            above = (h > self.edges[0]).astype(np.float64)
-            return 1.0 - above if self.below else above
-        e0, e1 = self.edges
-        y = np.clip((h - e0) / (e1 - e0), 0.0, 1.0)
-        return y * y * (3.0 - 2.0 * y)
+from ..base.errors import StylizeError
+from .composite_spec import (
+    LAYER_KINDS,
+    MAX_LAYERS,
+    TRANSFERS,
+    Composite,
+    Layer,
+    Transfer,
+    validate_composite,
+)
+from .model import REACH_SIGMAS, preset_from_dict
 
 
-@dataclass(frozen=True)
-class Layer:
-    """One layer: ``kind`` is color, exemplar or preset."""
-
-    kind: str
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)  # the colour, or an exemplar's tint
-    exemplar: str | None = None
-    tiles: float = 1.0  # exemplar repetitions per unit of u and v
-    seed: int = 0
-    preset: object | None = None  # a Preset, for preset layers
-    relief: float = 0.0  # the layer's own height added to the mask's, preset layers only
-    transfer: Transfer | None = None  # None for layer 0
-
-
-@dataclass(frozen=True)
-class Composite:
-    layers: tuple[Layer, ...]
-
-    def exemplars(self) -> list[str]:
-        return [layer.exemplar for layer in self.layers if layer.kind == "exemplar"]
-
-
-def _transfer(data, where: str) -> Transfer:
-    from .model import choice, ranged_number, ranged_vector
-
-    if not isinstance(data, dict):
-        raise FieldError(where, "expected an object with transfer and its edges")
-    unknown = set(data) - _MASK_KEYS
-    if unknown:
-        raise FieldError(f"{where}.{sorted(unknown)[0]}", "unknown key")
-    if "transfer" not in data:
-        raise FieldError(f"{where}.transfer", "missing")
-    kind = choice(data["transfer"], f"{where}.transfer", TRANSFERS)
-    if kind == "threshold":
-        for key in ("edges",):
-            if key in data:
-                raise FieldError(f"{where}.{key}", "not used by a threshold (give at)")
-        if "at" not in data:
-            raise FieldError(f"{where}.at", "missing")
-        at = ranged_number(data["at"], f"{where}.at", *_HEIGHT_LIMITS)
-        below = data.get("below", False)
-        if not isinstance(below, bool):
-            raise FieldError(f"{where}.below", "expected true or false")
-        return Transfer("threshold", (at, at), below)
-    for key in ("at", "below"):
-        if key in data:
-            raise FieldError(f"{where}.{key}", "not used by a smoothstep (give edges)")
-    if "edges" not in data:
-        raise FieldError(f"{where}.edges", "missing")
-    edges = ranged_vector(data["edges"], f"{where}.edges", 2, *_HEIGHT_LIMITS)
-    if edges[0] == edges[1]:
-        raise FieldError(f"{where}.edges", "the two edges are equal (use a threshold)")
-    return Transfer("smoothstep", edges)
-
-
-def _layer(data, where: str, first: bool, parent: str) -> Layer:
-    from .model import _integer, ranged_number, ranged_vector
-
-    if not isinstance(data, dict):
-        raise FieldError(where, "expected an object with color, exemplar or preset")
-    unknown = set(data) - _LAYER_KEYS
-    if unknown:
-        raise FieldError(f"{where}.{sorted(unknown)[0]}", "unknown key")
-    kinds = [k for k in LAYER_KINDS if k in data]
-    if len(kinds) != 1:
-        raise FieldError(where, "expected exactly one of color, exemplar or preset"
-                         + (f" (got {', '.join(kinds)})" if kinds else ""))
-    kind = kinds[0]
-    if first and "mask" in data:
-        raise FieldError(f"{where}.mask", "the first layer is the base and has no mask")
-    if not first and "mask" not in data:
-        raise FieldError(f"{where}.mask", "missing (where this layer covers the ones before)")
-    for key, allowed in (("tint", "exemplar"), ("tiles", "exemplar"), ("seed", "exemplar"),
-                         ("relief", "preset")):
-        if key in data and kind != allowed:
-            raise FieldError(f"{where}.{key}", f"only for {allowed} layers")
-    values: dict = {"kind": kind}
-    if kind == "color":
-        values["color"] = ranged_vector(data["color"], f"{where}.color", 3, -10.0, 10.0)
-    elif kind == "exemplar":
-        from .byexample import exemplar_names
-
-        name = data["exemplar"]
-        if not isinstance(name, str) or name not in exemplar_names():
-            from .model import shown
-
-            raise FieldError(f"{where}.exemplar", f"{shown(name)} is not a bundled exemplar "
-                                                  f"(bundled: {', '.join(exemplar_names())})")
-        values["exemplar"] = name
-        if "tint" in data:
-            values["color"] = ranged_vector(data["tint"], f"{where}.tint", 3, 0.0, 10.0)
-        if "tiles" in data:
-            values["tiles"] = ranged_number(data["tiles"], f"{where}.tiles", *_TILES_LIMITS)
-        if "seed" in data:
-            values["seed"] = _integer(data["seed"], f"{where}.seed", 0, 2**32 - 1)
-    else:
-        values["preset"] = _layer_preset(data["preset"], f"{where}.preset", parent)
-        if "relief" in data:
-            values["relief"] = ranged_number(data["relief"], f"{where}.relief", -100.0, 100.0)
-    if not first:
-        values["transfer"] = _transfer(data["mask"], f"{where}.mask")
-    return Layer(**values)
-
-
-def _layer_preset(source, where: str, parent: str):
-    """A preset layer's spot noise: a bundled name or an inline preset object, itself no
-    composite (and not the preset that holds the section)."""
-    from .model import preset_from_dict
-    from .presets import bundled_preset_data, bundled_preset_names
-
-    if isinstance(source, str):
-        if source not in bundled_preset_names():
-            raise FieldError(where, f"unknown preset {source[:80]!r} (bundled: "
-                                    f"{', '.join(bundled_preset_names())})")
-        if source == parent:
-            raise FieldError(where, "a composite cannot be its own layer")
-        data, name = bundled_preset_data(source), source
-    elif isinstance(source, dict):
-        data, name = source, str(source.get("name", "layer"))
-    else:
-        raise FieldError(where, "expected a bundled preset name or a preset object")
-    if "composite" in data:
-        raise FieldError(where, "a layer's preset cannot itself be a composite")
-    try:
-        return preset_from_dict(data, name=name)
-    except FieldError as exc:
-        raise FieldError(f"{where}.{exc.field}", exc.reason) from None
-
-
-def parse_composite(data, parent: str = "") -> Composite:
-    """Validate a ``composite`` section (module docstring); errors name the field
-    (``composite.layers.1.mask.edges``). ``parent`` is the name of the preset holding it."""
-    where = "composite"
-    if not isinstance(data, dict):
-        raise FieldError(where, "expected an object with layers")
-    unknown = set(data) - {"layers"}
-    if unknown:
-        raise FieldError(f"{where}.{sorted(unknown)[0]}", "unknown key")
-    layers = data.get("layers")
-    if not isinstance(layers, list) or not 2 <= len(layers) <= MAX_LAYERS:
-        raise FieldError(f"{where}.layers", f"expected a list of 2 to {MAX_LAYERS} layers")
-    return Composite(tuple(_layer(layer, f"{where}.layers.{i}", i == 0, parent)
-                           for i, layer in enumerate(layers)))
-
-
-def preset_composite(preset) -> Composite | None:
-    """The parsed composite section of a validated preset, or None."""
-    data = preset.extra.get("composite")
-    return None if data is None else parse_composite(data, preset.name)
-
-
-# -- the joint filter's maths, float64 --------------------------------------------------------
 def normal_cdf(z: np.ndarray) -> np.ndarray:
     from math import erf
 
@@ -366,7 +196,6 @@ def stationary_heights(preset) -> np.ndarray:
 def _stationary_heights(text: str) -> np.ndarray:
     import json
 
-    from .model import preset_from_dict
     from .reference import evaluate
 
     data = json.loads(text)
@@ -418,8 +247,6 @@ def mask_footprint_limit(preset) -> float:
     bundled composites that is 2.56 (cobblestones), 1.54 (leopard fur) and 1.97 (rust on metal)
     cells: their flat textures (``filter_reach`` 1.5) keep their own limit; on meshes
     (``filter_reach`` 4) leopard fur would gather about 540 at 4."""
-    from .model import REACH_SIGMAS
-
     intensity = preset.impulses_per_cell * preset.density
     scale = preset.scale * 2.0**preset.scale_randomness
     spots = sum((REACH_SIGMAS * scale) ** 2 * float(np.linalg.eigvalsh(g.covariance()).max())
@@ -428,6 +255,18 @@ def mask_footprint_limit(preset) -> float:
     reach_squared = (most / (math.pi * max(intensity, 1e-12)) - spots) / len(preset.kernel)
     reach = min(preset.filter_reach, math.sqrt(max(reach_squared, 0.0)))
     return (max(reach, MIN_MASK_REACH) / REACH_SIGMAS) ** 2
+
+
+def parse_composite(data, parent: str = "") -> Composite:
+    """Validate a ``composite`` section (module docstring); errors name the field
+    (``composite.layers.1.mask.edges``). ``parent`` is the name of the preset holding it."""
+    return validate_composite(data, parent, preset_from_dict)
+
+
+def preset_composite(preset) -> Composite | None:
+    """The parsed composite section of a validated preset, or None."""
+    data = preset.extra.get("composite")
+    return None if data is None else parse_composite(data, preset.name)
 
 
 def has_preset_layer(composite: Composite) -> bool:
@@ -442,3 +281,14 @@ def check_composite(preset) -> Composite:
     if composite is None:
         raise StylizeError(f"preset {preset.name!r} has no composite section")
     return composite
+
+
+# The section's format (composite_spec) is part of this module's interface.
+__all__ = [
+    "LAYER_KINDS", "MAX_LAYERS", "MAX_MASK_TERMS", "MIN_MASK_REACH",
+    "SMOOTHSTEP_QUADRATURE_TAU", "STATIONARY_SAMPLES", "TRANSFERS", "Composite", "Layer",
+    "Transfer", "check_composite", "expected_transfer",
+    "has_preset_layer", "mask_footprint_limit", "mask_moments", "noise_space_gaussians",
+    "normal_cdf", "normal_pdf", "parse_composite", "preset_composite", "stationary_heights",
+    "stationary_mask_variance", "stationary_weights",
+]

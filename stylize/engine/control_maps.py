@@ -43,6 +43,9 @@ def control_transform(uv: tuple[float, float, float, float],
 
 @dataclass
 class ControlMaps:
+    """Per-impulse control maps, each (H, W) float32 or None, aligned with the output
+    window; every map given must have the same size (:meth:`shape`)."""
+
     rotation: np.ndarray | None = None
     scale: np.ndarray | None = None
     density: np.ndarray | None = None

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,6 +19,8 @@ import numpy as np
 from ..base.errors import FieldError, PresetError
 from ..base.limits import MAX_PIXELS, MAX_SIDE
 from . import gaussmath
+from .checks import choice, integer, ranged_number, ranged_vector, shown
+from .composite_spec import validate_composite
 
 MAX_GAUSSIANS = 16
 MAX_IMPULSES_PER_CELL = 64
@@ -156,53 +157,6 @@ class Preset:
         return np.array([g.color or self.color for g in self.kernel], dtype=np.float64)
 
 
-def shown(value) -> str:
-    """``value`` as an error message quotes it: JSON, cut to a line's worth; a whole number
-    too long for that is its size (printing it could pass the int/str conversion limit)."""
-    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 128:
-        return f"a number of about {int(value.bit_length() * math.log10(2)) + 1} digits"
-    text = json.dumps(value)
-    return text if len(text) <= 60 else f"{text[:50]}... ({len(text)} characters)"
-
-
-def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise FieldError(where, f"expected a number, got {shown(value)}")
-    try:
-        number = float(value)
-    except OverflowError:  # a whole number past float's range
-        raise FieldError(where, f"{shown(value)} is out of range") from None
-    if not math.isfinite(number):
-        raise FieldError(where, "must be finite")
-    return number
-
-
-def ranged_number(value, where: str, low: float, high: float) -> float:
-    """``value`` as a float in [low, high]; the error names the field ``where``."""
-    number = _number(value, where)
-    if not low <= number <= high:
-        raise FieldError(where, f"{number:g} is out of range (allowed {low:g} to {high:g})")
-    return number
-
-
-def ranged_vector(value, where: str, length: int, low: float, high: float) -> tuple[float, ...]:
-    """A list of ``length`` numbers in [low, high]; errors name the element (``where.i``)."""
-    if not isinstance(value, list | tuple) or len(value) != length:
-        raise FieldError(where, f"expected a list of {length} numbers")
-    return tuple(ranged_number(v, f"{where}.{i}", low, high) for i, v in enumerate(value))
-
-
-def _integer(value, where: str, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        else:
-            raise FieldError(where, f"expected a whole number, got {shown(value)}")
-    if not low <= value <= high:
-        raise FieldError(where, f"{shown(value)} is out of range (allowed {low} to {high})")
-    return value
-
-
 def _gaussian(data, where: str) -> Gaussian:
     if not isinstance(data, dict):
         raise FieldError(where, "expected an object with amplitude, offset, scale, angle")
@@ -238,8 +192,8 @@ def parse_size(value, where: str = "size") -> tuple[int, int]:
     elif isinstance(value, int) and not isinstance(value, bool):
         size = (value, value)
     elif isinstance(value, list | tuple) and len(value) == 2:
-        size = (_integer(value[0], f"{where}.0", 1, MAX_SIDE),
-                _integer(value[1], f"{where}.1", 1, MAX_SIDE))
+        size = (integer(value[0], f"{where}.0", 1, MAX_SIDE),
+                integer(value[1], f"{where}.1", 1, MAX_SIDE))
     else:
         raise FieldError(where, f"expected N or WxH, got {shown(value)}")
     w, h = size
@@ -265,14 +219,8 @@ def parse_uv(value, where: str = "uv") -> tuple[float, float, float, float]:
     return uv
 
 
-def choice(value, where: str, choices) -> str:
-    """``value`` if it is one of ``choices``; the error names the field and lists them."""
-    if value not in choices:
-        raise FieldError(where, f"{shown(value)} is not one of {', '.join(choices)}")
-    return value
-
-
 def parse_filter(value, where: str = "filter") -> str:
+    """``value`` if it is one of :data:`FILTERS`; the error names the field ``where``."""
     return choice(value, where, FILTERS)
 
 
@@ -294,14 +242,14 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
     for key in ("impulses_per_cell", "weights", "seed", "kernel"):
         if key not in data:
             raise FieldError(key, "missing")
-    values["impulses_per_cell"] = _integer(
+    values["impulses_per_cell"] = integer(
         data["impulses_per_cell"], "impulses_per_cell", 1, MAX_IMPULSES_PER_CELL
     )
     weights = ranged_vector(data["weights"], "weights", 2, *_WEIGHT_LIMITS)
     if weights[0] > weights[1]:
         raise FieldError("weights", f"min {weights[0]:g} is above max {weights[1]:g}")
     values["weights"] = weights
-    values["seed"] = _integer(data["seed"], "seed", *_SEED_LIMITS)
+    values["seed"] = integer(data["seed"], "seed", *_SEED_LIMITS)
     kernel = data["kernel"]
     if not isinstance(kernel, list) or not 1 <= len(kernel) <= MAX_GAUSSIANS:
         raise FieldError("kernel", f"expected a list of 1 to {MAX_GAUSSIANS} Gaussians")
@@ -330,9 +278,7 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
                 raise FieldError(key, "expected an object")
             extra[key] = copy.deepcopy(data[key])
     if "composite" in data:
-        from .composite import parse_composite  # imports this module: not at the top
-
-        parse_composite(data["composite"], values["name"])
+        validate_composite(data["composite"], values["name"], preset_from_dict)
         extra["composite"] = copy.deepcopy(data["composite"])
     values["extra"] = extra
     return Preset(**values)

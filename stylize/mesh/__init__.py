@@ -3,6 +3,11 @@ pass of ``stylize mesh`` and ``stylize compare``.
 
 - :mod:`.geometry`: built-in shapes with UVs, tangent frames, the box-projection UV fallback;
 - :mod:`.scene`: loading files and built-ins into a pyrender scene with a camera and a light;
+- :mod:`.camera`: the camera and light specs and their poses (plain numpy);
+- :mod:`.loading`: mesh files and built-ins read into trimesh, every failure a
+  :class:`~.errors.MeshError` (:mod:`.errors`);
+- :mod:`.gltf`: a glTF file's own cameras and lights, read; :mod:`.file_view` makes them
+  pyrender objects;
 - :mod:`.shading`: :class:`~.shading.MeshRenderer`, the filter modes and the reference;
 - :mod:`.offscreen`: :class:`~.offscreen.SpotNoiseRenderer`, a drop-in for pyrender's
   ``OffscreenRenderer`` (``stylize.mesh.SpotNoiseRenderer``);
@@ -11,7 +16,7 @@ pass of ``stylize mesh`` and ``stylize compare``.
   constants and :class:`~.settings.Shading` (plain values, no GPU);
 - :mod:`.comparison`: every mode against the reference, metrics and the figure.
 
-Importing this package imports neither pyrender nor trimesh nor moderngl; :mod:`.scene` does,
+Importing this package imports neither pyrender nor trimesh nor moderngl; :mod:`.loading` does,
 when used, and ``SpotNoiseRenderer`` loads :mod:`.offscreen` on first access.
 """
 

@@ -19,8 +19,8 @@ from ..base.limits import MAX_SIDE
 from ..engine.model import Preset, parse_size
 from ..engine.presets import Override, bundled_preset_names, resolve_preset
 from ..io.images import normals_as_data
+from .camera import CameraSpec, parse_camera
 from .geometry import BUILTIN_SHAPES
-from .scene import CameraSpec, parse_camera
 from .settings import BAKE_SIZE, MESH_FILTERS, SHADES, MeshSettings, resolve
 
 DEFAULT_MESH_PRESET = "hive"
@@ -181,6 +181,7 @@ FILE_CAMERA = "file"
 
 
 def upload_name(digest: str) -> str:
+    """The mesh name of an uploaded file whose SHA-256 is ``digest`` (hex)."""
     return UPLOAD_PREFIX + digest[:UPLOAD_DIGEST_CHARS]
 
 
@@ -247,6 +248,8 @@ class LiveViewJob:
 
 def live_view_job(preset: Preset, *, mesh=None, azimuth=None, size=None, strokes=None,
                   max_pixels: int) -> LiveViewJob:
+    """A validated :class:`LiveViewJob`; a value left out (None) takes the Live view's
+    default, and a size over ``max_pixels`` is the caller's error."""
     azimuth = 0.0 if azimuth is None else azimuth
     if isinstance(azimuth, bool) or not isinstance(azimuth, int | float) or not np.isfinite(
             azimuth):

@@ -20,186 +20,27 @@ is set first (unless the user set one), since Mesa removed OSMesa and there is n
 
 from __future__ import annotations
 
-import codecs
-import io
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..base.errors import FieldError, StylizeError
-from .geometry import BUILTIN_SHAPES, MeshArrays, builtin, make_arrays
-
-MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl", ".off")
-CAMERAS = ("front", "grazing")
-YFOV = math.radians(40.0)
-"""Vertical field of view of every camera; with the pose it fixes the view for an aspect."""
-FRONT_DISTANCE = 2.8
-"""Front and orbit distances are in bounding-sphere radii: 2.8 frames a sphere in a 40° fov."""
-GRAZING_HEIGHT = 0.026
-"""Grazing eye height above the surface, in lengths of the surface ahead: the far edge is
-atan(0.026) = 1.5° below the horizon, so the last rows show the horizon's far field."""
-GRAZING_PITCH = math.radians(10.0)
-"""Downward tilt of the grazing camera: the horizon sits at 10°/20° = half-way up the top half."""
-
-
-class MeshError(StylizeError):
-    """A mesh file or built-in name that cannot be used; the message names it."""
-
-
-def import_pyrender():
-    """pyrender, imported with an EGL PyOpenGL platform (it never creates a context here)."""
-    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    import pyrender
-
-    return pyrender
-
-
-@dataclass(frozen=True)
-class CameraSpec:
-    """``front``, ``grazing`` or an orbit ``AZ,EL,DIST`` (degrees, degrees, bounding radii)."""
-
-    kind: str  # "front" | "grazing" | "orbit"
-    azimuth: float = 0.0
-    elevation: float = 0.0
-    distance: float = FRONT_DISTANCE
-
-    def __str__(self) -> str:
-        if self.kind == "orbit":
-            return f"{self.azimuth:g},{self.elevation:g},{self.distance:g}"
-        return self.kind
-
-
-def parse_camera(text: str, where: str = "camera") -> CameraSpec:
-    text = str(text).strip().lower()
-    if text in CAMERAS:
-        return CameraSpec(text)
-    parts = text.split(",")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise FieldError(where, f"expected front, grazing or AZ,EL,DIST (degrees, "
-                           f"degrees, bounding radii), got {text!r}")
-    azimuth, elevation, distance = values
-    if not -90.0 < elevation < 90.0:
-        raise FieldError(where, f"elevation {elevation:g} must be between -90 and 90")
-    if not 1.05 <= distance <= 1000.0:
-        raise FieldError(where, f"distance {distance:g} must be 1.05 to 1000 bounding "
-                           f"radii (the eye must stay outside the mesh's bounding sphere)")
-    return CameraSpec("orbit", azimuth, elevation, distance)
-
-
-@dataclass(frozen=True)
-class LightSpec:
-    """A directional light: azimuth and elevation in degrees, relative to the camera.
-
-    Azimuth 0 lights the scene from behind the camera, 90 from its right, 180 from straight
-    ahead (a back light); elevation is above the camera's horizontal plane.
-    """
-
-    azimuth: float
-    elevation: float
-    intensity: float = 3.0
-
-
-DEFAULT_LIGHTS = {
-    "front": LightSpec(-35.0, 35.0),
-    "orbit": LightSpec(-35.0, 35.0),
-    # Ahead and low: the specular glint lies on the far plane, where filtering matters most;
-    # dimmer, since the Fresnel term and 1/(4 cos θ_v) make grazing glints bright.
-    "grazing": LightSpec(160.0, 20.0, 2.0),
-}
-
-
-def parse_light(text: str, where: str = "light") -> LightSpec:
-    parts = str(text).split(",")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
-        raise FieldError(where, f"expected AZ,EL or AZ,EL,INTENSITY, got {text!r}")
-    if not -90.0 <= values[1] <= 90.0:
-        raise FieldError(where, f"elevation {values[1]:g} must be between -90 and 90")
-    if len(values) == 3 and not 0.0 <= values[2] <= 1000.0:
-        raise FieldError(where, f"intensity {values[2]:g} must be 0 to 1000")
-    return LightSpec(*values)
-
-
-def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """world_from_camera for a camera at ``eye`` looking at ``target`` (OpenGL: -z forward)."""
-    forward = target - eye
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(right, forward)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, true_up, -forward, eye
-    return pose
-
-
-def view_up(spec: CameraSpec) -> np.ndarray:
-    """The world direction that is image-up for a camera (+z along the grazed face, else +y)."""
-    return np.array([0.0, 0.0, 1.0]) if spec.kind == "grazing" else np.array([0.0, 1.0, 0.0])
-
-
-def camera_pose(spec: CameraSpec, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, float]:
-    """(world_from_camera, distance to the far side of the bounds) for the bounds [lo, hi].
-
-    Depends on the mesh bounds only, never on the image size; with the fixed vertical field
-    of view and the image's aspect ratio this fixes every pixel's ray, so renders at two sizes
-    of the same aspect line up pixel for pixel.
-    """
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    centre = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
-    if spec.kind == "grazing":
-        # Along the front (+z) face from its bottom edge toward its top edge: on the built-in
-        # plane, the paper's grazing view of a surface running to its horizon. Image-up is +z
-        # (the surface normal), so the horizon is horizontal.
-        length = max(float(hi[1] - lo[1]), 1e-6)
-        eye = np.array([centre[0], lo[1] + 0.02 * length, hi[2] + GRAZING_HEIGHT * length])
-        ahead = np.array([0.0, math.cos(GRAZING_PITCH), -math.sin(GRAZING_PITCH)])
-        pose = _look_at(eye, eye + ahead, view_up(spec))
-        return pose, float(np.linalg.norm(hi - eye)) + radius
-    if spec.kind == "front":
-        azimuth, elevation, distance = 0.0, 0.0, FRONT_DISTANCE
-    else:
-        azimuth, elevation, distance = spec.azimuth, spec.elevation, spec.distance
-    az, el = math.radians(azimuth), math.radians(elevation)
-    direction = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
-    eye = centre + distance * radius * direction
-    pose = _look_at(eye, centre, view_up(spec))
-    return pose, (distance + 1.0) * radius
-
-
-def light_pose(light: LightSpec, world_from_camera: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """world_from_light for a pyrender DirectionalLight (it shines along its local -z).
-
-    The light's azimuth turns about the view's up direction ``up`` from the camera's back
-    (toward the viewer) and its elevation rises from the plane normal to ``up``, so a tilted
-    camera does not tilt the light.
-    """
-    az, el = math.radians(light.azimuth), math.radians(light.elevation)
-    right = world_from_camera[:3, 0]
-    back = np.cross(right, up)
-    toward = (math.cos(el) * (math.sin(az) * right + math.cos(az) * back) + math.sin(el) * up)
-    other = np.array([1.0, 0.0, 0.0]) if abs(toward[1]) > 0.99 else np.array([0.0, 1.0, 0.0])
-    return _look_at(np.zeros(3), -toward, other)
-
-
-NO_MATERIAL = "stylize: no material"
-"""Name of the neutral material :func:`stylize.mesh.gltf.with_placeholder_materials` gives a
-glTF file's primitives that have none; :func:`material_draws` shades those with the preset
-alone."""
-
-MAX_LIGHTS = 16
-"""Lights one draw shades with (``MESH_MAX_LIGHTS`` of ``shaders/mesh.frag``, defined from
-this): pyrender's own limit is 4 of each kind, 12 in all, and it drops the rest."""
+from .camera import (
+    DEFAULT_LIGHTS,
+    YFOV,
+    CameraSpec,
+    LightSpec,
+    camera_pose,
+    light_pose,
+    parse_camera,
+    view_up,
+)
+from .errors import MeshError
+from .geometry import BUILTIN_SHAPES, MeshArrays, make_arrays
+from .gltf import NO_MATERIAL, is_gltf
+from .loading import import_pyrender, load_trimesh_scene, loader_reason
+from .settings import SHADING_RANGES
 
 
 @dataclass(frozen=True)
@@ -327,108 +168,6 @@ class MeshScene:
         return light.vector, light.color
 
 
-def _reason(exc: Exception) -> str:
-    """One line for a loader's exception; bare messages (a KeyError's 'y') get the type."""
-    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-    return text if " " in text else f"{type(exc).__name__}: {text}".rstrip(": ")
-
-
-def _load_trimesh_scene(spec: str):
-    """A trimesh.Scene for a built-in name or a mesh file; MeshError names the problem."""
-    import trimesh
-
-    if spec in BUILTIN_SHAPES:
-        positions, normals, uvs, faces = builtin(spec)
-        mesh = trimesh.Trimesh(positions, faces, vertex_normals=normals, process=False,
-                               visual=trimesh.visual.TextureVisuals(uv=uvs))
-        return trimesh.Scene(mesh)
-    path = Path(spec)
-    if not path.exists():
-        raise MeshError(f"{spec}: no such file, and not a built-in mesh "
-                        f"({', '.join(BUILTIN_SHAPES)})")
-    if not path.is_file():
-        raise MeshError(f"{spec}: is not a file")
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise MeshError(f"{spec}: unsupported mesh format {path.suffix or '(none)'} "
-                        f"(use {', '.join(MESH_SUFFIXES)})")
-    if path.stat().st_size == 0:
-        raise MeshError(f"{spec}: the file is empty")
-    _check_text(path, spec)
-    from .gltf import is_gltf, with_placeholder_materials  # gltf imports this module
-
-    source, options = str(path), {}
-    if is_gltf(spec):
-
-        patched = with_placeholder_materials(path.read_bytes(), spec)
-        if patched is not None:
-            # A .gltf's buffers and images are found beside the file, as trimesh finds them.
-            source = io.BytesIO(patched)
-            options = {"file_type": path.suffix.lower()[1:],
-                       "resolver": trimesh.resolvers.FilePathResolver(str(path))}
-    try:
-        loaded = trimesh.load(source, force="scene", process=False, **options)
-    except ImportError as exc:  # an optional module of trimesh's, not a fault of the file
-        raise MeshError(f"{spec}: reading it needs the Python module "
-                        f"{exc.name or _reason(exc)!r}, which is not installed") from None
-    except Exception as exc:  # trimesh raises anything from ValueError to struct.error
-        raise MeshError(f"{spec}: cannot load the mesh ({_reason(exc)})") from None
-    # Point clouds and line paths have nothing to shade (and pyrender rejects them here).
-    others = [name for name, geometry in loaded.geometry.items()
-              if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0]
-    if len(others) == len(loaded.geometry):
-        raise MeshError(f"{spec}: the mesh has no triangles (not a mesh file, or one of "
-                        f"points or lines only)")
-    for name in others:
-        loaded.delete_geometry(name)
-    # Checked before anything computes with them: NaN and inf make NumPy warn on stderr.
-    if not all(np.all(np.isfinite(g.vertices)) for g in loaded.geometry.values()):
-        raise MeshError(f"{spec}: the mesh has vertices that are not finite numbers")
-    return loaded
-
-
-_TEXT_SUFFIXES = (".obj", ".off", ".gltf")
-"""Mesh formats that are text (STL is text too when it is not binary)."""
-
-
-def _check_text(path: Path, spec: str) -> None:
-    """Refuse a text mesh format that is not UTF-8 text: trimesh would guess the encoding
-    with an optional module, whose absence would pass for a bad file, and a guess on
-    bytes that are not text gives no mesh anyway."""
-    suffix = path.suffix.lower()
-    if suffix not in _TEXT_SUFFIXES and not (suffix == ".stl" and not _binary_stl(path)):
-        return
-    decoder = codecs.getincrementaldecoder("utf-8")()
-    offset = 0
-    with open(path, "rb") as file:
-        while chunk := file.read(1 << 20):
-            try:
-                text = decoder.decode(chunk)
-            except UnicodeDecodeError as exc:
-                offset += exc.start
-                break
-            if "\0" in text:
-                offset += text.index("\0")
-                break
-            offset += len(chunk)
-        else:
-            try:
-                decoder.decode(b"", final=True)
-                return
-            except UnicodeDecodeError:
-                pass
-    raise MeshError(f"{spec}: not a mesh file ({suffix} is a text format, and this file is "
-                    f"not UTF-8 text at byte {offset})")
-
-
-def _binary_stl(path: Path) -> bool:
-    """Whether the file has a binary STL's size: an 80-byte header, a triangle count, and
-    50 bytes per triangle."""
-    with open(path, "rb") as file:
-        head = file.read(84)
-    return len(head) == 84 and path.stat().st_size == 84 + 50 * int.from_bytes(head[80:],
-                                                                               "little")
-
-
 def mesh_arrays(scene) -> MeshArrays:
     """World-space triangles of every visible triangle primitive of a pyrender scene.
 
@@ -550,8 +289,6 @@ def material_draws(scene, presets: dict | None = None, *, cull: bool = True,
     material is single-sided); otherwise everything is drawn two-sided. ``arrays`` and
     ``image`` read a primitive and a texture (a caller may cache them).
     """
-    from .settings import SHADING_RANGES  # settings imports this module
-
     pyrender = import_pyrender()
     triangles = pyrender.constants.GLTF.TRIANGLES
     presets = presets or {}
@@ -615,11 +352,11 @@ def load_scene(
     if isinstance(camera, str):
         camera = parse_camera(camera)
     light = light or DEFAULT_LIGHTS[camera.kind]
-    loaded = _load_trimesh_scene(spec)
+    loaded = load_trimesh_scene(spec)
     try:
         scene = pyrender_scene(loaded)
     except Exception as exc:
-        raise MeshError(f"{spec}: cannot use the mesh ({_reason(exc)})") from None
+        raise MeshError(f"{spec}: cannot use the mesh ({loader_reason(exc)})") from None
     try:
         arrays = mesh_arrays(scene)
     except MeshError as exc:
@@ -639,8 +376,6 @@ def load_scene(
     # textures, roughness, metallic) and their own UVs, two-sided as every mesh here; one
     # without a material is shaded by the preset alone. Other formats carry no such material,
     # and their merged mesh is drawn as one.
-    from .gltf import is_gltf
-
     draws = material_draws(scene, cull=False) if is_gltf(spec) else None
     return MeshScene(scene=scene, mesh=arrays, name=name, camera=camera, light=light,
                      draws=draws)

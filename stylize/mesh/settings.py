@@ -14,8 +14,11 @@ from dataclasses import dataclass
 
 from ..base.errors import FieldError
 from ..engine.model import Preset, choice, parse_size, ranged_number
-from .scene import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
+from .camera import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
 
+MAX_LIGHTS = 16
+"""Lights one draw shades with (``MESH_MAX_LIGHTS`` of ``shaders/mesh.frag``, defined from
+this): pyrender's own limit is 4 of each kind, 12 in all, and it drops the rest."""
 MESH_FILTERS = ("analytic", "none", "mipmap")
 SHADES = ("lit", "albedo", "normals")
 SLOPE_LOBES = ("two-part", "gaussian")

@@ -57,8 +57,16 @@ from .moments import (
     stationary_slope_excess_unit,
     stationary_slope_variance_unit,
 )
-from .scene import MAX_LIGHTS, MeshDraw, MeshScene
-from .settings import ANISOTROPY, BAKE_SIZE, MAX_SPP, MESH_FILTERS, PIXEL_SIGMA, Shading
+from .scene import MeshDraw, MeshScene
+from .settings import (
+    ANISOTROPY,
+    BAKE_SIZE,
+    MAX_LIGHTS,
+    MAX_SPP,
+    MESH_FILTERS,
+    PIXEL_SIGMA,
+    Shading,
+)
 
 _TARGETS = ("lit", "albedo", "normal", "surface", "slope_covariance")
 

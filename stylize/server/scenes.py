@@ -81,7 +81,7 @@ def _load_upload(data: bytes, name: str):
 
 def read_upload(data: bytes, filename: str | None) -> MeshUpload:
     """Check an uploaded mesh (no GL: any thread): a GLB container, its camera and lights,
-    triangles trimesh can load. :class:`stylize.mesh.scene.MeshError` names the problem."""
+    triangles trimesh can load. :class:`stylize.mesh.errors.MeshError` names the problem."""
     from ..mesh.jobs import upload_name
 
     scene_module, _, _, _ = mesh_modules()
@@ -102,7 +102,7 @@ class _UploadedScene:
     """A loaded upload: its scene and the switch between its own and the file's view."""
 
     loaded: object  # MeshScene
-    view: object  # stylize.mesh.gltf.FileView
+    view: object  # stylize.mesh.file_view.FileView
 
     @property
     def mesh(self):
@@ -172,7 +172,7 @@ class SceneCache:
             if upload is None:
                 loaded = scene_module.load_scene(name, "front")
                 return loaded, _scene_bytes(loaded)
-            from ..mesh.gltf import FileView
+            from ..mesh.file_view import FileView
 
             loaded = _load_upload(upload.data, upload.name)
             return _UploadedScene(loaded, FileView(loaded, upload.view)), _scene_bytes(loaded)

@@ -215,7 +215,7 @@ def use_file_view(args: argparse.Namespace, job: MeshJob, scene, view):
     """Switch ``scene`` to the file's camera and lights unless the caller chose their own;
     say so on stderr. Returns (how the output line names the camera, the output's params:
     without the mesh.camera or mesh.light the file's replaced, so a repeat uses them too)."""
-    from ...mesh.gltf import FileView
+    from ...mesh.file_view import FileView
 
     own_camera, own_light = _given(args, job, "camera"), _given(args, job, "light")
     camera, lights = FileView(scene, view).use(not own_camera, not own_light)

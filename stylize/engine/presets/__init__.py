@@ -11,40 +11,16 @@ those pairs: ``--set KEY=JSON`` on the command line, an ``overrides`` object ove
 from __future__ import annotations
 
 import copy
-import json
 from collections.abc import Iterable, Sequence
-from importlib import resources
 from pathlib import Path
 
-from ...base.errors import NotFound, OverrideError, PresetError
+from ...base.errors import OverrideError, PresetError
 from ...io.jsontext import JSONTextError, MalformedJSON, parse_json
 from ..model import Preset, preset_from_dict
+from .bundled import bundled_preset_data, bundled_preset_names, parse_preset_json
 
 Override = tuple[str, object]
 """A dotted preset key and the value to put there."""
-
-
-def bundled_preset_names() -> list[str]:
-    """Names of the presets that ship with stylize, sorted."""
-    folder = resources.files(__name__)
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
-
-
-def _parse_json(text: str, where: str) -> dict:
-    try:
-        return parse_json(text)
-    except JSONTextError as exc:
-        raise PresetError(f"{where}: {exc}") from None
-
-
-def bundled_preset_data(name: str) -> dict:
-    """The JSON data of the bundled preset ``name``; anything else is :class:`NotFound`."""
-    if not isinstance(name, str) or name not in bundled_preset_names():
-        shown = name if isinstance(name, str) else json.dumps(name)
-        raise NotFound(f"unknown preset {shown[:80]!r} (bundled: "
-                       f"{', '.join(bundled_preset_names())})")
-    text = resources.files(__name__).joinpath(f"{name}.json").read_text("utf-8")
-    return _parse_json(text, f"bundled preset {name!r}")
 
 
 def load_preset_data(spec: str) -> dict:
@@ -63,7 +39,7 @@ def load_preset_data(spec: str) -> dict:
         raise PresetError(f"preset file {spec!r}: not UTF-8 text (byte "
                           f"0x{exc.object[exc.start]:02x} at offset {exc.start}); save it as "
                           f"UTF-8") from None
-    return _parse_json(text, f"preset file {spec!r}")
+    return parse_preset_json(text, f"preset file {spec!r}")
 
 
 def apply_overrides(data: dict, overrides: Iterable[Override]) -> dict:
