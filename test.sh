@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Set up what is missing (Chromium included, for the browser tests), lint, run every test.
+# Set up what is missing (Chromium included, for the browser tests), lint, check the import
+# contracts (pyproject.toml), run every test.
 # Extra arguments go to pytest: ./test.sh -k filter
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup.sh --browser
 .venv/bin/python -m ruff check .
+.venv/bin/lint-imports
 exec .venv/bin/python -m pytest "$@"
