@@ -64,13 +64,13 @@ def test_the_server_does_not_import_the_command_line():
     # (``stylize serve`` is a command that starts the server: that way round is fine.)
     for path in _sources(PACKAGE / "server"):
         text = path.read_text("utf-8")
-        assert not re.search(r"from \.\.commands\b|stylize\.commands\b", text), path
+        assert not re.search(r"from \.\.cli\b|stylize\.cli\b", text), path
 
 
 def test_adapters_define_no_defaults():
     # A module-level DEFAULT_* constant in an adapter is a rule that belongs to the core.
     pattern = re.compile(r"^(DEFAULT_\w+|\w+_DEFAULTS?)\s*=", re.M)
-    for folder in ("commands", "server"):
+    for folder in ("cli/commands", "server"):
         for path in _sources(PACKAGE / folder):
             assert not pattern.search(path.read_text("utf-8")), path
 
