@@ -42,7 +42,7 @@ from stylize.engine.model import parse_size  # noqa: E402
 from stylize.engine.renderer import Renderer  # noqa: E402
 from stylize.io.images import read_image, srgb_decode, srgb_encode  # noqa: E402
 from stylize.photo import stylize_photo  # noqa: E402
-from stylize.photo.evaluation import contact_sheet, labelled_tile  # noqa: E402
+from stylize.photo.evaluation_report import contact_sheet, labelled_tile  # noqa: E402
 from stylize.photo.jobs import photo_preset  # noqa: E402
 from stylize.video.coherent import CoherentStylizer  # noqa: E402
 from stylize.video.flow import sample_grid  # noqa: E402

@@ -16,7 +16,7 @@ _EXPORTS = {
     "preset_from_dict": "engine.model",
     "load_preset": "engine.presets",
     "Renderer": "engine.renderer",
-    "TextureResult": "engine.renderer",
+    "TextureResult": "engine.texture_result",
     "StylizeError": "base.errors",
 }
 

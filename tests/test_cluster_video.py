@@ -78,7 +78,7 @@ def test_plan_covers_the_clip_and_balances_the_tracking():
     """Chunks tile [0, count) in order, the last open-ended; each costs the same (tracking
     its prefix at 0.2 of a frame, warming up, then its own frames) to within one frame,
     the rounding of the lengths to whole frames."""
-    from stylize.cluster.video import plan_chunks
+    from stylize.cluster.chunks import plan_chunks
 
     plan = plan_chunks(120, 3, 24, 0.2)
     assert len(plan) == 3 and plan[0][0] == 0 and plan[-1][1] is None

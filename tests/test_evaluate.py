@@ -13,6 +13,7 @@ from stylize.cli.command_line import build_parser, main
 from stylize.cli.commands import evaluate
 from stylize.io.images import read_image, write_image
 from stylize.photo import evaluation as ev
+from stylize.photo import evaluation_report as report
 
 
 def natural(height: int = 96, width: int = 128, seed: int = 0) -> np.ndarray:
@@ -102,12 +103,12 @@ def test_opencv_filters_keep_the_size():
 
 
 def test_tiles_and_sheets():
-    assert ev.tile_size((1024, 683)) == (512, 342)
-    assert ev.tile_size((48, 32)) == (48, 32)
-    tiles = [ev.labelled_tile(np.zeros((64, 96, 3), np.uint8), f"t{i}", "x", (48, 32))
+    assert report.tile_size((1024, 683)) == (512, 342)
+    assert report.tile_size((48, 32)) == (48, 32)
+    tiles = [report.labelled_tile(np.zeros((64, 96, 3), np.uint8), f"t{i}", "x", (48, 32))
              for i in range(5)]
     assert len({t.shape for t in tiles}) == 1 and tiles[0].shape[1] == 48
-    sheet = ev.contact_sheet(tiles, columns=4, gap=4)
+    sheet = report.contact_sheet(tiles, columns=4, gap=4)
     height = tiles[0].shape[0]
     assert sheet.shape == (2 * height + 3 * 4, 4 * 48 + 5 * 4, 3)
 
@@ -116,11 +117,11 @@ def test_goals_mark_the_cells_that_miss():
     row = {"photo": "p", "method": "m", "kind": "preset", "seconds": 0.5, "peak_bytes": 2e6,
            "metrics": {"tone_error": 20.0, "ssim": 0.9, "black_lifted": None,
                        "white_dimmed": 0.25}}
-    cells = ev.table_cells([row], ev.Goals(tone=15, ssim=0.8))[0]
-    assert cells[2] == f"20.0 {ev.MISS}" and cells[3] == "0.900"
+    cells = report.table_cells([row], report.Goals(tone=15, ssim=0.8))[0]
+    assert cells[2] == f"20.0 {report.MISS}" and cells[3] == "0.900"
     assert cells[4] == "–" and cells[5] == "25%" and cells[7] == "2"
-    assert ev.MISS not in "".join(ev.table_cells([row], ev.Goals())[0])
-    assert "---:" in ev.markdown_table(ev.HEADER, [cells])
+    assert report.MISS not in "".join(report.table_cells([row], report.Goals())[0])
+    assert "---:" in report.markdown_table(report.HEADER, [cells])
 
 
 def photo(path, seed: int):
@@ -157,7 +158,7 @@ def test_a_small_run_writes_sheets_outputs_and_tables(renderer, tmp_path, capsys
     assert all("tone_error" in r["misses"] for r in results["rows"])  # a goal of 0 is missed
     table = (out / "results.md").read_text()
     assert "| a | stipple |" in table and "| b | cv2.xphoto.oilPainting |" in table
-    assert ev.MISS in table
+    assert report.MISS in table
 
 
 def test_missing_or_empty_folders_are_refused(tmp_path, capsys):
@@ -177,10 +178,10 @@ def test_the_detail_window_finds_the_textured_patch():
     rng = np.random.default_rng(4)
     picture = np.full((96, 128, 3), 120, np.uint8)
     picture[40:70, 70:100] = rng.integers(0, 256, (30, 30, 1), dtype=np.uint8)
-    x, y = ev.detail_window(picture, 30)
+    x, y = report.detail_window(picture, 30)
     assert abs(x - 70) <= 2 and abs(y - 40) <= 2
     # Wider than the picture: a 96 x 96 window (the picture's height), covering the patch.
-    x, y = ev.detail_window(picture, 500)
+    x, y = report.detail_window(picture, 500)
     assert y == 0 and x <= 70 and x + 96 >= 100
 
 
@@ -188,9 +189,9 @@ def test_the_comparison_sheet_magnifies_the_window_pixel_for_pixel():
     rng = np.random.default_rng(5)
     photo8 = rng.integers(0, 256, (64, 96, 3), dtype=np.uint8)
     other = 255 - photo8
-    sheet = ev.comparison_sheet(photo8, [("ours", other, "a"), ("theirs", photo8, "b")],
+    sheet = report.comparison_sheet(photo8, [("ours", other, "a"), ("theirs", photo8, "b")],
                                 "photo", zoom=3, window=(10, 20))
-    whole = ev.labelled_tile(photo8, "photo", "96x64")
+    whole = report.labelled_tile(photo8, "photo", "96x64")
     assert sheet.shape[1] == 3 * 96 + 4 * 4
     # The crops are 96 / 3 = 32 px a side, each pixel drawn as a 3 x 3 block (nearest
     # neighbour), so the magnified tiles repeat the photo's and the result's pixels exactly.

@@ -6,6 +6,11 @@ statement counts, those inside functions and under ``if TYPE_CHECKING`` included
   module of another package.
 - What one package takes from another is documented: each function or class imported across
   packages has a docstring.
+- Each package's ``__init__`` declares its public names (``__all__``), and every one of them
+  is there: an attribute of the package (loaded on first use, where the package does that) or
+  one of its modules.
+- No source file is longer than :data:`MAX_LINES`: a longer one is split by what its parts
+  do. The tests are not held to it (a test file follows the feature it checks).
 
 The layers themselves (which package may import which) are ``[tool.importlinter]``'s
 contracts in pyproject.toml, which ``lint-imports`` checks.
@@ -14,12 +19,19 @@ contracts in pyproject.toml, which ``lint-imports`` checks.
 from __future__ import annotations
 
 import ast
+import importlib
+import importlib.util
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "stylize"
+MAX_LINES = 450
+SOURCE_FOLDERS = ("stylize", "shaders", "app", "scripts", "benchmarks", "samples")
+SOURCE_SUFFIXES = (".py", ".js", ".glsl", ".frag", ".vert", ".comp")
 
 
 @dataclass(frozen=True)
@@ -165,3 +177,50 @@ def test_what_is_shared_between_packages_is_documented():
                            if i.name in _definitions(i.source)
                            and ast.get_docstring(_definitions(i.source)[i.name]) is None})
     assert undocumented == []
+
+
+def _packages() -> list[str]:
+    return sorted(module for module, path in _modules().items() if path.name == "__init__.py")
+
+
+def test_every_package_declares_its_public_names():
+    undeclared = [package for package in _packages()
+                  if "__all__" not in {target.id for node in ast.parse(
+                      _modules()[package].read_text("utf-8")).body
+                      if isinstance(node, ast.Assign) for target in node.targets
+                      if isinstance(target, ast.Name)}]
+    assert undeclared == []
+
+
+@pytest.mark.parametrize("package", _packages())
+def test_every_public_name_of_a_package_is_there(package):
+    module = importlib.import_module(package)
+    missing = [name for name in module.__all__
+               if not hasattr(module, name)
+               and importlib.util.find_spec(f"{package}.{name}") is None]
+    assert missing == []
+    assert len(set(module.__all__)) == len(module.__all__)
+
+
+def _source_files():
+    for folder in SOURCE_FOLDERS:
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.suffix in SOURCE_SUFFIXES and "__pycache__" not in path.parts \
+                    and path.is_file() and not path.is_symlink():
+                yield path
+
+
+def test_the_source_files_are_found():
+    names = {path.relative_to(ROOT).as_posix() for path in _source_files()}
+    assert {"stylize/engine/renderer.py", "shaders/lib/lcsn.glsl", "shaders/mesh.frag",
+            "app/app.js"} <= names
+
+
+def test_no_source_file_is_over_the_line_limit():
+    long = []
+    for path in _source_files():
+        with path.open("rb") as file:
+            count = sum(1 for _ in file)
+        if count > MAX_LINES:
+            long.append(f"{path.relative_to(ROOT)}: {count} lines")
+    assert long == []

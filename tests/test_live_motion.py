@@ -13,7 +13,8 @@ import pytest
 
 from stylize.engine.control_maps import FLAG_ROTATION
 from stylize.io.images import read_image
-from stylize.live.postprocess import SHORTEST_FADE, FramePostProcessor
+from stylize.live.motion import SHORTEST_FADE
+from stylize.live.postprocess import FramePostProcessor
 from stylize.video.coherent import FADE_FRAMES, RENEW_STRETCH
 from stylize.video.synthetic import warping_error
 

@@ -29,16 +29,12 @@ from stylize.engine.gaussmath import covariance
 from stylize.engine.reference import evaluate
 from stylize.engine.reference import spots as reference_spots
 from stylize.mesh.moments import (
-    _gaussian_ball_probability,
-    excess_scale,
     filtered_slope_covariance,
     kernel_pair_constants,
     kernel_slope_covariance,
     kernel_slope_energy,
     lobe_share,
     noise_slope_covariance,
-    peak_share,
-    plane_slope_variance_unit,
     quartic_slope_energy,
     slope_cross_energy,
     slope_cross_moment,
@@ -49,6 +45,12 @@ from stylize.mesh.moments import (
     spot_slope_excess,
     stationary_slope_excess_unit,
     stationary_slope_variance_unit,
+)
+from stylize.mesh.plane_slopes import (
+    _gaussian_ball_probability,
+    excess_scale,
+    peak_share,
+    plane_slope_variance_unit,
 )
 
 CASES = [
@@ -456,7 +458,7 @@ def test_peak_share_recovers_the_mixture_it_models():
 def test_excess_scale_makes_the_far_field_share_the_peak_share():
     """The far field's share with the scaled excess, G(C)/(G(C) + scale ρ excess_unit / s²),
     is the peak share of the slopes it was measured on, whatever they are."""
-    from stylize.mesh.moments import _gaussian_fourth
+    from stylize.mesh.moments import gaussian_fourth_moment as _gaussian_fourth
 
     preset = load_preset("sparkles")
     rng = np.random.default_rng(6)

@@ -378,7 +378,7 @@ def test_plane_slopes_are_the_noise_point_sampled_over_the_plane(meshes):
     """MeshRenderer.plane_slopes against the float64 reference at the same points: pixel
     (c, r) of its window is at noise position spacing (c + 1, r + 1). float32 slopes of hive
     (up to ~20 per noise unit) agree to 1e-3 of their spread."""
-    from stylize.mesh.moments import STATIONARY_SLOPE_WINDOW
+    from stylize.mesh.plane_slopes import STATIONARY_SLOPE_WINDOW
 
     preset = load_preset("hive")
     side, spacing = STATIONARY_SLOPE_WINDOW

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from stylize.photo import analysis as A
+from stylize.photo import cues as C
 
 # Float32 bounds of the orientation range [-pi/2, pi/2).
 HALF_PI32 = np.float32(np.pi / 2)
@@ -241,7 +242,7 @@ def half_textured(kind, shape=(128, 256)):
 @pytest.mark.parametrize("kind", ["checker", "noise"])
 def test_detail_scale_small_on_texture_large_on_flat(kind):
     small, large = 0.5, 2.0
-    scale = A.detail_scale(half_textured(kind), small=small, large=large)
+    scale = C.detail_scale(half_textured(kind), small=small, large=large)
     check_map(scale, (128, 256))
     assert scale.min() >= small and scale.max() <= large
     span = large - small
@@ -252,7 +253,7 @@ def test_detail_scale_small_on_texture_large_on_flat(kind):
 
 
 def test_detail_scale_flat_image_is_large():
-    scale = A.detail_scale(np.full((30, 50), 0.4, np.float32), small=0.25, large=3.0)
+    scale = C.detail_scale(np.full((30, 50), 0.4, np.float32), small=0.25, large=3.0)
     check_map(scale, (30, 50))
     np.testing.assert_allclose(scale, 3.0)
 
@@ -262,22 +263,22 @@ def test_detail_scale_flat_image_is_large():
 
 def test_luminance_density_monotone_and_bounded():
     ramp = np.linspace(0.0, 1.0, 256, dtype=np.float32).reshape(1, -1)
-    dense = A.luminance_density(ramp)
+    dense = C.luminance_density(ramp)
     check_map(dense, (1, 256))
     assert dense.min() >= 0.0 and dense.max() <= 1.0
     assert np.all(np.diff(dense[0]) < 0)
     assert dense[0, 0] == pytest.approx(1.0) and dense[0, -1] == pytest.approx(0.0, abs=1e-6)
-    light = A.luminance_density(ramp, invert=False)
+    light = C.luminance_density(ramp, invert=False)
     assert np.all(np.diff(light[0]) > 0)
     # Perceptual: 18 % grey (L* = 50) gets mid density, not 1 - 0.18.
-    mid = A.luminance_density(np.array([[0.184]], np.float32))
+    mid = C.luminance_density(np.array([[0.184]], np.float32))
     assert mid[0, 0] == pytest.approx(0.5, abs=0.01)
-    squared = A.luminance_density(ramp, gamma=2.0)
+    squared = C.luminance_density(ramp, gamma=2.0)
     np.testing.assert_allclose(squared, dense**2, atol=1e-6)
 
 
 def test_luminance_density_clips_out_of_range():
-    dense = A.luminance_density(np.array([[-0.5, 2.0, np.nan]], np.float32))
+    dense = C.luminance_density(np.array([[-0.5, 2.0, np.nan]], np.float32))
     check_map(dense, (1, 3))
     assert dense.min() >= 0.0 and dense.max() <= 1.0
 
@@ -287,7 +288,7 @@ def test_saliency_density_range_and_shape(method):
     # A clean background: spectral residual rates fine noise as salient too.
     rgb = np.full((120, 160, 3), 0.18, np.float32)
     rgb[40:70, 60:100] = (0.8, 0.05, 0.05)
-    sal = A.saliency_density(rgb, method=method)
+    sal = C.saliency_density(rgb, method=method)
     check_map(sal, (120, 160))
     assert sal.min() >= 0.0 and sal.max() <= 1.0
     assert sal.max() == pytest.approx(1.0, abs=1e-3)
@@ -297,14 +298,14 @@ def test_saliency_density_range_and_shape(method):
 
 @pytest.mark.parametrize("method", ["fine_grained", "spectral_residual"])
 def test_saliency_density_constant_image_is_zero(method):
-    sal = A.saliency_density(np.full((50, 60, 3), 0.5, np.float32), method=method)
+    sal = C.saliency_density(np.full((50, 60, 3), 0.5, np.float32), method=method)
     check_map(sal, (50, 60))
     assert np.all(sal == 0.0)
 
 
 def test_saliency_density_large_input_uses_working_resolution():
     rgb = np.random.default_rng(2).random((300, 700, 3), dtype=np.float32)
-    sal = A.saliency_density(rgb, max_side=128)
+    sal = C.saliency_density(rgb, max_side=128)
     check_map(sal, (300, 700))
     assert sal.min() >= 0.0 and sal.max() <= 1.0
 

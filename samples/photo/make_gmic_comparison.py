@@ -9,7 +9,7 @@ a ``stylize evaluate photos`` run that had G'MIC (``benchmarks/photo_eval.py`` w
 For each photo and G'MIC filter of :data:`SHEETS` (or every filter on each photo of
 ``--photos``), ``PHOTO-vs-gmic-FILTER.jpg``: the photo, the presets that filter is set
 against and the filter, whole in the first row and, in the
-second, the photo's most detailed region (``stylize.photo.evaluation.detail_window``,
+second, the photo's most detailed region (``stylize.photo.evaluation_report.detail_window``,
 outlined in the photo) magnified three times, pixel for pixel; each labelled with its tone
 error, SSIM and time from results.json.
 """
@@ -26,6 +26,7 @@ import numpy as np
 
 from stylize.io.images import read_image
 from stylize.photo import evaluation as ev
+from stylize.photo import evaluation_report as report
 from stylize.photo.analysis import resize_map
 from stylize.photo.jobs import output_size
 
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}: not in {args.photos_dir} (skipped)", file=sys.stderr)
             continue
         picture = photo8(sources[name], str(results["size"]))
-        window = ev.detail_window(picture, max(1, round(picture.shape[1] / ev.ZOOM)))
+        window = report.detail_window(picture, max(1, round(picture.shape[1] / report.ZOOM)))
         for look in looks:
             spec = ev.GMIC_FILTERS[look]
             methods = [m for m in (*spec.rivals, look) if (name, m) in rows]
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
                 row = rows[(name, method)]
                 result = ev.to_srgb8(read_image(folder / row["output"]).rgb())
                 shown.append((method, result, detail(row)))
-            sheet = ev.comparison_sheet(picture, shown, name, window=window)
+            sheet = report.comparison_sheet(picture, shown, name, window=window)
             target = out / f"{name}-vs-{look.replace(' ', '-')}.jpg"
             # The sheet is 8-bit sRGB already; OpenCV writes it as it is, at a quality that
             # keeps the files small (stylize's own writer always uses 95).

@@ -11,8 +11,10 @@ from collections.abc import Callable
 import numpy as np
 
 from ..engine import gl
+from ..engine.noise_defines import noise_defines
 from ..engine.presets import load_preset
-from ..engine.renderer import Renderer, TextureResult, noise_defines
+from ..engine.renderer import Renderer
+from ..engine.texture_result import TextureResult
 from .config import BenchConfig
 from .report import evaluate_targets
 from .scenes import (

@@ -5,11 +5,12 @@ cluster, each worker running the same public job functions as the command line
 - :mod:`.pool`: joining the cluster, the pool of worker actors, the manifest that
   ``--resume`` reads;
 - :mod:`.photo`: photo batches, a few files at a time per worker;
-- :mod:`.video`: a clip cut into chunks, each stylized by a worker, then joined.
+- :mod:`.video`: a clip cut into chunks, each stylized by a worker, then joined;
+- :mod:`.chunks`: how a clip is cut (plain Python, no Ray).
 
-Ray is an optional extra (``pip install 'stylize[cluster]'``): only these modules import it,
-and only ``--ray`` imports them. Import the modules themselves: this package loads nothing on
-its own.
+Ray is an optional extra (``pip install 'stylize[cluster]'``): only :mod:`.pool` imports it
+(the jobs through it), and only ``--ray`` imports them. Import the modules themselves: this
+package loads nothing on its own.
 """
 
-__all__ = ["photo", "pool", "video"]
+__all__ = ["chunks", "photo", "pool", "video"]

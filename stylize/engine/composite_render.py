@@ -31,8 +31,10 @@ from .composite import (
     stationary_weights,
 )
 from .model import FILTERS, Preset
-from .renderer import TILE, TextureResult, bind_view, noise_defines
+from .noise_defines import noise_defines
+from .renderer import TILE, bind_view
 from .resources import GpuResources, set_uniforms
+from .texture_result import TextureResult
 
 HIERARCHIES = ("joint", "layers")
 _KINDS = {"color": 0, "exemplar": 1, "preset": 2}

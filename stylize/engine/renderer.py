@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 
 import moderngl
 import numpy as np
@@ -23,8 +22,10 @@ from . import gl
 from .control_maps import ControlMaps, control_transform
 from .glsl import ShaderSource, load_shader
 from .kernel_pack import KernelPack, pack_kernel
-from .model import FILTERS, MAX_GAUSSIANS, PARAMETERIZATIONS, Preset
+from .model import MAX_GAUSSIANS, Preset
+from .noise_defines import noise_defines
 from .resources import GpuResources, set_uniforms
+from .texture_result import TextureResult
 from .thinning import rank_tile, tile_offset
 
 TILE = 1024
@@ -36,57 +37,6 @@ other block is bound anywhere."""
 
 class ShaderCompileError(StylizeError):
     """A GLSL program failed to compile or link; the log names the file and line."""
-
-
-@dataclass
-class TextureResult:
-    """A flat render; every array is float32, row 0 first (v = V0 + ½ Δv)."""
-
-    albedo: np.ndarray  # (H, W, 3) linear RGB
-    height: np.ndarray  # (H, W)
-    dhdu: np.ndarray  # (H, W), height per unit of u
-    dhdv: np.ndarray  # (H, W)
-    evaluated: np.ndarray | None = None  # (H, W) Gaussians evaluated, when counted
-
-    def normals(self, bump: float) -> np.ndarray:
-        """(H, W, 3) tangent-space unit normals normalize(-α ∂h/∂u, -α ∂h/∂v, 1) (paper Eq. 9)."""
-        n = np.dstack([-bump * self.dhdu, -bump * self.dhdv, np.ones_like(self.height)])
-        return (n / np.linalg.norm(n, axis=2, keepdims=True)).astype(np.float32)
-
-    def channels(self) -> tuple[np.ndarray, list[str]]:
-        """(H, W, 6) stack and the EXR channel names of the texture contract."""
-        stack = np.dstack([self.albedo, self.height, self.dhdu, self.dhdv])
-        return stack.astype(np.float32), ["R", "G", "B", "height", "dhdu", "dhdv"]
-
-
-def noise_defines(
-    filter: str = "analytic",
-    parameterization: str = "covariance",
-    culling: bool = True,
-    count: bool = False,
-    slopes: bool = True,
-    controls: bool = True,
-) -> dict[str, int]:
-    """The ``#define``s of ``lib/lcsn.glsl`` for a filter mode and parameterization;
-    ``slopes=False`` skips the slope arithmetic (the paper's Fig. 5 "without partials"),
-    ``controls=False`` compiles the control-map lookups out (for draws that bind no map)."""
-    if filter not in FILTERS:
-        raise StylizeError(f"filter: {filter!r} is not one of {', '.join(FILTERS)}")
-    if parameterization not in PARAMETERIZATIONS:
-        raise StylizeError(f"parameterization: {parameterization!r} is not one of "
-                           f"{', '.join(PARAMETERIZATIONS)}")
-    if parameterization == "pavie" and filter != "none":
-        raise StylizeError("the pavie parameterization is the unfiltered baseline: "
-                           "use filter 'none'")
-    return {
-        "LCSN_MAX_GAUSSIANS": MAX_GAUSSIANS,
-        "LCSN_FILTER": int(filter == "analytic"),
-        "LCSN_PAVIE": int(parameterization == "pavie"),
-        "LCSN_CULLING": int(culling),
-        "LCSN_COUNT": int(count),
-        "LCSN_SLOPES": int(slopes),
-        "LCSN_CONTROLS": int(controls),
-    }
 
 
 def bind_view(program: moderngl.Program, preset: Preset, size: tuple[int, int],

@@ -44,10 +44,7 @@ per lookup.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import moderngl
-import numpy as np
 
 from ..base.errors import StylizeError
 from ..base.limits import MAX_SIDE
@@ -59,103 +56,28 @@ from ..engine.control_maps import (
     FLAG_ROTATION,
     FLAG_SCALE,
 )
-from ..engine.kernel_pack import KernelPack, pack_kernel
 from ..engine.model import Preset
-from ..engine.renderer import Renderer, noise_defines
+from ..engine.noise_defines import noise_defines
+from ..engine.renderer import Renderer
 from ..engine.resources import set_uniforms
-from ..photo.calibration import tone_curve
-from ..photo.style import LayerStyle, PhotoStyle, photo_style
-from ..video.coherent import FADE_FRAMES, RENEW_STRETCH
+from ..photo.style import photo_style
 from ..video.noise import STEP_LIMIT
-
-DETAIL_REFERENCE = 0.1
-"""RMS gradient of L*/100 per control texel that counts as full detail (``detail`` 1). A photo
-normalises by its own 95th percentile (:func:`stylize.photo.analysis.detail_scale`); a frame
-cannot afford that per frame, so this is a typical value: the 95th percentiles of the sample
-photographs at half resolution, with the live tensor blur, are 0.08 to 0.15."""
-
-_ROTATION = {"none": 0, "structure": 1}
-_SCALE = {"none": 0, "detail": 1}
-# "residual" (where the canvas so far misses the photo) would need the canvas read back per
-# layer; live frames use "detail" for it, which is where the coarse layers miss most.
-_DENSITY = {"none": 0, "darkness": 1, "lightness": 2, "detail": 3, "residual": 3}
-_RANDOMNESS = {"none": 0, "coherence": 1}
-_COLOR = {"preset": 0, "photo": 1}
-_SCALE_FROM_DEPTH = 2
-DRIVE_STEPS = 16
-"""live_controls.frag's LIVE_DRIVE_STEPS: the drive table holds tones k/16, k = 0..16."""
-RENEW_SHARE = 0.1
-"""Share of the frame stretched beyond :data:`RENEW_STRETCH` that renews the layer shown: the
-video path's 90th percentile (``live_renew.frag``)."""
-RENEW_SAMPLES = (32, 32)
-"""Pixels along x and y of the grid on which the stretch is counted, in one fragment: 1024
-samples put the share within ±0.01 (one standard deviation at 0.1) at any frame size."""
-GENERATION_STEP = (1237.0, 2113.0)
-"""Noise-space step (cells) between layer generations (0 to 15): independent cells and
-even-thinning ranks (not multiples of the 64-cell rank tile), and p stays under 2¹⁵ cells."""
-DISOCCLUSION_DEPTH = 0.05
-"""Relative change of distance beyond which the surface a motion vector points to in the
-frame before is taken for another one (a disocclusion, ``live_advect.frag``): a point of the
-sample scene moves by at most 2 % of its distance a frame (0.14 units at 6.5), the back of
-its torus lies 12 % behind the front."""
-DISOCCLUSION_MOTION = (0.5, 0.25)
-"""Change of motion vector, pixels, x + y |m|, within which a texel of the frame before is
-taken for the same surface as a pixel at the same distance (``live_advect.frag``): a point of
-the sample scene turning by 0.1 rad a frame changes its motion vector by about 0.1 |m|; the
-torus's spin moves its lowest point by about 8 pixels a frame (480 x 320) against the floor it
-touches."""
-DISOCCLUSION_SEARCH = 6
-"""Rings of texels around the four around a motion vector's target searched, nearest first,
-for the pixel's surface when none of the four shows it (``live_advect.frag``), a window of up
-to 14 x 14 texels: the sample scene's floor comes out from behind its objects by 2 to 8
-pixels a frame at 480 x 320, and a strip that wide is continued from the floor beside it. A
-pixel farther from its surface starts from the screen grid."""
-UV_STEP_CELLS = 64.0
-"""Longest Jacobian column taken from a surface's uv, noise cells per pixel: 64 cells in a
-pixel filter to the noise's mean already (the far field), so a longer difference can only
-straddle a jump of the map, and the screen grid's step stands in for it."""
-SHORTEST_FADE = 4
-"""Fewest frames of a fade (live_renew.frag): a renewal fades in over half the life of the
-layer it replaces, rounded, from this up to :data:`~stylize.video.coherent.FADE_FRAMES` (the
-video path's 8) frames. Over 4 frames the layer fading in gains at most 0.37 of its weight
-in a frame (the smoothstep's steepest slope, 1.5, over 4 frames), over 8 at most 0.19."""
-_UV_STATE = ((0.0, -1.0, 0.0, 0.0), (0.0, float(FADE_FRAMES), 0.0, 0.0))
-"""The renewal state that the surface's uv is drawn with: layer 0 alone, generation 0."""
+from .layers import (
+    COLOR_CODES,
+    DENSITY_CODES,
+    DETAIL_REFERENCE,
+    RANDOMNESS_CODES,
+    ROTATION_CODES,
+    SCALE_CODES,
+    SCALE_FROM_DEPTH,
+    LiveLayer,
+    drive_table,
+    live_layer,
+)
+from .motion import GENERATION_STEP, UV_STEP_CELLS, MotionFollower
 
 
-def drive_table(renderer: Renderer, style: PhotoStyle, height: int) -> np.ndarray | None:
-    """The calibrated drive tone at display tones k/16 (the photo pipeline's tone curve for
-    frames ``height`` pixels tall), or None when the style's tone is not calibrated."""
-    if style.tone != "calibrated":
-        return None
-    curve = tone_curve(renderer, style, height)
-    return curve.drive(np.linspace(0.0, 1.0, DRIVE_STEPS + 1)).astype(np.float32)
-
-
-@dataclass(frozen=True)
-class _Layer:
-    style: LayerStyle
-    noise: Preset
-    pack: KernelPack
-    flags: int
-    scale_max: float
-
-
-def _layer(style: LayerStyle, noise: Preset, where: str) -> _Layer:
-    if style.density not in _DENSITY:
-        raise StylizeError(f"{where}.density: {style.density!r} is not available for live "
-                           f"frames (use {', '.join(_DENSITY)})")
-    flags = ((FLAG_ROTATION if style.rotation != "none" else 0)
-             | (FLAG_SCALE if style.scale != "none" else 0)
-             | (FLAG_DENSITY if style.density != "none" else 0)
-             | (FLAG_RANDOMNESS if style.randomness != "none" else 0)
-             | (FLAG_COLOR if style.color == "photo" else 0))
-    largest = max(style.scale_range) if style.scale != "none" else 1.0
-    scale_max = noise.scale * 2.0**noise.scale_randomness * largest
-    return _Layer(style, noise, pack_kernel(noise), flags, scale_max)
-
-
-class FramePostProcessor:
+class FramePostProcessor(MotionFollower):
     """Stylizes frames of ``size`` = (W, H) with ``preset`` in the renderer's context.
 
     Args:
@@ -198,7 +120,7 @@ class FramePostProcessor:
         self.size = (width, height)
         self.style = photo_style(preset)
         self._layers = [
-            _layer(style, noise, "photo" if index == 0 else f"photo.layers.{index - 1}")
+            live_layer(style, noise, "photo" if index == 0 else f"photo.layers.{index - 1}")
             for index, (style, noise) in enumerate(zip(self.style.layers, self.style.noise,
                                                        strict=True))
         ]
@@ -394,21 +316,21 @@ class FramePostProcessor:
         for unit, _ in units:
             self._sampler.clear(unit)
 
-    def _layer_controls(self, layer: _Layer, index: int, has_depth: bool,
+    def _layer_controls(self, layer: LiveLayer, index: int, has_depth: bool,
                         advected: bool = False) -> None:
         style = layer.style
-        scale_source = _SCALE[style.scale]
+        scale_source = SCALE_CODES[style.scale]
         if scale_source and has_depth:
-            scale_source = _SCALE_FROM_DEPTH
+            scale_source = SCALE_FROM_DEPTH
         self._tensor[0].use(0)
         self._color.use(1)
         self._shape[0].use(2)
         set_uniforms(self._controls, {
             "t_tensor": 0, "t_color": 1, "t_shape": 2,
-            "u_rotation_source": _ROTATION[style.rotation], "u_scale_source": scale_source,
-            "u_density_source": _DENSITY[style.density],
-            "u_randomness_source": _RANDOMNESS[style.randomness],
-            "u_color_source": _COLOR[style.color], "u_scale_range": style.scale_range,
+            "u_rotation_source": ROTATION_CODES[style.rotation], "u_scale_source": scale_source,
+            "u_density_source": DENSITY_CODES[style.density],
+            "u_randomness_source": RANDOMNESS_CODES[style.randomness],
+            "u_color_source": COLOR_CODES[style.color], "u_scale_range": style.scale_range,
             "u_density_gamma": style.density_gamma, "u_density_range": style.density_range,
             "u_randomness_range": style.randomness_range, "u_saturation": style.saturation,
             # Advected strokes draw their random colour per impulse (lcsn_impulse_tint), so
@@ -423,85 +345,7 @@ class FramePostProcessor:
             self._controls["u_drive"].write(self._drive.tobytes())
         self._draw(self._controls, self._controls_fbo)
 
-    def restart_motion(self) -> None:
-        """Lay the strokes on the screen grid afresh at the next frame with motion vectors
-        (a cut, a camera jump, another scene: motion vectors that do not join two frames)."""
-        self._following = False
-
-    def _motion_objects(self) -> None:
-        """The coordinate maps and renewal states of motion vectors, and the fixed state of
-        the surface's uv, made on first use."""
-        if self._coords is None:
-            gpu = self._gpu
-            self._coords = [gpu.texture(self.size, 4, filter=moderngl.LINEAR, clamp=True)
-                            for _ in range(2)]
-            self._states = [gpu.texture((2, 1), 4, filter=moderngl.NEAREST)
-                            for _ in range(2)]
-            self._uv_state = gpu.texture((2, 1), 4, np.float32(_UV_STATE),
-                                         filter=moderngl.NEAREST)
-            self._surfaces = [gpu.texture(self.size, 4, filter=moderngl.NEAREST, clamp=True)
-                               for _ in range(2)]
-            self._fbo.update({id(t): self._framebuffer(t) for t in self._states})
-            self._advect_fbos = [self._framebuffer(c, d)
-                                 for c, d in zip(self._coords, self._surfaces, strict=True)]
-            self._advect_program = self.renderer.program("fullscreen.vert", "live_advect.frag")
-            # The control maps at the frame's resolution, for moving strokes (_fine_controls).
-            self._fine = [gpu.texture(self.size, 4, filter=moderngl.NEAREST, clamp=True)
-                          for _ in range(2)]
-            self._fbo.update({id(t): self._framebuffer(t) for t in self._fine})
-            self._upsample = self.renderer.program("fullscreen.vert", "live_upsample.frag")
-            self._renew_program = self.renderer.program("fullscreen.vert", "live_renew.frag")
-
-    def _advect(self, motion: moderngl.Texture, depth: moderngl.Texture | None):
-        """Renew (live_renew.frag) and carry (live_advect.frag) the two layers' coordinates
-        along ``motion``, reading each pixel's own surface only where ``depth`` tells them
-        apart (silhouettes, disocclusions: continued from the surface beside); returns
-        what ``_lay`` needs: (coordinates, state, screen-grid fallback). Nothing is read
-        back: the renewal is decided on the GPU."""
-        self._motion_objects()
-        start = int(not self._following)
-        check_depth = int(depth is not None and self._had_depth and not start)
-        t = self._advected
-        previous, coords = self._coords[t % 2], self._coords[(t + 1) % 2]
-        old_state, state = self._states[t % 2], self._states[(t + 1) % 2]
-        width, height = self.size
-        old_state.use(0)
-        previous.use(1)
-        set_uniforms(self._renew_program, {
-            "t_state": 0, "t_coords": 1, "u_frame_size": (float(width), float(height)),
-            "u_samples": RENEW_SAMPLES, "u_screen_step": 1.0 / height,
-            "u_step_limit": STEP_LIMIT / height, "u_renew_stretch": RENEW_STRETCH,
-            "u_renew_share": RENEW_SHARE,
-            "u_fade_frames": (float(SHORTEST_FADE), float(FADE_FRAMES)),
-            "u_start": start,
-        })
-        self._draw(self._renew_program, self._fbo[id(state)])
-        previous.use(0)
-        motion.use(1)
-        state.use(2)
-        if depth is not None:
-            depth.use(3)
-            self._sampler.use(3)
-        else:
-            self._shape[1].use(3)  # unused, but a sampler needs a texture of its type
-        self._surfaces[t % 2].use(4)
-        set_uniforms(self._advect_program, {
-            "t_previous": 0, "t_motion": 1, "t_state": 2, "t_depth": 3,
-            "t_previous_surface": 4, "u_start": start, "u_has_depth": int(depth is not None),
-            "u_check_depth": check_depth, "u_depth_range": self._options["u_depth_range"],
-            "u_depth_tolerance": DISOCCLUSION_DEPTH, "u_motion_tolerance": DISOCCLUSION_MOTION,
-            "u_search": DISOCCLUSION_SEARCH,
-            "u_step_limit": STEP_LIMIT / height,
-            "u_frame_size": (float(width), float(height)),
-        })
-        self._draw(self._advect_program, self._advect_fbos[(t + 1) % 2])
-        if depth is not None:
-            self._sampler.clear(3)
-        self._had_depth = depth is not None
-        self._advected += 1
-        return coords, state, True
-
-    def _fine_controls(self, layer: _Layer) -> None:
+    def _fine_controls(self, layer: LiveLayer) -> None:
         """The layer's control maps resampled bilinearly to the frame's resolution
         (live_upsample.frag), for moving strokes to read with their nearest texel: an impulse
         reads the bilinear interpolant at the pixel centre nearest to it, so its density and
@@ -520,7 +364,7 @@ class FramePostProcessor:
                                               "u_angle": angle})
                 self._draw(self._upsample, self._fbo[id(target)])
 
-    def _lay(self, layer: _Layer, index: int, base, target, viewport, last: bool,
+    def _lay(self, layer: LiveLayer, index: int, base, target, viewport, last: bool,
              coords=None) -> None:
         filter_ = layer.noise.filter or "analytic"
         program = self._post[filter_]

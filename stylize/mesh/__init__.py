@@ -9,9 +9,11 @@ pass of ``stylize mesh`` and ``stylize compare``.
 - :mod:`.gltf`: a glTF file's own cameras and lights, read; :mod:`.file_view` makes them
   pyrender objects;
 - :mod:`.shading`: :class:`~.shading.MeshRenderer`, the filter modes and the reference;
+  what one draw sets is :mod:`.draw_values`, what a render returns :mod:`.results`;
 - :mod:`.offscreen`: :class:`~.offscreen.SpotNoiseRenderer`, a drop-in for pyrender's
   ``OffscreenRenderer`` (``stylize.mesh.SpotNoiseRenderer``);
 - :mod:`.moments`: closed forms of the slope variance a pixel footprint hides;
+  :mod:`.plane_slopes`: their far field's limit, measured on the plane;
 - :mod:`.settings`: a preset's ``mesh`` section plus the caller's values, the shading
   constants and :class:`~.settings.Shading` (plain values, no GPU);
 - :mod:`.comparison`: every mode against the reference, metrics and the figure.

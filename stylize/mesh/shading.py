@@ -33,135 +33,35 @@ own) and releases what it made. The plain settings (filters, shades, :class:`Sha
 
 from __future__ import annotations
 
-import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
-from statistics import NormalDist
 
 import moderngl
 import numpy as np
 
-from ..base.errors import FieldError, StylizeError
-from ..engine.kernel_pack import KernelPack, pack_kernel
-from ..engine.model import MAX_GAUSSIANS, Preset
-from ..engine.renderer import TILE, Renderer, noise_defines
+from ..base.errors import StylizeError
+from ..engine.model import Preset
+from ..engine.noise_defines import noise_defines
+from ..engine.renderer import TILE, Renderer
 from ..engine.resources import set_uniforms
+from .draw_values import DrawValues, composite_needs_bake, is_composite
 from .geometry import MeshArrays
-from .moments import (
-    STATIONARY_SLOPE_WINDOW,
-    excess_scale,
-    kernel_pair_constants,
-    plane_slope_variance_unit,
-    stationary_slope_excess_unit,
-    stationary_slope_variance_unit,
-)
-from .scene import MeshDraw, MeshScene
+from .plane_slopes import STATIONARY_SLOPE_WINDOW, excess_scale, plane_slope_variance_unit
+from .results import MeshResult, PassAccumulator, pixel_filter_offsets
+from .scene import MeshScene
 from .settings import (
     ANISOTROPY,
     BAKE_SIZE,
     MAX_LIGHTS,
-    MAX_SPP,
     MESH_FILTERS,
-    PIXEL_SIGMA,
     Shading,
 )
 
 _TARGETS = ("lit", "albedo", "normal", "surface", "slope_covariance")
 
 
-@dataclass
-class MeshResult:
-    """One render; every array is float32, row 0 at the top of the image.
-
-    Colour arrays are weighted by coverage (zero where no surface is seen), so a pixel half
-    covered by the surface holds half its colour: composite with :meth:`image`.
-    """
-
-    lit: np.ndarray  # (H, W, 3) linear radiance
-    albedo: np.ndarray  # (H, W, 3) linear
-    normal: np.ndarray  # (H, W, 3) world-space shading normal (unit where covered)
-    coverage: np.ndarray  # (H, W) fraction of the pixel's samples on the surface
-    uv: np.ndarray  # (H, W, 2) scaled uv, averaged over covered samples
-    slope: np.ndarray  # (H, W, 2) surface slope α ∂h/∂(u, v), mean over the pixel
-    slope_covariance: np.ndarray  # (H, W, 3) its covariance within the pixel (uu, uv, vv)
-    mode: str
-    spp: int
-    seconds: float
-    depth: np.ndarray | None = None  # (H, W) eye-space distance along the view axis, 0: none
-    # (H, W) the share q of the two-part lobe (lib/brdf.glsl): one analytic pass, the
-    # shader's; several passes, the samples' own G(C) / E|s - m|⁴ (at most 1), what q matches.
-    slope_share: np.ndarray | None = None
-
-    def image(self, shade: str, background=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """(H, W, 3) ``lit`` or ``albedo`` over ``background``, or ``normals`` (world xyz)."""
-        if shade == "normals":
-            return self.normal
-        colour = self.lit if shade == "lit" else self.albedo
-        rest = (1.0 - self.coverage)[..., None]
-        return (colour + rest * np.asarray(background, np.float32)).astype(np.float32)
-
-    def covered(self) -> np.ndarray:
-        """Pixels every sample of which hit the surface."""
-        return self.coverage >= 1.0 - 1e-6
-
-
-def pixel_filter_offsets(
-    count: int, sigma: float = PIXEL_SIGMA, shift: tuple[float, float] = (0.0, 0.0)
-) -> np.ndarray:
-    """(count, 2) sub-pixel offsets, equally weighted, distributed as N(0, σ² I).
-
-    Stratified: the 2-D Hammersley set ((i + ½)/N, radical inverse of i + ½/N), which puts one
-    point in every one of N equal strata along each axis (and in every elementary interval when
-    N is a power of two), mapped through the inverse normal CDF. Importance sampling the
-    Gaussian this way gives every pass the same weight. ``count = 1`` is the pixel centre.
-    ``shift`` rotates the unit square first (Cranley-Patterson), for independent replicates.
-    """
-    if not 1 <= count <= MAX_SPP:
-        raise FieldError("spp", f"{count} is out of range (1 to {MAX_SPP})", "request")
-    normal = NormalDist(0.0, sigma)
-    offsets = np.empty((count, 2))
-    for i in range(count):
-        bits, radical, base = i, 0.0, 0.5
-        while bits:
-            radical += base * (bits & 1)
-            bits >>= 1
-            base *= 0.5
-        unit = np.array([(i + 0.5) / count, radical + 0.5 / count]) + shift
-        unit = np.clip(unit % 1.0, 1e-12, 1.0 - 1e-12)
-        offsets[i] = (normal.inv_cdf(unit[0]), normal.inv_cdf(unit[1]))
-    return offsets
-
-
-def is_composite(preset: Preset) -> bool:
-    """Whether ``preset`` is a composite texture (a ``composite`` section)."""
-    return "composite" in preset.extra
-
-
-def composite_needs_bake(preset: Preset) -> bool:
-    """Whether meshes shade the composite ``preset`` from its bake whatever the filter: it has
-    a spot-noise preset layer, which the mesh pass does not evaluate per pixel."""
-    from ..engine.composite import check_composite, has_preset_layer
-
-    return is_composite(preset) and has_preset_layer(check_composite(preset))
-
-
-_COMPOSITE_UNIT = 5
-"""First texture unit of a composite's layers (two each, ``composite_render.layer_uniforms``):
-0 and 1 are the control maps', 2 and 3 the bake's, 4 the material's base colour."""
-
-_MATERIAL_TEXTURES = (
-    # (the MeshDraw field, the uniform saying it is there, its sampler, its texture unit):
-    # the base colour before the composite's units, the others past its 4 layers' last.
-    ("base_color_texture", "u_base_texture", "t_base_color", 4),
-    ("normal_texture", "u_normal_texture", "t_normal_map", 13),
-    ("emissive_texture", "u_emissive_texture", "t_emissive", 14),
-    ("occlusion_texture", "u_occlusion_texture", "t_occlusion", 15),
-)
-
-
-class MeshRenderer:
+class MeshRenderer(DrawValues):
     """Draws :class:`MeshScene`s with a borrowed :class:`Renderer`; releases what it makes.
 
     Use as a context manager (or call :meth:`release`) on the renderer's thread. Geometry
@@ -251,7 +151,7 @@ class MeshRenderer:
 
     def plane_slopes(self, preset: Preset) -> np.ndarray:
         """(N, 2) noise-space slopes of the preset point-sampled over the plane
-        (:data:`~stylize.mesh.moments.STATIONARY_SLOPE_WINDOW`): the far field's limit,
+        (:data:`~stylize.mesh.plane_slopes.STATIONARY_SLOPE_WINDOW`): the far field's limit,
         measured once per preset (one small render, ~50 ms on llvmpipe) and kept for the 32
         presets used last."""
         return self._plane_slopes_by_key(preset.canonical_json(), preset)
@@ -273,7 +173,7 @@ class MeshRenderer:
 
     def far_limits(self, preset: Preset, base: float) -> tuple[float, float]:
         """(the plane's slope variance per unit intensity, the excess scale) for the base
-        roughness ``base`` in noise units (:func:`~stylize.mesh.moments.excess_scale`), kept
+        roughness ``base`` in noise units (:func:`~stylize.mesh.plane_slopes.excess_scale`), kept
         for the 64 (preset, base) pairs used last: ~30 ms of numpy each."""
         key = (preset.canonical_json(), float(base))
         if key not in self._far_limits:
@@ -424,14 +324,14 @@ class MeshRenderer:
                         [preset if draw.preset is None else draw.preset
                          for draw in scene.mesh_draws()])
         program = self._program(mode, shading, hierarchy if per_pixel else None)
-        draws = [(self._vao(program, draw.mesh), self._draw_values(draw, preset, mode, shading))
+        draws = [(self._vao(program, draw.mesh), self.draw_values(draw, preset, mode, shading))
                  for draw in scene.mesh_draws()]
         self._bind(program, scene, size, shading)
         if len(draws) == 1:
-            self._bind_draw(program, draws[0][1])
+            self.bind_draw(program, draws[0][1])
         width, height = size
         clip_from_world, _ = scene.view(size)
-        sums = _Accumulator(width, height)
+        sums = PassAccumulator(width, height)
         tiles = [(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)]
         total = len(tiles) * len(offsets)
         # A renderer shared with an event loop (the server's) waits for each tile with
@@ -455,7 +355,7 @@ class MeshRenderer:
                     fbo.scissor = (x, y, min(TILE, width - x), min(TILE, height - y))
                     for (vao, values), draw in zip(draws, scene.mesh_draws(), strict=True):
                         if len(draws) > 1:
-                            self._bind_draw(program, values)
+                            self.bind_draw(program, values)
                         self.renderer.cull_back_faces(not draw.double_sided)
                         vao.render(moderngl.TRIANGLES)
                     self.renderer.cull_back_faces(False)
@@ -503,181 +403,12 @@ class MeshRenderer:
             "u_two_part_lobe": int(shading.slope_lobe == "two-part"),
         })
 
-    def _draw_values(self, draw: MeshDraw, preset: Preset, mode: str, shading: Shading
-                     ) -> tuple[Preset, KernelPack, dict]:
-        """(preset, its kernel pack, uniforms) of one draw: its pose, material and noise."""
-        # A draw's own preset brings its own bump; the render's comes through ``shading``.
-        bump = shading.bump if draw.preset is None else draw.preset.bump
-        preset = draw.preset if draw.preset is not None else preset
-        pose = np.asarray(draw.pose, np.float64)
-        linear = pose[:3, :3]
-        values = {
-            "u_world_from_model": pose,
-            "u_normal_from_model": np.linalg.inv(linear).T,
-            "u_handedness": 1.0 if np.linalg.det(linear) >= 0.0 else -1.0,
-            "u_albedo_tint": tuple(float(t) for t in draw.tint),
-            "u_roughness": draw.roughness if draw.roughness is not None else shading.roughness,
-            "u_metallic": float(draw.metallic),
-            "u_emissive": tuple(float(e) for e in draw.emissive),
-            "u_frequency": preset.frequency,
-            "u_bump": bump,
-        }
-        if mode == "analytic" and shading.slope_variance:
-            pair_product, pair_mean = kernel_pair_constants(preset, MAX_GAUSSIANS)
-            values.update(u_pair_product=pair_product, u_pair_mean=pair_mean)
-            # The far field's limits from the noise's own slopes over the plane: with the cross
-            # terms between spots the window's covariance tends to the measured variance, which
-            # Campbell's theorem gives only for a Poisson process; without them, to the
-            # modelled sum. The two-part lobe's excesses are scaled so that far away its share
-            # holds the plane's measured mass of facets that reflect like the base
-            # (moments.peak_share), in noise units: base = ½α² / (bump f)².
-            roughness = values["u_roughness"]
-            to_surface = bump * preset.frequency
-            base = 0.5 * roughness * roughness / to_surface**2 if to_surface > 0 else math.inf
-            plane_variance, scale = self.far_limits(preset, base)
-            values.update(
-                u_slope_moment_unit=(plane_variance if shading.slope_pairs
-                                     else stationary_slope_variance_unit(preset)),
-                u_slope_excess_unit=stationary_slope_excess_unit(preset) * scale,
-                u_slope_excess_scale=scale)
-        if mode == "mipmap":
-            u0, v0, u1, v1 = draw.mesh.uv_bounds(shading.uv_scale)
-            # Baked here, before the render's framebuffer is bound (a bake draws too).
-            values.update(bake=self.bake(preset, (u0, v0, u1, v1), bump),
-                          u_texture_from_uv=(
-                1.0 / (u1 - u0), 1.0 / (v1 - v0), -u0 / (u1 - u0), -v0 / (v1 - v0)))
-        if mode != "mipmap":
-            values.update(self._composite_values(preset, mode))
-        values["material_textures"] = []
-        for field_name, flag, sampler, unit in _MATERIAL_TEXTURES:
-            image = getattr(draw, field_name)
-            values.update({flag: int(image is not None), sampler: unit})
-            if image is not None:
-                values["material_textures"].append((unit, self.material_texture(image)))
-        return preset, pack_kernel(preset), values
-
-    def _composite_values(self, preset: Preset, mode: str) -> dict:
-        """A draw's composite uniforms and exemplar textures (``u_layer_count`` 0: the draw
-        shades its noise's own albedo), for a program compiled with ``MESH_COMPOSITE``."""
-        if not is_composite(preset) or composite_needs_bake(preset):
-            return {"u_layer_count": 0}
-        from ..engine.composite import check_composite
-        from ..engine.composite_render import joint_uniforms, layer_uniforms
-
-        composite = check_composite(preset)
-        values = layer_uniforms(composite, _COMPOSITE_UNIT)
-        if mode == "analytic":
-            values.update(joint_uniforms(preset, composite))
-        values["exemplars"] = [(_COMPOSITE_UNIT + 2 * i, self.exemplar_textures(layer.exemplar))
-                               for i, layer in enumerate(composite.layers)
-                               if layer.kind == "exemplar"]
-        return values
-
-    def _bind_draw(self, program, draw_values: tuple[Preset, KernelPack, dict]) -> None:
-        preset, pack, values = draw_values
-        values = dict(values)
-        self.renderer.bind_noise(program, preset, pack=pack)
-        bake = values.pop("bake", None)
-        if bake is not None:
-            albedo, normal = bake
-            albedo.use(2)
-            normal.use(3)
-            values.update(t_albedo=2, t_normal=3)
-        for unit, texture in values.pop("material_textures", []):
-            texture.use(unit)
-        for unit, (image, table) in values.pop("exemplars", []):
-            image.use(unit)
-            table.use(unit + 1)
-        set_uniforms(program, values)
-
-
 def _read(fbo: moderngl.Framebuffer, attachment: int, size) -> np.ndarray:
     """(H, W, 4) float32 of one colour attachment, row 0 at the top of the image (GL's row 0
     is the bottom, gl_FragCoord.y = 0.5, so the rows are flipped)."""
     width, height = size
     data = fbo.read(components=4, attachment=attachment, dtype="f4")
     return np.frombuffer(data, np.float32).reshape(height, width, 4)[::-1]
-
-
-class _Accumulator:
-    """Float64 sums over passes: colours, coverage, and the slope's first and second moments."""
-
-    def __init__(self, width: int, height: int):
-        shape = (height, width)
-        self.lit = np.zeros((*shape, 3))
-        self.albedo = np.zeros((*shape, 3))
-        self.normal = np.zeros((*shape, 3))
-        self.hits = np.zeros(shape)
-        self.uv = np.zeros((*shape, 2))
-        self.slope = np.zeros((*shape, 2))
-        self.slope_outer = np.zeros((*shape, 3))
-        self.hidden = np.zeros((*shape, 3))
-        self.share = np.zeros(shape)
-        self.slope_fourth = np.zeros(shape)  # Σ |s|⁴
-        self.slope_third = np.zeros((*shape, 2))  # Σ |s|² s
-        self.depth = np.zeros(shape)
-        self.passes = 0
-
-    def add(self, layers: list[np.ndarray]) -> None:
-        lit, albedo, normal, surface, hidden = layers
-        self.lit += lit[..., :3]
-        self.albedo += albedo[..., :3]
-        self.depth += albedo[..., 3]  # zero where no surface was drawn
-        self.normal += normal[..., :3]
-        self.hits += lit[..., 3]
-        self.uv += surface[..., :2]
-        s = surface[..., 2:].astype(np.float64)
-        self.slope += s
-        self.slope_outer += np.stack([s[..., 0] ** 2, s[..., 0] * s[..., 1], s[..., 1] ** 2], -1)
-        self.hidden += hidden[..., :3]
-        self.share += hidden[..., 3]
-        square = s[..., 0] ** 2 + s[..., 1] ** 2
-        self.slope_fourth += square * square
-        self.slope_third += square[..., None] * s
-        self.passes += 1
-
-    def result(self, mode: str, spp: int, seconds: float) -> MeshResult:
-        n = float(self.passes)
-        hits = np.maximum(self.hits, 1.0)[..., None]
-        slope = self.slope / hits
-        outer = np.stack([slope[..., 0] ** 2, slope[..., 0] * slope[..., 1],
-                          slope[..., 1] ** 2], -1)
-        # One pass: the shader's hidden covariance; several: the samples' own covariance.
-        covariance = self.hidden / hits if self.passes == 1 else self.slope_outer / hits - outer
-        if self.passes == 1:
-            share = self.share / hits[..., 0]
-        else:
-            # E|s - m|⁴ = E|s|⁴ - 4 m·E[|s|² s] + 4 mᵀE[s sᵀ]m + 2|m|² E|s|² - 3|m|⁴.
-            second = self.slope_outer / hits
-            m2 = slope[..., 0] ** 2 + slope[..., 1] ** 2
-            fourth = (self.slope_fourth / hits[..., 0]
-                      - 4.0 * np.sum(slope * self.slope_third / hits, -1)
-                      + 4.0 * (second[..., 0] * slope[..., 0] ** 2
-                               + 2.0 * second[..., 1] * slope[..., 0] * slope[..., 1]
-                               + second[..., 2] * slope[..., 1] ** 2)
-                      + 2.0 * m2 * (second[..., 0] + second[..., 2]) - 3.0 * m2 * m2)
-            trace = covariance[..., 0] + covariance[..., 2]
-            gaussian = trace * trace + 2.0 * (covariance[..., 0] ** 2
-                                              + 2.0 * covariance[..., 1] ** 2
-                                              + covariance[..., 2] ** 2)
-            share = np.where(fourth > 0, np.minimum(gaussian / np.maximum(fourth, 1e-300), 1.0),
-                             1.0)
-        length = np.linalg.norm(self.normal, axis=-1, keepdims=True)
-        normal = np.where(length > 0, self.normal / np.maximum(length, 1e-30), 0.0)
-        return MeshResult(
-            lit=(self.lit / n).astype(np.float32),
-            albedo=(self.albedo / n).astype(np.float32),
-            normal=normal.astype(np.float32),
-            coverage=(self.hits / n).astype(np.float32),
-            uv=(self.uv / hits).astype(np.float32),
-            slope=slope.astype(np.float32),
-            slope_covariance=covariance.astype(np.float32),
-            slope_share=share.astype(np.float32),
-            mode=mode,
-            spp=int(n),
-            seconds=seconds,
-            depth=(self.depth / hits[..., 0]).astype(np.float32),
-        )
 
 
 __all__ = ["MeshRenderer", "MeshResult", "pixel_filter_offsets"]

@@ -1,11 +1,13 @@
 """Photographs as spot-noise control maps (paper Figs. 7 and 9): analysis of a photo into
 rotation, scale, density and colour maps, photo presets, and :func:`stylize_photo`.
 
-- :mod:`.analysis`: structure tensor, orientation, detail, tone and saliency (OpenCV);
+- :mod:`.analysis`: luminance, structure tensor, orientation, resampling (OpenCV);
+- :mod:`.cues`: detail, tone and saliency cues built on it;
 - :mod:`.style`: the preset's ``photo`` section, validated (plain Python);
 - :mod:`.maps`: one photo's control maps per layer;
 - :mod:`.compose`: the canvas and how each layer is laid on it;
-- :mod:`.pipeline`: :func:`stylize_photo`, the pass that renders every layer on the GPU.
+- :mod:`.pipeline`: :func:`stylize_photo`, the pass that renders every layer on the GPU;
+- :mod:`.evaluation` (with :mod:`.evaluation_report`): ``stylize evaluate photos``.
 
 The names below load on first use, so the plain modules import no GPU code.
 """

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..engine.renderer import TextureResult
+from ..engine.texture_result import TextureResult
 from ..io.images import srgb_encode
 from .analysis import resize_map
 from .maps import blur

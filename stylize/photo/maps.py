@@ -32,7 +32,7 @@ from ..base.errors import FieldError, StylizeError
 from ..engine.control_maps import ControlMaps
 from ..engine.model import Preset
 from ..io.images import srgb_decode
-from . import analysis, tone
+from . import analysis, cues, tone
 from .lines import LineSettings, line_coverage
 from .style import LayerStyle, PhotoStyle
 from .tone import ToneCurve
@@ -170,12 +170,12 @@ class PhotoAnalysis:
         ``detail_scale`` maps detail d to large (small/large)^d; with small = 1/2 and
         large = 1 that is 2^-d, so d = -log2(scale) exactly.
         """
-        scale = analysis.detail_scale(self.luminance, small=0.5, large=1.0, max_side=None)
+        scale = cues.detail_scale(self.luminance, small=0.5, large=1.0, max_side=None)
         return np.clip(-np.log2(scale), 0.0, 1.0).astype(np.float32)
 
     @cached_property
     def saliency(self) -> np.ndarray:
-        return analysis.saliency_density(self.rgb, max_side=None)
+        return cues.saliency_density(self.rgb, max_side=None)
 
     @cached_property
     def target(self) -> np.ndarray:

@@ -37,7 +37,8 @@ import numpy as np
 
 from ..engine.control_maps import ControlMaps
 from ..engine.model import Preset
-from ..engine.renderer import Renderer, TextureResult
+from ..engine.renderer import Renderer
+from ..engine.texture_result import TextureResult
 from ..photo import analysis
 from ..photo.calibration import tone_curve
 from ..photo.compose import base_canvas, composite_layer, ink_fill, ink_lines, residual

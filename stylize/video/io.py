@@ -64,7 +64,7 @@ def pattern_regex(pattern: str) -> re.Pattern:
                       + re.escape(name[match.end():]) + "$")
 
 
-def _av_message(exc: Exception) -> str:
+def av_message(exc: Exception) -> str:
     """PyAV's error as one short line: FFmpeg's own words, without the file name it repeats."""
     text = getattr(exc, "strerror", None) or str(exc)
     return str(text).splitlines()[0] if str(text).strip() else type(exc).__name__
@@ -126,7 +126,7 @@ class FrameSource:
                     declared = max(1, round(container.duration / 1e6 * float(rate)) - 1)
                 audio = bool(container.streams.audio)
         except av.error.FFmpegError as exc:
-            raise StylizeError(f"{path}: not a readable video ({_av_message(exc)})") from None
+            raise StylizeError(f"{path}: not a readable video ({av_message(exc)})") from None
         if width <= 0 or height <= 0:
             raise StylizeError(f"{path}: the video has no pixels")
         fps = self._fps_override or Fraction(rate)
@@ -225,7 +225,7 @@ class FrameSource:
                     produced += 1
         except av.error.FFmpegError as exc:
             raise StylizeError(f"{path}: cannot decode frame {position} "
-                               f"({_av_message(exc)})") from None
+                               f"({av_message(exc)})") from None
         expected = self.info.count
         if expected is not None and produced < expected:
             raise StylizeError(f"{path}: the file is truncated or damaged: {produced} of "
@@ -358,7 +358,7 @@ class VideoWriter:
             os.replace(self._temp, self.path)
         except (av.error.FFmpegError, OSError) as exc:
             self._remove()
-            raise StylizeError(f"{self.path}: cannot write ({_av_message(exc)})") from None
+            raise StylizeError(f"{self.path}: cannot write ({av_message(exc)})") from None
         return self.path
 
     def _remove(self) -> None:

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..engine.control_maps import ControlMaps
 from ..engine.model import Preset
-from ..engine.renderer import TILE, Renderer, noise_defines
+from ..engine.noise_defines import noise_defines
+from ..engine.renderer import TILE, Renderer
 
 COORDS_UNIT = 2
 """Texture unit of the coordinate map; bind_noise takes units 0 and 1 for the control maps."""

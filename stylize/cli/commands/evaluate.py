@@ -95,7 +95,8 @@ def _plan(args: argparse.Namespace):
     from ...base.fields import requested
     from ...engine.model import parse_size
     from ...engine.presets import parse_assignment, photo_preset_names
-    from ...photo.evaluation import Goals, gmic_executable
+    from ...photo.evaluation import gmic_executable
+    from ...photo.evaluation_report import Goals
     from ...photo.jobs import is_picture_name, photo_preset
 
     requested("size", parse_size, args.size)
@@ -173,6 +174,7 @@ def _evaluate(renderer, plan, args: argparse.Namespace) -> int:
     from ...base.progress import Progress
     from ...io.files import write_text_atomic
     from ...photo import evaluation as ev
+    from ...photo import evaluation_report as report
 
     presets, photos, out, goals, gmic = plan
     rows: list[dict] = []
@@ -207,14 +209,15 @@ def _evaluate(renderer, plan, args: argparse.Namespace) -> int:
         "gmic": gmic_info,
         "photos": [name for name, _ in photos if any(r["photo"] == name for r in rows)],
         "rows": rows,
-        "summary": ev.summary(rows, goals),
+        "summary": report.summary(rows, goals),
         "failed": failed,
     }
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
-    write_text_atomic(out / "results.md", ev.results_markdown(results))
+    write_text_atomic(out / "results.md", report.results_markdown(results))
     if not args.quiet:
-        print(ev.text_table(ev.HEADER, ev.table_cells(rows, goals)))
-        print(ev.text_table(ev.SUMMARY_HEADER, ev.summary_cells(results["summary"], goals)),
+        print(report.text_table(report.HEADER, report.table_cells(rows, goals)))
+        print(report.text_table(report.SUMMARY_HEADER,
+                                report.summary_cells(results["summary"], goals)),
               end="")
         done = len(photos) - len({f["photo"] for f in failed})
         print(f"evaluated {done} of {len(photos)} photos with {len(presets)} presets; "
@@ -243,6 +246,7 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
     from ...base.errors import StylizeError
     from ...io.images import read_image, srgb_decode, write_image
     from ...photo import evaluation as ev
+    from ...photo import evaluation_report as report
     from ...photo import stylize_photo
     from ...photo.analysis import resize_map
     from ...photo.jobs import output_size, photo_params
@@ -251,8 +255,8 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
         rgb = read_image(source).rgb()
     size = output_size((rgb.shape[1], rgb.shape[0]), args.size, str(source))
     photo8 = ev.to_srgb8(resize_map(rgb, size))
-    tile = ev.tile_size(size)
-    tiles = [ev.labelled_tile(photo8, f"{name} (input)", f"{size[0]}x{size[1]}", tile)]
+    tile = report.tile_size(size)
+    tiles = [report.labelled_tile(photo8, f"{name} (input)", f"{size[0]}x{size[1]}", tile)]
 
     def record(method: str, kind: str, result8, cost, output: str | None, **extra) -> None:
         metrics = ev.photo_metrics(photo8, result8)
@@ -262,7 +266,7 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
                      "output": output,
                      "misses": goals.misses(metrics.tone_error, metrics.ssim), **extra})
         missed = bool(rows[-1]["misses"])
-        tiles.append(ev.labelled_tile(
+        tiles.append(report.labelled_tile(
             result8, method, f"tone {metrics.tone_error:.1f}  SSIM {metrics.ssim:.3f}"
                              f"  {cost.seconds:.2f}s", tile, flagged=missed))
 
@@ -290,7 +294,7 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
         except StylizeError as exc:
             failed.append({"photo": name, "method": label, "error": cli_message(exc)})
             bar.write(f"stylize: error: {name}, {label}: {cli_message(exc)}")
-            tiles.append(ev.labelled_tile(np.zeros((tile[1], tile[0], 3), np.uint8), label,
+            tiles.append(report.labelled_tile(np.zeros((tile[1], tile[0], 3), np.uint8), label,
                                           "failed", tile, flagged=True))
         bar.update()
 
@@ -304,7 +308,7 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
             except ev.GmicError as exc:
                 failed.append({"photo": name, "method": method, "error": str(exc)})
                 bar.write(f"stylize: error: {name}, {method}: {exc}")
-                tiles.append(ev.labelled_tile(np.zeros((tile[1], tile[0], 3), np.uint8),
+                tiles.append(report.labelled_tile(np.zeros((tile[1], tile[0], 3), np.uint8),
                                               method, "failed", tile, flagged=True))
                 continue
             target = folder / f"{_gmic_stem(method)}.png"
@@ -314,6 +318,6 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
                    pipeline=pipeline)
         bar.update()
 
-    sheet = ev.contact_sheet(tiles)
+    sheet = report.contact_sheet(tiles)
     write_image(out / f"{name}-sheet.{args.sheet_format}",
                 srgb_decode(sheet.astype(np.float32) / 255.0), ["R", "G", "B"])

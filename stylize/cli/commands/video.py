@@ -28,7 +28,7 @@ from ._common import (
 
 
 def register(subparsers) -> None:
-    from ...cluster.video import WARMUP  # plain Python: Ray is imported only by a --ray run
+    from ...cluster.chunks import WARMUP  # plain Python: Ray is imported only by a --ray run
 
     p = subparsers.add_parser(
         "video", help="stylize a video or a sequence of frames",
@@ -138,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
                             source.start, frame)
 
     if getattr(args, "ray", None) is not None:
-        from ...cluster.video import WARMUP, run_video_cluster
+        from ...cluster.chunks import WARMUP
+        from ...cluster.video import run_video_cluster
 
         if args.warmup is None:
             args.warmup = WARMUP
