@@ -36,32 +36,87 @@ THINNING_MODES = ("random", "even")
 of its cell (:mod:`stylize.engine.thinning`), which keeps evenly spaced impulses at every
 density."""
 
-# (default, low, high) for every scalar key; None means "required".
-_SCALARS: dict[str, tuple[float | None, float, float]] = {
-    "frequency": (None, 1e-3, 4096.0),
-    "density": (None, 0.0, 1.0),
-    "jitter": (None, 0.0, 1.0),
-    "rotation": (0.0, -100.0, 100.0),
-    "rotation_randomness": (0.0, 0.0, 1.0),
-    "scale": (1.0, 1e-3, 16.0),
-    "scale_randomness": (0.0, 0.0, 4.0),
-    "bump": (0.02, 0.0, 100.0),
-    "filter_reach": (1.5, 0.25, 4.0),
+REQUIRED = object()
+"""The default of a field a preset must give."""
+
+
+@dataclass(frozen=True)
+class PresetField:
+    """One key of a preset (or of one of its kernel's Gaussians): what it holds, its range
+    and its default. :data:`PRESET_FIELDS` and :data:`GAUSSIAN_FIELDS` are the one
+    declaration of the format: :func:`preset_from_dict` validates by them and
+    :func:`stylize.engine.presets.schema.preset_schema` writes them as a JSON Schema.
+
+    ``kind``: ``number``, ``integer``, ``numbers`` (``length`` of them), ``choice`` (one of
+    ``choices``), ``text``, ``object`` (a section validated by its own module), ``kernel``
+    (the list of Gaussians), ``size`` (:func:`parse_size`) or ``uv`` (:func:`parse_uv`).
+    A ``default`` of None: absent unless given."""
+
+    kind: str
+    description: str
+    default: object = None
+    low: float | None = None
+    high: float | None = None
+    length: int | None = None
+    choices: tuple[str, ...] = ()
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+
+PRESET_FIELDS: dict[str, PresetField] = {
+    "$schema": PresetField("text", "where the file's JSON Schema is (ignored)"),
+    "name": PresetField("text", "the preset's name (default: its file's)"),
+    "description": PresetField("text", "one line about the look", ""),
+    "frequency": PresetField("number", "grid cells per unit of u and v", REQUIRED, 1e-3,
+                             4096.0),
+    "impulses_per_cell": PresetField("integer", "impulses drawn in each cell", REQUIRED, 1,
+                                     MAX_IMPULSES_PER_CELL),
+    "density": PresetField("number", "share of the impulses kept", REQUIRED, 0.0, 1.0),
+    "jitter": PresetField("number", "how far an impulse strays from its cell's centre, in "
+                          "cells", REQUIRED, 0.0, 1.0),
+    "weights": PresetField("numbers", "the range [min, max] of an impulse's random weight",
+                           REQUIRED, -100.0, 100.0, 2),
+    "seed": PresetField("integer", "the hash seed", REQUIRED, 0, 2**32 - 1),
+    "rotation": PresetField("number", "the kernel's rotation, radians", 0.0, -100.0, 100.0),
+    "rotation_mode": PresetField("choice", "constant, or mirrored in odd cells", "constant",
+                                 choices=ROTATION_MODES),
+    "rotation_randomness": PresetField("number", "share of a random rotation per impulse", 0.0,
+                                       0.0, 1.0),
+    "thinning": PresetField("choice", "how the density test draws (module constants)",
+                            "random", choices=THINNING_MODES),
+    "scale": PresetField("number", "the kernel's scale", 1.0, 1e-3, 16.0),
+    "scale_randomness": PresetField("number", "octaves of random scale per impulse", 0.0, 0.0,
+                                    4.0),
+    "background": PresetField("numbers", "linear RGB where no spot is", (0.0, 0.0, 0.0), -10.0,
+                              10.0, 3),
+    "color": PresetField("numbers", "linear RGB of the spots", (1.0, 1.0, 1.0), -10.0, 10.0, 3),
+    "bump": PresetField("number", "bump strength α of paper Eq. 9", 0.02, 0.0, 100.0),
+    "filter_reach": PresetField("number", "footprint standard deviations the analytic filter "
+                                "covers before the far field", 1.5, 0.25, 4.0),
+    "kernel": PresetField("kernel", "the spot: 1 to 16 elliptical Gaussians", REQUIRED,
+                          length=MAX_GAUSSIANS),
+    "size": PresetField("size", "output size, N or WxH"),
+    "uv": PresetField("uv", "the uv window U0,V0,U1,V1"),
+    "filter": PresetField("choice", "the texture filter", choices=FILTERS),
+    "photo": PresetField("object", "how photographs are stylized (stylize.photo.style)"),
+    "mesh": PresetField("object", "how meshes are shaded (stylize.mesh.settings)"),
+    "composite": PresetField("object", "layers partitioned by the noise "
+                             "(stylize.engine.composite)"),
 }
-_GAUSSIAN_LIMITS = {
-    "amplitude": (-100.0, 100.0),
-    "offset": (-4.0, 4.0),
-    "scale": (1e-3, 4.0),
-    "angle": (-100.0, 100.0),
-    "color": (-10.0, 10.0),
+"""Every key of a preset, in the order :func:`preset_from_dict` checks them."""
+
+GAUSSIAN_FIELDS: dict[str, PresetField] = {
+    "amplitude": PresetField("number", "peak value λ", REQUIRED, -100.0, 100.0),
+    "offset": PresetField("numbers", "centre in the cell, cells", REQUIRED, -4.0, 4.0, 2),
+    "scale": PresetField("numbers", "standard deviations along its axes, cells", REQUIRED,
+                         1e-3, 4.0, 2),
+    "angle": PresetField("number", "rotation of its axes, radians", REQUIRED, -100.0, 100.0),
+    "color": PresetField("numbers", "its own linear RGB (default the preset's)", None, -10.0,
+                         10.0, 3),
 }
-_COLOR_LIMITS = (-10.0, 10.0)
-_WEIGHT_LIMITS = (-100.0, 100.0)
-_SEED_LIMITS = (0, 2**32 - 1)
-_KNOWN_KEYS = set(_SCALARS) | {
-    "name", "description", "impulses_per_cell", "weights", "seed", "kernel", "rotation_mode",
-    "thinning", "background", "color", "size", "uv", "filter", "photo", "mesh", "composite",
-}
+"""Every key of one Gaussian of a preset's ``kernel``."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +135,8 @@ class Gaussian:
 
 @dataclass(frozen=True)
 class Preset:
-    """A validated spot-noise description. Build with :func:`preset_from_dict`."""
+    """A validated spot-noise description. Build with :func:`preset_from_dict`; the defaults
+    are :data:`PRESET_FIELDS`'."""
 
     name: str
     frequency: float
@@ -90,17 +146,17 @@ class Preset:
     weights: tuple[float, float]
     seed: int
     kernel: tuple[Gaussian, ...]
-    description: str = ""
-    rotation: float = 0.0
-    rotation_mode: str = "constant"
-    rotation_randomness: float = 0.0
-    thinning: str = "random"
-    scale: float = 1.0
-    scale_randomness: float = 0.0
-    background: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    bump: float = 0.02
-    filter_reach: float = 1.5
+    description: str = PRESET_FIELDS["description"].default
+    rotation: float = PRESET_FIELDS["rotation"].default
+    rotation_mode: str = PRESET_FIELDS["rotation_mode"].default
+    rotation_randomness: float = PRESET_FIELDS["rotation_randomness"].default
+    thinning: str = PRESET_FIELDS["thinning"].default
+    scale: float = PRESET_FIELDS["scale"].default
+    scale_randomness: float = PRESET_FIELDS["scale_randomness"].default
+    background: tuple[float, float, float] = PRESET_FIELDS["background"].default
+    color: tuple[float, float, float] = PRESET_FIELDS["color"].default
+    bump: float = PRESET_FIELDS["bump"].default
+    filter_reach: float = PRESET_FIELDS["filter_reach"].default
     size: tuple[int, int] | None = None
     uv: tuple[float, float, float, float] | None = None
     filter: str | None = None
@@ -160,22 +216,22 @@ class Preset:
 def _gaussian(data, where: str) -> Gaussian:
     if not isinstance(data, dict):
         raise FieldError(where, "expected an object with amplitude, offset, scale, angle")
-    unknown = set(data) - {"amplitude", "offset", "scale", "angle", "color"}
+    unknown = set(data) - set(GAUSSIAN_FIELDS)
     if unknown:
         raise FieldError(f"{where}.{sorted(unknown)[0]}", "unknown key")
-    for key in ("amplitude", "offset", "scale", "angle"):
-        if key not in data:
+    for key, spec in GAUSSIAN_FIELDS.items():
+        if spec.required and key not in data:
             raise FieldError(f"{where}.{key}", "missing")
-    limits = _GAUSSIAN_LIMITS
-    color = data.get("color")
-    return Gaussian(
-        amplitude=ranged_number(data["amplitude"], f"{where}.amplitude", *limits["amplitude"]),
-        offset=ranged_vector(data["offset"], f"{where}.offset", 2, *limits["offset"]),
-        scale=ranged_vector(data["scale"], f"{where}.scale", 2, *limits["scale"]),
-        angle=ranged_number(data["angle"], f"{where}.angle", *limits["angle"]),
-        color=(None if color is None
-               else ranged_vector(color, f"{where}.color", 3, *limits["color"])),
-    )
+    values = {}
+    for key, spec in GAUSSIAN_FIELDS.items():
+        if key not in data:
+            continue
+        if spec.kind == "number":
+            values[key] = ranged_number(data[key], f"{where}.{key}", spec.low, spec.high)
+        else:
+            values[key] = ranged_vector(data[key], f"{where}.{key}", spec.length, spec.low,
+                                        spec.high)
+    return Gaussian(**values)
 
 
 def parse_size(value, where: str = "size") -> tuple[int, int]:
@@ -228,43 +284,46 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
     """Validate ``data`` (parsed JSON) into a :class:`Preset`; errors name the field."""
     if not isinstance(data, dict):
         raise PresetError("preset: expected a JSON object")
-    unknown = set(data) - _KNOWN_KEYS
+    unknown = set(data) - set(PRESET_FIELDS)
     if unknown:
         raise FieldError(f"{sorted(unknown)[0]}", "unknown key")
+    fields = PRESET_FIELDS
     values: dict = {}
-    for key, (default, low, high) in _SCALARS.items():
+    for key, spec in fields.items():
+        if spec.kind != "number":
+            continue
         if key not in data:
-            if default is None:
+            if spec.required:
                 raise FieldError(key, "missing")
-            values[key] = default
+            values[key] = spec.default
         else:
-            values[key] = ranged_number(data[key], key, low, high)
-    for key in ("impulses_per_cell", "weights", "seed", "kernel"):
-        if key not in data:
+            values[key] = ranged_number(data[key], key, spec.low, spec.high)
+    for key, spec in fields.items():
+        if spec.required and spec.kind != "number" and key not in data:
             raise FieldError(key, "missing")
-    values["impulses_per_cell"] = integer(
-        data["impulses_per_cell"], "impulses_per_cell", 1, MAX_IMPULSES_PER_CELL
-    )
-    weights = ranged_vector(data["weights"], "weights", 2, *_WEIGHT_LIMITS)
+    values["impulses_per_cell"] = integer(data["impulses_per_cell"], "impulses_per_cell",
+                                          fields["impulses_per_cell"].low,
+                                          fields["impulses_per_cell"].high)
+    weights = ranged_vector(data["weights"], "weights", 2, fields["weights"].low,
+                            fields["weights"].high)
     if weights[0] > weights[1]:
         raise FieldError("weights", f"min {weights[0]:g} is above max {weights[1]:g}")
     values["weights"] = weights
-    values["seed"] = integer(data["seed"], "seed", *_SEED_LIMITS)
+    values["seed"] = integer(data["seed"], "seed", fields["seed"].low, fields["seed"].high)
     kernel = data["kernel"]
-    if not isinstance(kernel, list) or not 1 <= len(kernel) <= MAX_GAUSSIANS:
+    if not isinstance(kernel, list) or not 1 <= len(kernel) <= fields["kernel"].length:
         raise FieldError("kernel", f"expected a list of 1 to {MAX_GAUSSIANS} Gaussians")
     values["kernel"] = tuple(_gaussian(g, f"kernel.{i}") for i, g in enumerate(kernel))
-    values["rotation_mode"] = choice(data.get("rotation_mode", "constant"), "rotation_mode",
-                                     ROTATION_MODES)
-    values["thinning"] = choice(data.get("thinning", "random"), "thinning", THINNING_MODES)
+    for key in ("rotation_mode", "thinning"):
+        values[key] = choice(data.get(key, fields[key].default), key, fields[key].choices)
     for key in ("background", "color"):
-        if key in data:
-            values[key] = ranged_vector(data[key], key, 3, *_COLOR_LIMITS)
+        values[key] = (ranged_vector(data[key], key, 3, fields[key].low, fields[key].high)
+                       if key in data else fields[key].default)
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise FieldError(key, "expected text")
     values["name"] = data.get("name", name)
-    values["description"] = data.get("description", "")
+    values["description"] = data.get("description", fields["description"].default)
     if "size" in data:
         values["size"] = parse_size(data["size"])
     if "uv" in data:
@@ -272,7 +331,7 @@ def preset_from_dict(data, name: str = "custom") -> Preset:
     if "filter" in data:
         values["filter"] = parse_filter(data["filter"])
     extra = {}
-    for key in ("photo", "mesh"):
+    for key in ("photo", "mesh"):  # validated where they are used
         if key in data:
             if not isinstance(data[key], dict):
                 raise FieldError(key, "expected an object")

@@ -15,12 +15,15 @@ from ...io.jsontext import JSONTextError, parse_json
 
 PACKAGE = "stylize.engine.presets"
 """Where the bundled JSON files are (this module's package)."""
+SCHEMA_SUFFIX = ".schema.json"
+"""The JSON Schema beside the presets (:mod:`.schema`), which is no preset."""
 
 
 def bundled_preset_names() -> list[str]:
     """Names of the presets that ship with stylize, sorted."""
     folder = resources.files(PACKAGE)
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+    return sorted(p.name[:-5] for p in folder.iterdir()
+                  if p.name.endswith(".json") and not p.name.endswith(SCHEMA_SUFFIX))
 
 
 def parse_preset_json(text: str, where: str) -> dict:
@@ -39,4 +42,7 @@ def bundled_preset_data(name: str) -> dict:
         raise NotFound(f"unknown preset {shown[:80]!r} (bundled: "
                        f"{', '.join(bundled_preset_names())})")
     text = resources.files(PACKAGE).joinpath(f"{name}.json").read_text("utf-8")
-    return parse_preset_json(text, f"bundled preset {name!r}")
+    data = parse_preset_json(text, f"bundled preset {name!r}")
+    # The file names its schema for editors; the data every entry point serves is the preset.
+    data.pop("$schema", None)
+    return data
