@@ -9,8 +9,8 @@ statement counts, those inside functions and under ``if TYPE_CHECKING`` included
 - Each package's ``__init__`` declares its public names (``__all__``), and every one of them
   is there: an attribute of the package (loaded on first use, where the package does that) or
   one of its modules.
-- No source file is longer than :data:`MAX_LINES`: a longer one is split by what its parts
-  do. The tests are not held to it (a test file follows the feature it checks).
+- No source file (the package, the shaders, the page, the scripts, the tests) is longer than
+  :data:`MAX_LINES`: a longer one is split by what its parts do.
 
 The layers themselves (which package may import which) are ``[tool.importlinter]``'s
 contracts in pyproject.toml, which ``lint-imports`` checks.
@@ -30,7 +30,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "stylize"
 MAX_LINES = 450
-SOURCE_FOLDERS = ("stylize", "shaders", "app", "scripts", "benchmarks", "samples")
+SOURCE_FOLDERS = ("stylize", "shaders", "app", "scripts", "benchmarks", "samples", "tests")
 SOURCE_SUFFIXES = (".py", ".js", ".glsl", ".frag", ".vert", ".comp")
 
 
@@ -213,7 +213,7 @@ def _source_files():
 def test_the_source_files_are_found():
     names = {path.relative_to(ROOT).as_posix() for path in _source_files()}
     assert {"stylize/engine/renderer.py", "shaders/lib/lcsn.glsl", "shaders/mesh.frag",
-            "app/app.js"} <= names
+            "app/app.js", "tests/test_layers.py"} <= names
 
 
 def test_no_source_file_is_over_the_line_limit():

@@ -17,7 +17,8 @@ from stylize.photo.jobs import photo_preset
 from stylize.video.synthetic import warping_error
 
 from .test_browser import browser, open_page, wait_attr  # noqa: F401  (fixtures)
-from .test_server import mesh_available, next_frame, server, worker, ws_url  # noqa: F401
+from .test_server import mesh_available, server, worker  # noqa: F401
+from .test_server_stream import next_frame, ws_url
 
 pytestmark = pytest.mark.skipif(not mesh_available(),
                                 reason="stylize.mesh / stylize.live not installed")

@@ -5,7 +5,8 @@ slope drops the slope variance inside the pixel, so distant bumps shade like a m
 mapping (Olano & Baker 2010) and Toksvig (2005) hand that variance to the BRDF as extra
 roughness; these closed forms give it for Gaussian kernels, per Gaussian. They are the float64
 statements of what ``shaders/lib/lcsn.glsl`` accumulates under ``LCSN_MOMENTS``, and each one
-is checked by quadrature in ``tests/test_mesh_moments.py``.
+is checked by quadrature in ``tests/test_mesh_moments.py`` (the fourth moments in
+``tests/test_mesh_lobe_share.py``).
 
 Conventions as in :mod:`stylize.engine.gaussmath`: ``g(x) = λ exp(-½ eᵀ Σ⁻¹ e)``, ``e = x - μ``, and
 the footprint ``k_P = N(0, Σ_P)`` is normalised; ``E_P[f](x) = ∫ f(y) k_P(y - x) dy``.
