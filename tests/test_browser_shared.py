@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 from . import test_browser
-from .test_browser import (
+from .browser_pages import (
     CHROMIUM,
     TIMEOUT,
     key_slider,
@@ -20,6 +20,7 @@ from .test_browser import (
     open_page,
     record_stream,
     settled_frame,
+    shot,
     until,
     wait_attr,
     wait_value,
@@ -46,7 +47,7 @@ def record_requests(page) -> list[dict]:
 def next_mesh_request(page, sent: list[dict], after: int, timeout: float = TIMEOUT) -> dict:
     """The newest mesh request among the messages sent after the first ``after``, once the
     frame that answers it is on screen. ``sent`` fills while the test waits inside
-    playwright (:func:`~tests.test_browser.until`)."""
+    playwright (:func:`~tests.browser_pages.until`)."""
     def requests():
         return [m for m in sent[after:] if m.get("type") == "mesh"]
 
@@ -142,7 +143,7 @@ def test_the_phone_stacks_the_mesh_panels_in_the_preview(browser, server, artifa
     panel = page.locator("#panel").bounding_box()
     assert panel["y"] >= stage["y"] + stage["height"] - 1, "the editor is below the preview"
     assert page.evaluate("document.documentElement.scrollWidth <= innerWidth")
-    image = test_browser.shot(page, "#mesh-canvas")
+    image = shot(page, "#mesh-canvas")
     height = image.shape[0]
     # Two panels, one above the other: each half of the stage shows a sphere.
     for half in (image[: height // 2], image[height // 2 :]):

@@ -15,7 +15,14 @@ import numpy as np
 import pytest
 
 from . import test_browser
-from .test_browser import CHROMIUM, TIMEOUT, open_chooser, open_page, shot, wait_attr
+from .browser_pages import (
+    CHROMIUM,
+    TIMEOUT,
+    open_chooser,
+    open_page,
+    shot,
+    wait_attr,
+)
 from .test_server import channel_std
 
 server = test_browser.server
@@ -37,7 +44,7 @@ pytestmark = [
 def clip(tmp_path_factory) -> Path:
     pytest.importorskip("av")
     pytest.importorskip("stylize.photo")
-    from stylize.images import read_image
+    from stylize.io.images import read_image
     from stylize.video.synthetic import MOTIONS, synthetic_clip
 
     from .test_server_video import make_clip

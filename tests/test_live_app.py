@@ -11,13 +11,18 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-from stylize.core.mesh import LIVE_STROKES, LiveViewJob
-from stylize.core.photo import photo_preset
-from stylize.presets import parse_assignment
+from stylize.engine.presets import parse_assignment
+from stylize.mesh.jobs import LIVE_STROKES, LiveViewJob
+from stylize.photo.jobs import photo_preset
 from stylize.video.synthetic import warping_error
 
-from .test_browser import browser, open_page, wait_attr  # noqa: F401  (fixtures)
-from .test_server import mesh_available, next_frame, server, worker, ws_url  # noqa: F401
+from .browser_pages import (
+    open_page,
+    wait_attr,
+)
+from .test_browser import browser  # noqa: F401  (fixtures)
+from .test_server import mesh_available, server, worker  # noqa: F401
+from .test_server_stream import next_frame, ws_url
 
 pytestmark = pytest.mark.skipif(not mesh_available(),
                                 reason="stylize.mesh / stylize.live not installed")

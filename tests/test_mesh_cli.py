@@ -16,7 +16,7 @@ import OpenImageIO as oiio
 import pytest
 import trimesh
 
-from stylize.images import read_image, read_params
+from stylize.io.images import read_image, read_params
 
 
 def stylize(*args: str) -> subprocess.CompletedProcess:
