@@ -1,0 +1,44 @@
+"""mkdocs hook (mkdocs.yml, ``hooks``): the API reference's public names, from ``__all__``.
+
+A line ``<!-- public-api: PACKAGE -->`` in a page becomes mkdocstrings directives: the
+package's docstring, then one entry per name of its ``__all__``, headed by the public name
+(``stylize.Renderer``) and documented from wherever the object is defined now. The packages
+load some of their names lazily (PEP 562), which the docs' static analysis cannot follow, so
+the hook imports the package and asks each object for its module. A package without
+``__all__`` shows its docstring alone.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import re
+
+_MARKER = re.compile(r"^<!-- public-api: ([\w.]+) -->$", re.MULTILINE)
+
+
+def _target(package, name: str) -> str:
+    """The dotted path mkdocstrings can load for ``package.name``."""
+    value = getattr(package, name)
+    module = getattr(value, "__module__", None)
+    qualname = getattr(value, "__qualname__", None)
+    if (inspect.isclass(value) or inspect.isfunction(value)) and module and qualname:
+        return f"{module}.{qualname}"
+    return f"{package.__name__}.{name}"  # a constant the package imports statically
+
+
+def _directives(name: str) -> str:
+    package = importlib.import_module(name)
+    lines = [f"::: {name}", "    options:", "      members: false",
+             "      show_root_heading: true", ""]
+    for public in getattr(package, "__all__", []):
+        if public.startswith("_"):
+            continue
+        lines += [f"::: {_target(package, public)}", "    options:",
+                  f'      heading: "{name}.{public}"', f'      toc_label: "{public}"',
+                  "      heading_level: 3", ""]
+    return "\n".join(lines)
+
+
+def on_page_markdown(markdown: str, **_) -> str:
+    return _MARKER.sub(lambda match: _directives(match.group(1)), markdown)
