@@ -1,0 +1,323 @@
+"""The docs: every example runs (or says why it cannot), and the preset format page matches
+the parser.
+
+Examples are the ```sh, ```bash and ```python blocks of README.md, BENCHMARKS.md and
+docs/*.md. Each runs in a fresh temporary folder holding links to the repository's
+``samples`` and ``.venv`` (so paths read as from the repository root), with ``.venv/bin``
+first on PATH and ``REPO`` set to the repository root: Python with the venv's interpreter,
+shell with ``bash -e -o pipefail``. A block whose previous line is
+``<!-- not run: REASON -->`` is not run; ``<!-- slow -->`` runs it only in the slow tests.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+VENV_BIN = ROOT / ".venv" / "bin"
+LANGUAGES = {"sh": "shell", "bash": "shell", "shell": "shell", "python": "python"}
+_FENCE = re.compile(r"^(\s*)```\s*([\w-]*)\s*$")
+_NOT_RUN = re.compile(r"^<!-- not run: (.+\S) -->$")
+_SLOW = "<!-- slow -->"
+
+
+@dataclass(frozen=True)
+class Block:
+    path: Path
+    line: int  # of the opening fence, 1-based
+    language: str  # "shell" or "python"
+    code: str
+    not_run: str | None  # the reason, for a block marked not run
+    slow: bool
+
+    @property
+    def name(self) -> str:
+        return f"{self.path.relative_to(ROOT)}:{self.line}"
+
+
+def doc_files() -> list[Path]:
+    return [ROOT / "README.md", ROOT / "BENCHMARKS.md",
+            *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def code_blocks(path: Path) -> list[Block]:
+    """Every fenced block of a runnable language in ``path``, with the marker before it."""
+    lines = path.read_text(encoding="utf-8").split("\n")
+    blocks, index = [], 0
+    while index < len(lines):
+        opening = _FENCE.match(lines[index])
+        if not opening:
+            index += 1
+            continue
+        indent, language = opening.groups()
+        end = index + 1
+        while end < len(lines) and lines[end].rstrip() != f"{indent}```":
+            end += 1
+        previous = next((lines[i].strip() for i in range(index - 1, -1, -1)
+                         if lines[i].strip()), "")
+        if language in LANGUAGES:
+            body = [line[len(indent):] if line.startswith(indent) else line.lstrip()
+                    for line in lines[index + 1:end]]
+            marker = _NOT_RUN.match(previous)
+            blocks.append(Block(path, index + 1, LANGUAGES[language], "\n".join(body) + "\n",
+                                marker.group(1) if marker else None, previous == _SLOW))
+        index = end + 1
+    return blocks
+
+
+ALL_BLOCKS = [block for path in doc_files() for block in code_blocks(path)]
+
+
+def _cases(slow: bool):
+    return [pytest.param(block, id=block.name) for block in ALL_BLOCKS
+            if block.not_run is None and block.slow == slow]
+
+
+def run_block(block: Block, folder: Path, timeout: float) -> subprocess.CompletedProcess:
+    for name in ("samples", ".venv"):
+        (folder / name).symlink_to(ROOT / name)
+    env = {**os.environ, "PATH": f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+           "REPO": str(ROOT), "STYLIZE_CACHE_DIR": str(folder / ".cache")}
+    env.pop("PYTHONPATH", None)
+    if block.language == "python":
+        command = [str(VENV_BIN / "python"), "-c", block.code]
+    else:
+        command = ["bash", "-e", "-o", "pipefail", "-c", block.code]
+    return subprocess.run(command, cwd=folder, env=env, capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+@pytest.mark.parametrize("block", _cases(slow=False))
+def test_example_runs(block, tmp_path):
+    result = run_block(block, tmp_path, timeout=120)
+    assert result.returncode == 0, (
+        f"{block.name} exited {result.returncode}\n{result.stdout[-2000:]}"
+        f"\n{result.stderr[-2000:]}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("block", _cases(slow=True))
+def test_slow_example_runs(block, tmp_path):
+    result = run_block(block, tmp_path, timeout=600)
+    assert result.returncode == 0, (
+        f"{block.name} exited {result.returncode}\n{result.stdout[-2000:]}"
+        f"\n{result.stderr[-2000:]}")
+
+
+def test_every_example_is_found_and_each_skip_says_why():
+    assert len(ALL_BLOCKS) >= 20
+    assert sum(block.not_run is None for block in ALL_BLOCKS) >= 5
+    for block in ALL_BLOCKS:
+        assert block.code.strip(), f"{block.name}: an empty block"
+        if block.not_run is not None:
+            assert len(block.not_run) >= 8, f"{block.name}: say why it is not run"
+
+
+def test_the_marker_convention_is_read():
+    sample = ROOT / "docs" / "contributing.md"
+    blocks = code_blocks(sample)
+    assert any(block.not_run for block in blocks)
+    assert all(block.language in ("shell", "python") for block in blocks)
+
+
+# -- the preset format page against the parser ----------------------------------------------
+
+PRESET_PAGE = ROOT / "docs" / "presets.md"
+_SCHEMA = re.compile(r"^<!-- schema: ([\w.]+) -->$")
+
+
+def schema_tables() -> dict[str, dict[str, dict[str, str]]]:
+    """{section: {key: {"type", "range", "default", "meaning"}}} from the page's tables."""
+    tables: dict[str, dict[str, dict[str, str]]] = {}
+    lines = PRESET_PAGE.read_text(encoding="utf-8").split("\n")
+    for index, line in enumerate(lines):
+        marker = _SCHEMA.match(line.strip())
+        if not marker:
+            continue
+        header = [cell.strip() for cell in lines[index + 1].strip("| ").split("|")]
+        assert header == ["key", "type", "range", "default", "meaning"], marker.group(1)
+        rows = {}
+        for row in lines[index + 3:]:
+            if not row.startswith("|"):
+                break
+            cells = [cell.strip() for cell in row.strip().strip("|").split("|")]
+            key = cells[0].strip("`")
+            assert key not in rows, f"{marker.group(1)}.{key} listed twice"
+            rows[key] = dict(zip(header[1:], cells[1:], strict=True))
+        tables[marker.group(1)] = rows
+    return tables
+
+
+def _parser():
+    """What the parser accepts, section by section: {section: (keys, numbers, choices,
+    defaults)}. This is the one place that names the parser's modules."""
+    from stylize import composite, model
+    from stylize.byexample import exemplar_names
+    from stylize.mesh import settings
+    from stylize.photo import lines, style
+
+    numbers = {
+        "preset": {**{k: (lo, hi) for k, (_, lo, hi) in model._SCALARS.items()},
+                   "impulses_per_cell": (1, model.MAX_IMPULSES_PER_CELL),
+                   "weights": model._WEIGHT_LIMITS, "seed": model._SEED_LIMITS,
+                   "background": model._COLOR_LIMITS, "color": model._COLOR_LIMITS},
+        "kernel": dict(model._GAUSSIAN_LIMITS),
+        "composite.layer": {"color": (-10.0, 10.0), "tint": (0.0, 10.0),
+                            "tiles": composite._TILES_LIMITS, "seed": (0, 2**32 - 1),
+                            "relief": (-100.0, 100.0)},
+        "composite.mask": {"at": composite._HEIGHT_LIMITS, "edges": composite._HEIGHT_LIMITS},
+        "photo": {**style._GLOBAL_NUMBERS, "paper": (0.0, 10.0)},
+        "photo.layer": {**style._NUMBERS, **style._RANGES},
+        "photo.lines": {**lines.RANGES, "color": (0.0, 10.0), "strength": (0.0, 1.0)},
+        "mesh": {**settings.SHADING_RANGES, "spp": (1, settings.MAX_SPP)},
+    }
+    numbers["mesh"].pop("bump")  # the preset's own key, not the mesh section's
+    choices = {
+        "preset": {"rotation_mode": model.ROTATION_MODES, "thinning": model.THINNING_MODES,
+                   "filter": model.FILTERS},
+        "composite.layer": {"exemplar": tuple(exemplar_names())},
+        "composite.mask": {"transfer": composite.TRANSFERS},
+        "photo": {"tone": style.TONE_MODES},
+        "photo.layer": dict(style._CHOICES),
+        "mesh": {"filter": settings.MESH_FILTERS, "shade": settings.SHADES,
+                 "slope_lobe": settings.SLOPE_LOBES},
+    }
+    preset = model.Preset
+    line_style, line_settings = style.LineStyle(), style.LineStyle().settings
+    shading = settings.SHADING_DEFAULTS
+    defaults = {
+        "preset": {k: getattr(preset, k) for k in (
+            "description", "rotation", "rotation_mode", "rotation_randomness", "thinning",
+            "scale", "scale_randomness", "background", "color", "bump", "filter_reach")},
+        "kernel": {},
+        "composite.layer": {"tiles": composite.Layer.tiles, "seed": composite.Layer.seed,
+                            "tint": composite.Layer.color, "relief": composite.Layer.relief},
+        "composite.mask": {"below": composite.Transfer.below},
+        "photo": {k: getattr(style.PhotoStyle, k) for k in (*style._GLOBAL_NUMBERS, "paper",
+                                                            "tone")},
+        "photo.layer": {k: getattr(style.LayerStyle, k) for k in style._LAYER_KEYS},
+        "photo.lines": {**{k: getattr(line_settings, k) for k in lines.RANGES},
+                        "color": line_style.color, "strength": line_style.strength},
+        "mesh": {"size": settings.DEFAULT_SIZE, "filter": "analytic", "shade": "lit",
+                 "slope_variance": shading.slope_variance, "slope_lobe": shading.slope_lobe,
+                 "slope_pairs": shading.slope_pairs,
+                 **{k: getattr(shading, k) for k in ("uv_scale", "roughness", "specular",
+                                                     "ambient")}},
+    }
+    keys = {
+        "preset": set(model._KNOWN_KEYS),
+        "kernel": set(model._GAUSSIAN_LIMITS),
+        "composite": {"layers"},
+        "composite.layer": set(composite._LAYER_KEYS),
+        "composite.mask": set(composite._MASK_KEYS),
+        "photo": set(style._GLOBAL_KEYS),
+        "photo.layer": set(style._LAYER_KEYS),
+        "photo.lines": set(lines.RANGES) | {"color", "strength"},
+        "mesh": set(settings.KEYS),
+    }
+    return keys, numbers, choices, defaults
+
+
+def _range(text: str) -> tuple[float, float] | None:
+    found = re.search(r"(-?[\d.]+) to (-?[\d.]+)", text)
+    return (float(found.group(1)), float(found.group(2))) if found else None
+
+
+def _default(text: str):
+    found = re.fullmatch(r"`([^`]+)`(.*)", text)
+    return json.loads(found.group(1)) if found else None
+
+
+def _same(documented, parsed) -> bool:
+    if isinstance(parsed, tuple | list):
+        return list(documented) == list(parsed)
+    return documented == parsed
+
+
+def test_the_preset_page_lists_every_key_the_parser_accepts():
+    tables = schema_tables()
+    keys, _, _, _ = _parser()
+    assert set(tables) == set(keys)
+    for section, expected in keys.items():
+        assert set(tables[section]) == expected, section
+
+
+def test_the_preset_page_gives_the_ranges_and_defaults_the_parser_enforces():
+    tables = schema_tables()
+    _, numbers, choices, defaults = _parser()
+    for section, limits in numbers.items():
+        for key, (low, high) in limits.items():
+            assert _range(tables[section][key]["range"]) == (low, high), f"{section}.{key}"
+    for section, options in choices.items():
+        for key, allowed in options.items():
+            listed = re.findall(r"`([\w-]+)`", tables[section][key]["range"])
+            assert sorted(listed) == sorted(allowed), f"{section}.{key}: {listed}, {allowed}"
+    for section, values in defaults.items():
+        for key, value in values.items():
+            documented = _default(tables[section][key]["default"])
+            assert _same(documented, value), f"{section}.{key}: {documented} != {value}"
+    for section, rows in tables.items():
+        for key, row in rows.items():
+            if row["default"] == "required":
+                assert key not in defaults.get(section, {}), f"{section}.{key}"
+
+
+_BASE = {"frequency": 4, "impulses_per_cell": 1, "density": 1, "jitter": 0.5,
+         "weights": [1, 1], "seed": 1,
+         "kernel": [{"amplitude": 1, "offset": [0, 0], "scale": [0.2, 0.2], "angle": 0}]}
+
+
+def _probe(section: str, key: str, value) -> bool:
+    """Whether the parser accepts ``value`` for ``section.key`` in an otherwise valid preset."""
+    from stylize.errors import StylizeError
+    from stylize.mesh.settings import resolve
+    from stylize.model import preset_from_dict
+    from stylize.photo import photo_style
+
+    data = json.loads(json.dumps(_BASE))
+    if section == "preset":
+        data[key] = value
+    elif section == "kernel":
+        data["kernel"][0][key] = value
+    elif section == "photo" or section == "photo.layer":
+        data["photo"] = {key: value}
+    elif section == "photo.lines":
+        data["photo"] = {"lines": {key: value}}
+    elif section == "mesh":
+        data["mesh"] = {key: value}
+    try:
+        preset = preset_from_dict(data)
+        if section.startswith("photo"):
+            photo_style(preset)
+        if section == "mesh":
+            resolve(preset, {})
+    except StylizeError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("section", ["preset", "kernel", "photo", "photo.layer",
+                                     "photo.lines", "mesh"])
+def test_the_parser_accepts_the_documented_ends_and_refuses_beyond(section):
+    rows = schema_tables()[section]
+    for key, row in rows.items():
+        limits = _range(row["range"])
+        if limits is None or row["type"] not in ("number", "whole number", "2 numbers",
+                                                 "3 numbers"):
+            continue
+        width = {"2 numbers": 2, "3 numbers": 3}.get(row["type"])
+        step = 1 if row["type"] == "whole number" else max(1e-3 * (limits[1] - limits[0]),
+                                                            1e-6)
+        for value, accepted in ((limits[0], True), (limits[1], True),
+                                (limits[0] - step, False), (limits[1] + step, False)):
+            if row["type"] == "whole number":
+                value = int(value)
+            probe = [value] * width if width else value
+            assert _probe(section, key, probe) == accepted, f"{section}.{key} = {probe}"
