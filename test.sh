@@ -5,4 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup.sh --browser
 .venv/bin/python -m ruff check .
+NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict -q -d site   # the docs (docs/contributing.md)
 exec .venv/bin/python -m pytest "$@"
