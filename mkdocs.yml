@@ -77,6 +77,8 @@ plugins:
         python:
           paths: ["."]
           options:
+            extensions:
+              - scripts/mkdocs_hooks.py:SphinxRoles
             show_submodules: false
             filters: ["!^_"]
             members_order: source

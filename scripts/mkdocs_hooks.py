@@ -6,6 +6,9 @@ package's docstring, then one entry per name of its ``__all__``, headed by the p
 load some of their names lazily (PEP 562), which the docs' static analysis cannot follow, so
 the hook imports the package and asks each object for its module. A package without
 ``__all__`` shows its docstring alone.
+
+:class:`SphinxRoles` (mkdocs.yml, the python handler's ``extensions``) turns the docstrings'
+Sphinx roles, ``:func:`name```, into code spans, which Markdown renders.
 """
 
 from __future__ import annotations
@@ -14,7 +17,18 @@ import importlib
 import inspect
 import re
 
+import griffe
+
 _MARKER = re.compile(r"^<!-- public-api: ([\w.]+) -->$", re.MULTILINE)
+_ROLE = re.compile(r":(?:py:)?(?:mod|func|class|meth|attr|data|obj|exc|const):`[~.]*([^`]+)`")
+
+
+class SphinxRoles(griffe.Extension):
+    """Docstrings' ``:role:`target``` as ```target```."""
+
+    def on_instance(self, *, obj, **_) -> None:
+        if obj.docstring is not None:
+            obj.docstring.value = _ROLE.sub(r"`\1`", obj.docstring.value)
 
 
 def _target(package, name: str) -> str:
