@@ -321,3 +321,52 @@ def test_the_parser_accepts_the_documented_ends_and_refuses_beyond(section):
                 value = int(value)
             probe = [value] * width if width else value
             assert _probe(section, key, probe) == accepted, f"{section}.{key} = {probe}"
+
+
+# -- the architecture page ---------------------------------------------------------------
+def _layer_picture_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "make_layer_picture", ROOT / "scripts" / "make_layer_picture.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_layer_picture_is_the_current_one():
+    """docs/layers.svg is drawn from the layers contract and the imports in the source: a
+    move of a module or a new import between packages shows as a stale picture here."""
+    picture = _layer_picture_module()
+    assert picture.main(["--check"]) == 0, "run scripts/make_layer_picture.py"
+
+
+def test_the_layer_picture_draws_every_package_and_no_arrow_up():
+    picture = _layer_picture_module()
+    rows = picture.layer_rows()
+    drawn = {name for row in rows for name in row}
+    packages = {p.parent.name for p in (ROOT / "stylize").glob("*/__init__.py")}
+    assert drawn == packages
+    level = {name: index for index, row in enumerate(rows) for name in row}
+    imports = picture.package_imports()
+    assert imports, "the imports between packages were found"
+    assert all(level[b] > level[a] for a, b in imports), sorted(
+        (a, b) for a, b in imports if level[b] <= level[a])
+
+
+# A path from the repository's root (not the tail of samples/app/...), with a file suffix;
+# an upper-case part (stylize/cli/commands/NAME.py) is a pattern, not a file.
+_SOURCE_PATH = re.compile(
+    r"(?<![\w/.-])((?:stylize|shaders|app|tests|scripts|benchmarks)/[\w/.-]*\w\."
+    r"(?:py|glsl|frag|vert|comp|js|css|html|json|sh|svg|png))\b")
+
+
+def test_every_source_file_the_docs_name_exists():
+    missing = []
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for name in _SOURCE_PATH.findall(path.read_text("utf-8")):
+            if re.search(r"/[A-Z]+\.", name):
+                continue
+            if not (ROOT / name).exists():
+                missing.append(f"{path.relative_to(ROOT)}: {name}")
+    assert missing == []
