@@ -25,18 +25,16 @@ import numpy as np
 import pytest
 
 from stylize import load_preset, preset_from_dict
-from stylize.gaussmath import covariance
+from stylize.engine.gaussmath import covariance
+from stylize.engine.reference import evaluate
+from stylize.engine.reference import spots as reference_spots
 from stylize.mesh.moments import (
-    _gaussian_ball_probability,
-    excess_scale,
     filtered_slope_covariance,
     kernel_pair_constants,
     kernel_slope_covariance,
     kernel_slope_energy,
     lobe_share,
     noise_slope_covariance,
-    peak_share,
-    plane_slope_variance_unit,
     quartic_slope_energy,
     slope_cross_energy,
     slope_cross_moment,
@@ -48,8 +46,12 @@ from stylize.mesh.moments import (
     stationary_slope_excess_unit,
     stationary_slope_variance_unit,
 )
-from stylize.reference import evaluate
-from stylize.reference import spots as reference_spots
+from stylize.mesh.plane_slopes import (
+    _gaussian_ball_probability,
+    excess_scale,
+    peak_share,
+    plane_slope_variance_unit,
+)
 
 CASES = [
     # docs/MATH.md's worked case ("Slopes and normals"): Σ1, μ1, λ1, footprint Σ2, point x.
@@ -456,7 +458,7 @@ def test_peak_share_recovers_the_mixture_it_models():
 def test_excess_scale_makes_the_far_field_share_the_peak_share():
     """The far field's share with the scaled excess, G(C)/(G(C) + scale ρ excess_unit / s²),
     is the peak share of the slopes it was measured on, whatever they are."""
-    from stylize.mesh.moments import _gaussian_fourth
+    from stylize.mesh.moments import gaussian_fourth_moment as _gaussian_fourth
 
     preset = load_preset("sparkles")
     rng = np.random.default_rng(6)

@@ -7,7 +7,7 @@ roughness; these closed forms give it for Gaussian kernels, per Gaussian. They a
 statements of what ``shaders/lib/lcsn.glsl`` accumulates under ``LCSN_MOMENTS``, and each one
 is checked by quadrature in ``tests/test_mesh_moments.py``.
 
-Conventions as in :mod:`stylize.gaussmath`: ``g(x) = λ exp(-½ eᵀ Σ⁻¹ e)``, ``e = x - μ``, and
+Conventions as in :mod:`stylize.engine.gaussmath`: ``g(x) = λ exp(-½ eᵀ Σ⁻¹ e)``, ``e = x - μ``, and
 the footprint ``k_P = N(0, Σ_P)`` is normalised; ``E_P[f](x) = ∫ f(y) k_P(y - x) dy``.
 
 Derivation (checked numerically). ``∇g = -g Σ⁻¹ e`` so ``∇g ∇gᵀ = g² Σ⁻¹ e eᵀ Σ⁻¹``, and
@@ -39,8 +39,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..gaussmath import _as_cov, _det, _inv, _offset, filtered_gaussian_gradient
-from ..model import Preset
+from ..engine.gaussmath import as_cov, det_2x2, filtered_gaussian_gradient, inv_2x2, point_offset
+from ..engine.model import Preset
 
 __all__ = [
     "slope_second_moment",
@@ -56,10 +56,7 @@ __all__ = [
     "spot_slope_excess",
     "lobe_share",
     "stationary_slope_excess_unit",
-    "STATIONARY_SLOPE_WINDOW",
-    "plane_slope_variance_unit",
-    "peak_share",
-    "excess_scale",
+    "gaussian_fourth_moment",
 ]
 
 
@@ -70,16 +67,16 @@ def slope_second_moment(
 
     ``footprint_cov`` is symmetric positive semi-definite (zero gives ``∇g ∇gᵀ``).
     """
-    sigma = _as_cov(cov)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    sigma = as_cov(cov)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     half = 0.5 * sigma
     widened = half + footprint
-    w_inv = _inv(widened)
-    d = _offset(x, mean)
+    w_inv = inv_2x2(widened)
+    d = point_offset(x, mean)
     wd = d @ w_inv  # W⁻¹ d (W symmetric)
     quad = np.sum(d * wd, axis=-1)
-    scale = 0.25 * float(amplitude) ** 2 * math.sqrt(_det(half) / _det(widened))
-    lost = _inv(half) @ footprint @ w_inv  # S⁻¹ - W⁻¹, in the form that does not cancel
+    scale = 0.25 * float(amplitude) ** 2 * math.sqrt(det_2x2(half) / det_2x2(widened))
+    lost = inv_2x2(half) @ footprint @ w_inv  # S⁻¹ - W⁻¹, in the form that does not cancel
     lost = 0.5 * (lost + lost.T)
     outer = wd[..., :, None] * wd[..., None, :]
     return (scale * np.exp(-0.5 * quad))[..., None, None] * (lost + outer)
@@ -105,8 +102,8 @@ def slope_energy(amplitude: float, cov: ArrayLike) -> NDArray[np.float64]:
     s², so this is scale-invariant: spots that shrink get steeper by as much as they get
     smaller, and the stationary slope variance depends on the spot count only.
     """
-    sigma = _as_cov(cov)
-    return float(amplitude) ** 2 * 0.5 * math.pi * math.sqrt(_det(sigma)) * _inv(sigma)
+    sigma = as_cov(cov)
+    return float(amplitude) ** 2 * 0.5 * math.pi * math.sqrt(det_2x2(sigma)) * inv_2x2(sigma)
 
 
 def stationary_slope_variance_unit(preset: Preset) -> float:
@@ -145,19 +142,19 @@ def slope_fourth_moment(
     Gaussian in ``e`` of covariance ``C = S W⁻¹ Σ_P`` and mean ``m = S W⁻¹ d`` (``W = S + Σ_P``,
     ``d = x - μ``), under which the quartic is :func:`_quadratic_form_second_moment`.
     """
-    sigma = _as_cov(cov)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    sigma = as_cov(cov)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     quarter = 0.25 * sigma
     widened = quarter + footprint
-    w_inv = _inv(widened)
-    d = _offset(x, mean)
+    w_inv = inv_2x2(widened)
+    d = point_offset(x, mean)
     quad = np.sum(d * (d @ w_inv), axis=-1)
     gain = quarter @ w_inv
     posterior = gain @ footprint
     posterior = 0.5 * (posterior + posterior.T)
-    inverse = _inv(sigma)
+    inverse = inv_2x2(sigma)
     quartic = _quadratic_form_second_moment(inverse @ inverse, d @ gain.T, posterior)
-    scale = float(amplitude) ** 4 * math.sqrt(_det(quarter) / _det(widened))
+    scale = float(amplitude) ** 4 * math.sqrt(det_2x2(quarter) / det_2x2(widened))
     return scale * np.exp(-0.5 * quad) * quartic
 
 
@@ -165,13 +162,13 @@ def quartic_slope_energy(amplitude: float, cov: ArrayLike) -> float:
     """``∫ |∇g|⁴ dx = λ⁴ (π/2) √|Σ| ((tr Σ⁻¹)²/16 + tr Σ⁻²/8)``: the wide-footprint limit of
     :func:`slope_fourth_moment` divided by the footprint's density (``C = Σ/4``, ``m = 0``).
     Scaling the Gaussian by s divides it by s²."""
-    sigma = _as_cov(cov)
-    inverse = _inv(sigma)
-    return float(amplitude) ** 4 * 0.5 * math.pi * math.sqrt(_det(sigma)) * (
+    sigma = as_cov(cov)
+    inverse = inv_2x2(sigma)
+    return float(amplitude) ** 4 * 0.5 * math.pi * math.sqrt(det_2x2(sigma)) * (
         np.trace(inverse) ** 2 / 16.0 + np.trace(inverse @ inverse) / 8.0)
 
 
-def _gaussian_fourth(covariance_matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+def gaussian_fourth_moment(covariance_matrix: NDArray[np.float64]) -> NDArray[np.float64]:
     """``E|s|⁴ = (tr C)² + 2 tr C²`` of a zero-mean Gaussian slope of covariance C."""
     trace = np.trace(covariance_matrix, axis1=-2, axis2=-1)
     return trace * trace + 2.0 * np.sum(covariance_matrix * covariance_matrix, axis=(-2, -1))
@@ -189,10 +186,10 @@ def spot_slope_excess(own_second: ArrayLike, covariance_matrix: ArrayLike, fourt
     Gaussians without their cross terms (a signed kernel's cancel where it has slope, and a
     measures where that is); clipped to [1e-6, 1] (a point footprint gives G(M) = 3|∇k|⁴).
     """
-    own = _gaussian_fourth(np.asarray(own_second, np.float64))
+    own = gaussian_fourth_moment(np.asarray(own_second, np.float64))
     fourth = np.asarray(fourth, np.float64)
     share = np.clip(own / np.maximum(fourth, 1e-300), 1e-6, 1.0)
-    return _gaussian_fourth(np.asarray(covariance_matrix, np.float64)) * (1.0 / share - 1.0)
+    return gaussian_fourth_moment(np.asarray(covariance_matrix, np.float64)) * (1.0 / share - 1.0)
 
 
 def lobe_share(covariance_matrix: ArrayLike, excess: ArrayLike) -> NDArray[np.float64]:
@@ -204,7 +201,7 @@ def lobe_share(covariance_matrix: ArrayLike, excess: ArrayLike) -> NDArray[np.fl
     ``q = G(C) / (G(C) + Σ_i excess_i)``. One isolated spot gives its share a; N spots of
     share a give N a / (N a + 1 - a): dense, overlapping spots q → 1 (one Gaussian), sparse
     ones q → their coverage."""
-    g = _gaussian_fourth(np.asarray(covariance_matrix, np.float64))
+    g = gaussian_fourth_moment(np.asarray(covariance_matrix, np.float64))
     excess = np.maximum(np.asarray(excess, np.float64), 0.0)
     return np.where(g > 0.0, g / np.maximum(g + excess, 1e-300), 1.0)
 
@@ -233,7 +230,7 @@ def stationary_slope_excess_unit(preset: Preset) -> float:
     own = sum(slope_energy(g.amplitude, g.covariance()) for g in preset.kernel)
     energy = kernel_slope_energy(preset.kernel)
     return float(fourth_weight * inverse_scale_square * quartic
-                 * _gaussian_fourth(energy) / _gaussian_fourth(own))
+                 * gaussian_fourth_moment(energy) / gaussian_fourth_moment(own))
 
 
 def _pair_product(mean_a, cov_a, mean_b, cov_b):
@@ -242,14 +239,14 @@ def _pair_product(mean_a, cov_a, mean_b, cov_b):
     ``A = Σ_a⁻¹``, ``B = Σ_b⁻¹``; completing the square gives the precision ``S⁻¹ = A + B``,
     ``μ_ab = S (A μ_a + B μ_b)`` and ``c = exp(-½ δᵀ (Σ_a + Σ_b)⁻¹ δ)``, ``δ = μ_a - μ_b``.
     """
-    a = _inv(_as_cov(cov_a, "cov_a"))
-    b = _inv(_as_cov(cov_b, "cov_b"))
+    a = inv_2x2(as_cov(cov_a, "cov_a"))
+    b = inv_2x2(as_cov(cov_b, "cov_b"))
     mean_a = np.asarray(mean_a, dtype=np.float64)
     mean_b = np.asarray(mean_b, dtype=np.float64)
-    product_cov = _inv(a + b)
+    product_cov = inv_2x2(a + b)
     product_mean = product_cov @ (a @ mean_a + b @ mean_b)
     delta = mean_a - mean_b
-    c = math.exp(-0.5 * float(delta @ _inv(_as_cov(cov_a) + _as_cov(cov_b)) @ delta))
+    c = math.exp(-0.5 * float(delta @ inv_2x2(as_cov(cov_a) + as_cov(cov_b)) @ delta))
     return c, product_mean, product_cov, a, b, mean_a, mean_b
 
 
@@ -274,10 +271,10 @@ def slope_cross_moment(
     """
     c, product_mean, product_cov, a, b, mean_a, mean_b = _pair_product(
         mean_a, cov_a, mean_b, cov_b)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     widened = product_cov + footprint
-    w_inv = _inv(widened)
-    d = _offset(x, product_mean)
+    w_inv = inv_2x2(widened)
+    d = point_offset(x, product_mean)
     quad = np.sum(d * (d @ w_inv), axis=-1)
     gain = product_cov @ w_inv  # S W⁻¹
     posterior_cov = gain @ footprint  # S - S W⁻¹ S, in the form that does not cancel
@@ -286,7 +283,7 @@ def slope_cross_moment(
     ea = (m - mean_a) @ a  # A (m - μ_a), A symmetric
     eb = (m - mean_b) @ b
     scale = (float(amplitude_a) * float(amplitude_b) * c
-             * math.sqrt(_det(product_cov) / _det(widened)))
+             * math.sqrt(det_2x2(product_cov) / det_2x2(widened)))
     inner = a @ posterior_cov @ b + ea[..., :, None] * eb[..., None, :]
     return (scale * np.exp(-0.5 * quad))[..., None, None] * inner
 
@@ -306,7 +303,7 @@ def slope_cross_energy(
     ea = a @ (product_mean - mean_a)
     eb = b @ (product_mean - mean_b)
     weight = float(amplitude_a) * float(amplitude_b) * c * 2.0 * math.pi * math.sqrt(
-        _det(product_cov))
+        det_2x2(product_cov))
     return weight * (a @ product_cov @ b + np.outer(ea, eb))
 
 
@@ -318,7 +315,7 @@ def _gaussians(kernel) -> list[tuple[float, NDArray[np.float64], NDArray[np.floa
             amplitude, mean, cov = g
         else:
             amplitude, mean, cov = g.amplitude, g.offset, g.covariance()
-        out.append((float(amplitude), np.asarray(mean, np.float64), _as_cov(cov)))
+        out.append((float(amplitude), np.asarray(mean, np.float64), as_cov(cov)))
     return out
 
 
@@ -331,7 +328,7 @@ def kernel_slope_covariance(
     or a list of ``(λ, μ, Σ)``.
     """
     gaussians = _gaussians(kernel)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     second = 0.0
     gradient = 0.0
     for j, (la, ma, ca) in enumerate(gaussians):
@@ -357,7 +354,7 @@ def kernel_slope_energy(kernel) -> NDArray[np.float64]:
 
 def spot_gaussians(preset: Preset, spots: dict[str, np.ndarray]) -> list[list[tuple]]:
     """Each spot's Gaussians in noise space, ``[(w λ_j, x_i + s R μ_j, s² R Σ_j Rᵀ), …]`` per
-    spot, for :func:`stylize.reference.spots`' output (docs/MATH.md, "The kernel, rotated and
+    spot, for :func:`stylize.engine.reference.spots`' output (docs/MATH.md, "The kernel, rotated and
     scaled per impulse")."""
     out = []
     for position, weight, angle, scale in zip(spots["position"], spots["weight"],
@@ -381,12 +378,12 @@ def noise_slope_covariance(
     reach of ``x`` (no control maps); pairs of spots that do not overlap contribute under e⁻¹⁰
     of their peak and are skipped.
     """
-    from ..kernel_pack import pack_kernel
-    from ..model import REACH_SIGMAS
-    from ..reference import spots as reference_spots
+    from ..engine.kernel_pack import pack_kernel
+    from ..engine.model import REACH_SIGMAS
+    from ..engine.reference import spots as reference_spots
 
     x = np.asarray(x, dtype=np.float64)
-    footprint = _as_cov(footprint_cov, "footprint_cov", allow_zero=True)
+    footprint = as_cov(footprint_cov, "footprint_cov", allow_zero=True)
     kernel_reach = pack_kernel(preset, dtype=np.float64).kernel_reach
     largest = preset.scale * 2.0 ** preset.scale_randomness
     extent = largest * kernel_reach + REACH_SIGMAS * math.sqrt(np.linalg.eigvalsh(footprint)[-1])
@@ -428,8 +425,8 @@ def kernel_pair_constants(preset: Preset, size: int) -> tuple[NDArray[np.float64
     4.5 standard deviations of Σ_a + Σ_b apart), the reach the engine culls Gaussians at: the
     shader skips them.
     """
-    from ..kernel_pack import pack_kernel
-    from ..model import REACH_SIGMAS
+    from ..engine.kernel_pack import pack_kernel
+    from ..engine.model import REACH_SIGMAS
 
     pack = pack_kernel(preset, dtype=np.float64)
     product = np.zeros((size * size, 4))
@@ -445,103 +442,3 @@ def kernel_pair_constants(preset: Preset, size: int) -> tuple[NDArray[np.float64
             product[a * size + b] = (product_cov[0, 0], product_cov[0, 1], product_cov[1, 1], c)
             mean[a * size + b, :2] = product_mean
     return product, mean
-
-
-
-STATIONARY_SLOPE_WINDOW = (128, 0.5 * (math.sqrt(5.0) - 1.0))
-"""Where the noise's slopes over the plane are sampled: ``side`` x ``side`` point samples
-``spacing`` cells apart. An irrational spacing puts the samples at equidistributed places
-inside the cells (Weyl): a spacing of half a cell would sample four places of every cell and
-miss a jittered grid's own regularity; 79 cells a side hold 6,000 to 75,000 impulses of the
-bundled presets."""
-
-
-def plane_slope_variance_unit(preset: Preset, slopes: ArrayLike) -> float:
-    """Per-axis slope variance over the plane (isotropic average) per unit impulse intensity,
-    from point-sampled noise-space slopes (..., 2) (:data:`STATIONARY_SLOPE_WINDOW`): what
-    :func:`stationary_slope_variance_unit` models with Campbell's theorem, measured. The two
-    agree for a Poisson process; on the bundled jittered grids the noise's own is 0.3
-    (stipple, even thinning) to 1.4 (hive, weave) times the model, the share of the cross terms
-    between spots. Sampling error with 16,384 samples: about 2 %. 0 without impulses (density
-    0), as the model's ρ-proportional variance is."""
-    intensity = preset.impulses_per_cell * preset.density
-    if intensity <= 0.0:
-        return 0.0
-    s = np.asarray(slopes, np.float64).reshape(-1, 2)
-    s = s - s.mean(axis=0)
-    return 0.5 * float(np.sum(s * s)) / len(s) / intensity
-
-
-def _gaussian_ball_probability(variances: NDArray[np.float64], radius2: float) -> float:
-    """P(|x|² < radius2) for x ~ N(0, diag(variances)) in 2-D: in polar coordinates the radial
-    integral is closed, ∫₀^√t exp(-½r²k) r dr = (1 - e^{-tk/2})/k with k(θ) = cos²θ/a + sin²θ/b,
-    and the angular one a 256-point midpoint rule (periodic integrand: exponentially accurate)."""
-    a, b = (max(float(v), 1e-300) for v in variances)
-    theta = (np.arange(256) + 0.5) * (2.0 * math.pi / 256)
-    k = np.cos(theta) ** 2 / a + np.sin(theta) ** 2 / b
-    return float(np.mean(-np.expm1(-0.5 * radius2 * k) / k) / math.sqrt(a * b))
-
-
-PEAK_RESOLUTION = 0.02
-"""The least change of the core's mass across shares (q from 0.01 to 1) that
-:func:`peak_share` resolves: ten times the sampling error of 65,536 draws (16,384 slopes,
-four base facets each). Below it the base roughness is so wide that the slopes' shape does
-not show in it, nor much in the shading, and the modelled share is kept."""
-
-
-def peak_share(slopes: ArrayLike, base_variance: float, core: float = 4.0) -> float | None:
-    """The share q of the two-part lobe ``(1 - q) N(0, B) + q N(0, B + C/q)`` (B = base_variance
-    per axis, C the slopes' covariance) that gives the plane's slopes their measured mass of
-    facets that reflect like the base material: P(|s + n|² < 4B), n ~ N(0, B) the base
-    roughness' own facets (4B, twice its mean square, bounds its lobe's core). Where the
-    slopes hold no more such mass than one Gaussian of their covariance does, q = 1.
-
-    The per-pixel share comes from fourth moments under an independence assumption
-    (:func:`lobe_share`); fourth moments weigh the tail and the peak alike, and a footprint of
-    dense, even strokes has as heavy a tail as sparse spots with little flat ground between
-    them. The mass near the base is what the two-part lobe exists to hold, so it calibrates
-    the share at the far field's limit (:func:`excess_scale`). None where no share changes
-    the core's mass by :data:`PEAK_RESOLUTION`."""
-    s = np.asarray(slopes, np.float64).reshape(-1, 2)
-    s = s - s.mean(axis=0)
-    base = float(base_variance)
-    radius2 = core * base
-    noise = np.random.default_rng(0).normal(0.0, math.sqrt(base), (4, *s.shape))
-    measured = float(np.mean(np.sum((s[None] + noise) ** 2, axis=-1) < radius2))
-    eigen = np.linalg.eigvalsh(s.T @ s / len(s))
-    flat = -math.expm1(-0.5 * core)  # P(|n|² < core B) for n ~ N(0, B I)
-
-    def modelled(q: float) -> float:
-        return (1.0 - q) * flat + q * _gaussian_ball_probability(base + eigen / q, radius2)
-
-    if modelled(0.01) - modelled(1.0) < PEAK_RESOLUTION:
-        return None
-    if measured <= modelled(1.0):
-        return 1.0
-    # modelled(q) falls from `flat` to its one-Gaussian value as q grows: bisection.
-    low, high = 1e-4, 1.0
-    for _ in range(40):
-        middle = 0.5 * (low + high)
-        low, high = (middle, high) if modelled(middle) > measured else (low, middle)
-    return 0.5 * (low + high)
-
-
-def excess_scale(preset: Preset, slopes: ArrayLike, base_variance: float,
-                 core: float = 4.0) -> float:
-    """The factor on the pixels' summed excesses (``u_slope_excess_scale``) that makes the far
-    field's limit of :func:`lobe_share`, ``G(C)/(G(C) + excess)`` with the modelled excess
-    ρ :func:`stationary_slope_excess_unit` / s², equal :func:`peak_share` of the plane's
-    slopes: 1 where the independence assumption holds, below it for dense even strokes
-    (hatching 0.05 to 0.1), above it for sparse spots on flat ground (hive about 3), and 1
-    where the base roughness hides the slopes' shape (:func:`peak_share` None)."""
-    s = np.asarray(slopes, np.float64).reshape(-1, 2)
-    s = s - s.mean(axis=0)
-    modelled = (stationary_slope_excess_unit(preset) * preset.impulses_per_cell
-                * preset.density / preset.scale**2)
-    if modelled <= 0.0 or not math.isfinite(base_variance):
-        return 1.0
-    share = peak_share(s, base_variance, core)
-    if share is None:
-        return 1.0
-    wanted = float(_gaussian_fourth(s.T @ s / len(s))) * (1.0 / share - 1.0)
-    return wanted / modelled
