@@ -4,8 +4,10 @@ A line ``<!-- public-api: PACKAGE -->`` in a page becomes mkdocstrings directive
 package's docstring, then one entry per name of its ``__all__``, headed by the public name
 (``stylize.Renderer``) and documented from wherever the object is defined now. The packages
 load some of their names lazily (PEP 562), which the docs' static analysis cannot follow, so
-the hook imports the package and asks each object for its module. A package without
-``__all__`` shows its docstring alone.
+the hook imports the package and asks each object for its module (a constant, which cannot
+say, is looked up in the package's ``_EXPORTS``, its table of lazy names). A name of ``__all__`` that
+is a module (``stylize.base`` lists its modules) shows that module's docstring alone, as does
+a package without ``__all__``.
 
 :class:`SphinxRoles` (mkdocs.yml, the python handler's ``extensions``) turns the docstrings'
 Sphinx roles, ``:func:`name```, into code spans, which Markdown renders.
@@ -31,13 +33,26 @@ class SphinxRoles(griffe.Extension):
             obj.docstring.value = _ROLE.sub(r"`\1`", obj.docstring.value)
 
 
+def _value(package, name: str):
+    """``package.name``, importing it first where it is a submodule not loaded yet."""
+    try:
+        return getattr(package, name)
+    except AttributeError:
+        return importlib.import_module(f"{package.__name__}.{name}")
+
+
 def _target(package, name: str) -> str:
     """The dotted path mkdocstrings can load for ``package.name``."""
-    value = getattr(package, name)
+    value = _value(package, name)
+    if inspect.ismodule(value):
+        return value.__name__
     module = getattr(value, "__module__", None)
     qualname = getattr(value, "__qualname__", None)
     if (inspect.isclass(value) or inspect.isfunction(value)) and module and qualname:
         return f"{module}.{qualname}"
+    lazy = getattr(package, "_EXPORTS", {})  # a constant loaded on first use: {name: module}
+    if name in lazy:
+        return f"{package.__name__}.{lazy[name]}.{name}"
     return f"{package.__name__}.{name}"  # a constant the package imports statically
 
 
@@ -50,7 +65,10 @@ def _directives(name: str) -> str:
             continue
         lines += [f"::: {_target(package, public)}", "    options:",
                   f'      heading: "{name}.{public}"', f'      toc_label: "{public}"',
-                  "      heading_level: 3", ""]
+                  "      heading_level: 3"]
+        if inspect.ismodule(_value(package, public)):
+            lines.append("      members: false")
+        lines.append("")
     return "\n".join(lines)
 
 
