@@ -157,18 +157,21 @@ def schema_tables() -> dict[str, dict[str, dict[str, str]]]:
 
 def _parser():
     """What the parser accepts, section by section: {section: (keys, numbers, choices,
-    defaults)}. This is the one place that names the parser's modules."""
-    from stylize import composite, model
-    from stylize.byexample import exemplar_names
+    defaults)}. This is the one place that names the parser's modules. The spot noise and
+    its kernel come from the model's one declaration of the format (``PRESET_FIELDS``,
+    ``GAUSSIAN_FIELDS``, which the shipped JSON Schema is written from); the sections, from
+    the modules that validate them."""
+    from stylize.engine import composite_spec as composite
+    from stylize.engine import model
+    from stylize.engine.exemplars import exemplar_names
     from stylize.mesh import settings
     from stylize.photo import lines, style
 
-    numbers = {
-        "preset": {**{k: (lo, hi) for k, (_, lo, hi) in model._SCALARS.items()},
-                   "impulses_per_cell": (1, model.MAX_IMPULSES_PER_CELL),
-                   "weights": model._WEIGHT_LIMITS, "seed": model._SEED_LIMITS,
-                   "background": model._COLOR_LIMITS, "color": model._COLOR_LIMITS},
-        "kernel": dict(model._GAUSSIAN_LIMITS),
+    declared = {"preset": model.PRESET_FIELDS, "kernel": model.GAUSSIAN_FIELDS}
+    numbers = {section: {key: (spec.low, spec.high) for key, spec in fields.items()
+                         if spec.kind in ("number", "integer", "numbers")}
+               for section, fields in declared.items()}
+    numbers.update({
         "composite.layer": {"color": (-10.0, 10.0), "tint": (0.0, 10.0),
                             "tiles": composite._TILES_LIMITS, "seed": (0, 2**32 - 1),
                             "relief": (-100.0, 100.0)},
@@ -177,26 +180,25 @@ def _parser():
         "photo.layer": {**style._NUMBERS, **style._RANGES},
         "photo.lines": {**lines.RANGES, "color": (0.0, 10.0), "strength": (0.0, 1.0)},
         "mesh": {**settings.SHADING_RANGES, "spp": (1, settings.MAX_SPP)},
-    }
+    })
     numbers["mesh"].pop("bump")  # the preset's own key, not the mesh section's
-    choices = {
-        "preset": {"rotation_mode": model.ROTATION_MODES, "thinning": model.THINNING_MODES,
-                   "filter": model.FILTERS},
+    choices = {section: {key: spec.choices for key, spec in fields.items()
+                         if spec.kind == "choice"}
+               for section, fields in declared.items()}
+    choices.update({
         "composite.layer": {"exemplar": tuple(exemplar_names())},
         "composite.mask": {"transfer": composite.TRANSFERS},
         "photo": {"tone": style.TONE_MODES},
         "photo.layer": dict(style._CHOICES),
         "mesh": {"filter": settings.MESH_FILTERS, "shade": settings.SHADES,
                  "slope_lobe": settings.SLOPE_LOBES},
-    }
-    preset = model.Preset
+    })
     line_style, line_settings = style.LineStyle(), style.LineStyle().settings
     shading = settings.SHADING_DEFAULTS
-    defaults = {
-        "preset": {k: getattr(preset, k) for k in (
-            "description", "rotation", "rotation_mode", "rotation_randomness", "thinning",
-            "scale", "scale_randomness", "background", "color", "bump", "filter_reach")},
-        "kernel": {},
+    defaults = {section: {key: spec.default for key, spec in fields.items()
+                          if spec.default is not None and not spec.required}
+                for section, fields in declared.items()}
+    defaults.update({
         "composite.layer": {"tiles": composite.Layer.tiles, "seed": composite.Layer.seed,
                             "tint": composite.Layer.color, "relief": composite.Layer.relief},
         "composite.mask": {"below": composite.Transfer.below},
@@ -210,10 +212,9 @@ def _parser():
                  "slope_pairs": shading.slope_pairs,
                  **{k: getattr(shading, k) for k in ("uv_scale", "roughness", "specular",
                                                      "ambient")}},
-    }
-    keys = {
-        "preset": set(model._KNOWN_KEYS),
-        "kernel": set(model._GAUSSIAN_LIMITS),
+    })
+    keys = {section: set(fields) for section, fields in declared.items()}
+    keys.update({
         "composite": {"layers"},
         "composite.layer": set(composite._LAYER_KEYS),
         "composite.mask": set(composite._MASK_KEYS),
@@ -221,8 +222,17 @@ def _parser():
         "photo.layer": set(style._LAYER_KEYS),
         "photo.lines": set(lines.RANGES) | {"color", "strength"},
         "mesh": set(settings.KEYS),
-    }
+    })
     return keys, numbers, choices, defaults
+
+
+def _required():
+    """{section: keys a preset must give}, from the model's declaration."""
+    from stylize.engine import model
+
+    return {section: {key for key, spec in fields.items() if spec.required}
+            for section, fields in (("preset", model.PRESET_FIELDS),
+                                    ("kernel", model.GAUSSIAN_FIELDS))}
 
 
 def _range(text: str) -> tuple[float, float] | None:
@@ -267,6 +277,9 @@ def test_the_preset_page_gives_the_ranges_and_defaults_the_parser_enforces():
         for key, row in rows.items():
             if row["default"] == "required":
                 assert key not in defaults.get(section, {}), f"{section}.{key}"
+    for section, required in _required().items():
+        listed = {key for key, row in tables[section].items() if row["default"] == "required"}
+        assert listed == required, section
 
 
 _BASE = {"frequency": 4, "impulses_per_cell": 1, "density": 1, "jitter": 0.5,
@@ -276,9 +289,9 @@ _BASE = {"frequency": 4, "impulses_per_cell": 1, "density": 1, "jitter": 0.5,
 
 def _probe(section: str, key: str, value) -> bool:
     """Whether the parser accepts ``value`` for ``section.key`` in an otherwise valid preset."""
-    from stylize.errors import StylizeError
+    from stylize.base.errors import StylizeError
+    from stylize.engine.model import preset_from_dict
     from stylize.mesh.settings import resolve
-    from stylize.model import preset_from_dict
     from stylize.photo import photo_style
 
     data = json.loads(json.dumps(_BASE))
@@ -352,6 +365,20 @@ def test_the_layer_picture_draws_every_package_and_no_arrow_up():
     assert imports, "the imports between packages were found"
     assert all(level[b] > level[a] for a, b in imports), sorted(
         (a, b) for a, b in imports if level[b] <= level[a])
+
+
+def test_the_api_page_shows_every_package_in_the_layers_order():
+    """docs/api.md's ``<!-- public-api: PACKAGE -->`` lines (scripts/mkdocs_hooks.py): the
+    top-level package, then every subpackage, top layer first as the contract lists them."""
+    listed = re.findall(r"^<!-- public-api: ([\w.]+) -->$",
+                        (ROOT / "docs" / "api.md").read_text("utf-8"), re.MULTILINE)
+    assert listed[0] == "stylize"
+    subpackages = [name.split(".")[1] for name in listed[1:]]
+    rows = _layer_picture_module().layer_rows()
+    assert set(subpackages) == {name for row in rows for name in row}
+    level = {name: index for index, row in enumerate(rows) for name in row}
+    levels = [level[name] for name in subpackages]
+    assert levels == sorted(levels), listed
 
 
 # A path from the repository's root (not the tail of samples/app/...), with a file suffix;
