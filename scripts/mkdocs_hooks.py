@@ -5,9 +5,9 @@ package's docstring, then one entry per name of its ``__all__``, headed by the p
 (``stylize.Renderer``) and documented from wherever the object is defined now. The packages
 load some of their names lazily (PEP 562), which the docs' static analysis cannot follow, so
 the hook imports the package and asks each object for its module (a constant, which cannot
-say, is looked up in the package's ``_EXPORTS``, its table of lazy names). A name of ``__all__`` that
-is a module (``stylize.base`` lists its modules) shows that module's docstring alone, as does
-a package without ``__all__``.
+say, is looked up in the package's ``_EXPORTS``, its table of lazy names). A name of
+``__all__`` that is a module (``stylize.base`` lists its modules) shows that module's
+docstring alone, as does a package without ``__all__``.
 
 :class:`SphinxRoles` (mkdocs.yml, the python handler's ``extensions``) turns the docstrings'
 Sphinx roles, ``:func:`name```, into code spans, which Markdown renders.
