@@ -20,7 +20,8 @@ from ..base.errors import FieldError, PresetError
 from ..base.limits import MAX_PIXELS, MAX_SIDE
 from . import gaussmath
 from .checks import choice, integer, ranged_number, ranged_vector, shown
-from .composite_spec import validate_composite
+from .composite_spec import COMPOSITE_FIELDS, validate_composite
+from .fields import REQUIRED, PresetField
 
 MAX_GAUSSIANS = 16
 MAX_IMPULSES_PER_CELL = 64
@@ -35,35 +36,6 @@ THINNING_MODES = ("random", "even")
 """How the density test draws ξ: a uniform hash per impulse (paper §3), or the blue-noise rank
 of its cell (:mod:`stylize.engine.thinning`), which keeps evenly spaced impulses at every
 density."""
-
-REQUIRED = object()
-"""The default of a field a preset must give."""
-
-
-@dataclass(frozen=True)
-class PresetField:
-    """One key of a preset (or of one of its kernel's Gaussians): what it holds, its range
-    and its default. :data:`PRESET_FIELDS` and :data:`GAUSSIAN_FIELDS` are the one
-    declaration of the format: :func:`preset_from_dict` validates by them and
-    :func:`stylize.engine.presets.schema.preset_schema` writes them as a JSON Schema.
-
-    ``kind``: ``number``, ``integer``, ``numbers`` (``length`` of them), ``choice`` (one of
-    ``choices``), ``text``, ``object`` (a section validated by its own module), ``kernel``
-    (the list of Gaussians), ``size`` (:func:`parse_size`) or ``uv`` (:func:`parse_uv`).
-    A ``default`` of None: absent unless given."""
-
-    kind: str
-    description: str
-    default: object = None
-    low: float | None = None
-    high: float | None = None
-    length: int | None = None
-    choices: tuple[str, ...] = ()
-
-    @property
-    def required(self) -> bool:
-        return self.default is REQUIRED
-
 
 PRESET_FIELDS: dict[str, PresetField] = {
     "$schema": PresetField("text", "where the file's JSON Schema is (ignored)"),
@@ -103,9 +75,14 @@ PRESET_FIELDS: dict[str, PresetField] = {
     "photo": PresetField("object", "how photographs are stylized (stylize.photo.style)"),
     "mesh": PresetField("object", "how meshes are shaded (stylize.mesh.settings)"),
     "composite": PresetField("object", "layers partitioned by the noise "
-                             "(stylize.engine.composite)"),
+                             "(stylize.engine.composite)", fields=COMPOSITE_FIELDS),
 }
-"""Every key of a preset, in the order :func:`preset_from_dict` checks them."""
+"""Every key of a preset, in the order :func:`preset_from_dict` checks them: the one
+declaration of the format (:class:`~stylize.engine.fields.PresetField`), which
+:func:`preset_from_dict` validates by and :func:`stylize.engine.presets.schema.preset_schema`
+writes as a JSON Schema. ``photo`` and ``mesh`` are declared in full by the modules that use
+them (:data:`stylize.photo.style.PHOTO_SECTION`, :data:`stylize.mesh.settings.MESH_SECTION`),
+above the engine."""
 
 GAUSSIAN_FIELDS: dict[str, PresetField] = {
     "amplitude": PresetField("number", "peak value λ", REQUIRED, -100.0, 100.0),
