@@ -75,7 +75,8 @@ import json
 from dataclasses import dataclass, field, replace
 
 from ..base.errors import PresetError
-from ..engine.model import Preset, preset_from_dict, ranged_number, ranged_vector
+from ..engine.fields import PresetField
+from ..engine.model import PRESET_FIELDS, Preset, preset_from_dict, ranged_number, ranged_vector
 from .lines import RANGES as LINE_RANGES
 from .lines import LineSettings
 
@@ -90,26 +91,144 @@ TONE_MODES = ("calibrated", "none")
 MAX_LAYERS = 4
 
 
+def _choice(description: str, default: str, choices: tuple[str, ...]) -> PresetField:
+    return PresetField("choice", description, default, choices=choices)
+
+
+def _pair(description: str, default: tuple[float, float], low: float,
+          high: float) -> PresetField:
+    return PresetField("numbers", description, default, low, high, 2)
+
+
+LAYER_FIELDS: dict[str, PresetField] = {
+    "rotation": _choice("structure: the photo's edge tangents, added to the preset's rotation",
+                        "structure", ROTATION_SOURCES),
+    "scale": _choice("detail: scale_range[0] where the photo has detail, [1] where it is flat",
+                     "none", SCALE_SOURCES),
+    "scale_range": _pair("the scales of scale detail, first <= second", (0.5, 1.5), 0.05,
+                         16.0),
+    "density": _choice("what drives the density", "none", DENSITY_SOURCES),
+    "density_gamma": PresetField("number", "the density map is low + (high - low) s^gamma",
+                                 1.0, 0.05, 20.0),
+    "density_range": _pair("low and high of the density map", (0.0, 1.0), 0.0, 1.0),
+    "randomness": _choice("coherence: randomness_range[0] on clean edges up to [1] where the "
+                          "structure is isotropic", "none", RANDOMNESS_SOURCES),
+    "randomness_range": _pair("the rotation randomness of randomness coherence", (0.0, 0.25),
+                              0.0, 1.0),
+    "color": _choice("photo: each spot takes the photo's colour at its impulse", "preset",
+                     COLOR_SOURCES),
+    "color_blur": PresetField("number", "blur of the photo's colour, grid cells", 0.0, 0.0,
+                              8.0),
+    "saturation": PresetField("number", "scales the photo colour's chroma", 1.0, 0.0, 4.0),
+    "color_variation": PresetField("number", "random brightness per spot (deviation of a log "
+                                   "factor)", 0.0, 0.0, 2.0),
+    "tint_variation": PresetField("number", "random hue per spot (per channel)", 0.0, 0.0,
+                                  2.0),
+    "composite": _choice("how the layer lands on the canvas", "over", COMPOSITES),
+    "opacity": PresetField("number", "gain of the coverage 1 - exp(-opacity height)", 2.0,
+                           0.0, 100.0),
+    "impasto": PresetField("number", "bump strength of the strokes, lit from the upper left; "
+                           "0 turns it off", 0.0, 0.0, 10.0),
+}
+"""Every layer key: allowed in the ``photo`` section itself (layer 0) and in each entry of its
+``layers``; :class:`LayerStyle`'s defaults."""
+
+_LINE_HELP = {
+    "width": "line width scale, the DoG's centre sigma",
+    "length": "smoothing along the flow",
+    "threshold": "darkness response where ink starts",
+    "softness": "width of the soft ramp above the threshold",
+    "noise": "threshold floor, in deviations of the response to the photo's noise",
+    "texture": "threshold floor in isotropic texture; 0 turns it off",
+    "texture_radius": "the neighbourhood of that texture measure",
+}
+LINE_FIELDS: dict[str, PresetField] = {
+    # The line drawing's own ranges and defaults stay with its algorithm (stylize.photo.lines).
+    **{key: PresetField("number", _LINE_HELP[key], getattr(LineSettings, key), *limits)
+       for key, limits in LINE_RANGES.items()},
+    "color": PresetField("numbers", "the ink, linear RGB", (0.002, 0.002, 0.003), 0.0, 10.0,
+                         3),
+    "strength": PresetField("number", "the ink's coverage, times the line coverage", 1.0, 0.0,
+                            1.0),
+}
+"""Every key of the ``photo.lines`` object: :class:`~stylize.photo.lines.LineSettings`' keys,
+then the ink's."""
+
+LAYERS_ITEM_FIELDS: dict[str, PresetField] = {
+    **LAYER_FIELDS,
+    "noise": PresetField("object", "preset keys this layer's noise overrides (not photo or "
+                         "mesh)"),
+}
+"""Every key of an entry of ``photo.layers``: the layer keys, and its noise's overrides."""
+
+PHOTO_FIELDS: dict[str, PresetField] = {
+    # In the order photo_style checks them (the first wrong key is the one reported).
+    "paper": PresetField("numbers", "the canvas colour, linear", (1.0, 1.0, 1.0), 0.0, 10.0,
+                         3),
+    "tone": _choice("calibrated: the layers are driven through the preset's measured tone "
+                    "response", "calibrated", TONE_MODES),
+    "base_photo": PresetField("number", "how much of the blurred photo is mixed into the "
+                              "canvas", 0.0, 0.0, 1.0),
+    "base_blur": PresetField("number", "that blur, grid cells", 0.5, 0.0, 16.0),
+    "structure_sigma": PresetField("number", "the structure tensor's gradient scale, working "
+                                   "pixels", 2.0, 0.0, 32.0),
+    "structure_smoothing": PresetField("number", "the structure tensor's smoothing, working "
+                                       "pixels", 16.0, 0.0, 256.0),
+    "structure_flow": PresetField("number", "below this fraction of the strongest structure "
+                                  "an area takes the direction around it", 0.002, 0.0, 1.0),
+    "structure_flat": PresetField("number", "below this fraction strokes turn toward "
+                                  "flat_angle", 0.0, 0.0, 1.0),
+    "flat_angle": PresetField("number", "that direction, radians from x toward the bottom",
+                              0.7854, -3.1416, 3.1416),
+    "levels": PresetField("number", "raises contrast about the mean tone", 0.0, 0.0, 1.0),
+    "sharpen": PresetField("number", "unsharp mask: adds that many times t - blur(t)", 0.0,
+                           0.0, 8.0),
+    "sharpen_radius": PresetField("number", "the unsharp mask's blur, working pixels", 4.0,
+                                  0.5, 64.0),
+    "fill": PresetField("number", "ink filling the gaps where the photo is darker than the "
+                        "densest strokes reach", 1.0, 0.0, 1.0),
+    "lines": PresetField("switch", "a flow-guided contour drawing inked over the layers "
+                         "(true: the defaults)", False, fields=LINE_FIELDS),
+    "layers": PresetField("list", "the layers over layer 0", (), length=MAX_LAYERS - 1,
+                          fields=LAYERS_ITEM_FIELDS),
+    # What `stylize photo` records in its outputs' metadata (input, control image, mapping):
+    # it describes a render and is ignored when the preset is read back.
+    "source": PresetField("object", "what stylize photo made an output from (ignored)"),
+}
+"""Every key of the ``photo`` section but the layer keys (:data:`LAYER_FIELDS`), which it
+holds too, for layer 0; :class:`PhotoStyle`'s defaults."""
+
+PHOTO_SECTION = PresetField("object", PRESET_FIELDS["photo"].description,
+                            fields={**PHOTO_FIELDS, **LAYER_FIELDS})
+"""The ``photo`` section as one field, for the complete JSON Schema
+(:func:`stylize.engine.presets.schema.preset_schema`)."""
+
+
+def _default(fields: dict[str, PresetField], key: str):
+    return fields[key].default
+
+
 @dataclass(frozen=True)
 class LayerStyle:
-    """How one layer's noise is driven by the photo and composited on the canvas."""
+    """How one layer's noise is driven by the photo and composited on the canvas; the
+    defaults are :data:`LAYER_FIELDS`'."""
 
-    rotation: str = "structure"
-    scale: str = "none"
-    scale_range: tuple[float, float] = (0.5, 1.5)
-    density: str = "none"
-    density_gamma: float = 1.0
-    density_range: tuple[float, float] = (0.0, 1.0)
-    randomness: str = "none"
-    randomness_range: tuple[float, float] = (0.0, 0.25)
-    color: str = "preset"
-    color_blur: float = 0.0
-    saturation: float = 1.0
-    color_variation: float = 0.0
-    tint_variation: float = 0.0
-    composite: str = "over"
-    opacity: float = 2.0
-    impasto: float = 0.0
+    rotation: str = _default(LAYER_FIELDS, "rotation")
+    scale: str = _default(LAYER_FIELDS, "scale")
+    scale_range: tuple[float, float] = _default(LAYER_FIELDS, "scale_range")
+    density: str = _default(LAYER_FIELDS, "density")
+    density_gamma: float = _default(LAYER_FIELDS, "density_gamma")
+    density_range: tuple[float, float] = _default(LAYER_FIELDS, "density_range")
+    randomness: str = _default(LAYER_FIELDS, "randomness")
+    randomness_range: tuple[float, float] = _default(LAYER_FIELDS, "randomness_range")
+    color: str = _default(LAYER_FIELDS, "color")
+    color_blur: float = _default(LAYER_FIELDS, "color_blur")
+    saturation: float = _default(LAYER_FIELDS, "saturation")
+    color_variation: float = _default(LAYER_FIELDS, "color_variation")
+    tint_variation: float = _default(LAYER_FIELDS, "tint_variation")
+    composite: str = _default(LAYER_FIELDS, "composite")
+    opacity: float = _default(LAYER_FIELDS, "opacity")
+    impasto: float = _default(LAYER_FIELDS, "impasto")
 
 
 @dataclass(frozen=True)
@@ -118,72 +237,57 @@ class LineStyle:
     over the layers in ``color`` with coverage ``strength`` times the line coverage."""
 
     settings: LineSettings = LineSettings()
-    color: tuple[float, float, float] = (0.002, 0.002, 0.003)
-    strength: float = 1.0
+    color: tuple[float, float, float] = _default(LINE_FIELDS, "color")
+    strength: float = _default(LINE_FIELDS, "strength")
 
 
 @dataclass(frozen=True)
 class PhotoStyle:
-    """A validated ``"photo"`` section; ``layers[i]`` pairs with ``noise[i]``."""
+    """A validated ``"photo"`` section; ``layers[i]`` pairs with ``noise[i]``; the defaults
+    are :data:`PHOTO_FIELDS`'."""
 
-    paper: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    base_photo: float = 0.0
-    base_blur: float = 0.5
-    structure_sigma: float = 2.0
-    structure_smoothing: float = 16.0
-    structure_flow: float = 0.002
-    structure_flat: float = 0.0
-    flat_angle: float = 0.7854
-    tone: str = "calibrated"
-    fill: float = 1.0
-    levels: float = 0.0
-    sharpen: float = 0.0
-    sharpen_radius: float = 4.0
-    lines: LineStyle | None = None
+    paper: tuple[float, float, float] = _default(PHOTO_FIELDS, "paper")
+    base_photo: float = _default(PHOTO_FIELDS, "base_photo")
+    base_blur: float = _default(PHOTO_FIELDS, "base_blur")
+    structure_sigma: float = _default(PHOTO_FIELDS, "structure_sigma")
+    structure_smoothing: float = _default(PHOTO_FIELDS, "structure_smoothing")
+    structure_flow: float = _default(PHOTO_FIELDS, "structure_flow")
+    structure_flat: float = _default(PHOTO_FIELDS, "structure_flat")
+    flat_angle: float = _default(PHOTO_FIELDS, "flat_angle")
+    tone: str = _default(PHOTO_FIELDS, "tone")
+    fill: float = _default(PHOTO_FIELDS, "fill")
+    levels: float = _default(PHOTO_FIELDS, "levels")
+    sharpen: float = _default(PHOTO_FIELDS, "sharpen")
+    sharpen_radius: float = _default(PHOTO_FIELDS, "sharpen_radius")
+    lines: LineStyle | None = None  # the section's false
     layers: tuple[LayerStyle, ...] = (LayerStyle(),)
     noise: tuple[Preset, ...] = field(default_factory=tuple)
 
 
-_CHOICES = {
-    "rotation": ROTATION_SOURCES, "scale": SCALE_SOURCES, "density": DENSITY_SOURCES,
-    "randomness": RANDOMNESS_SOURCES, "color": COLOR_SOURCES, "composite": COMPOSITES,
-}
-# (low, high) of every number; ranges are [low, high] pairs of numbers in those bounds.
-_NUMBERS = {
-    "density_gamma": (0.05, 20.0), "color_blur": (0.0, 8.0), "saturation": (0.0, 4.0),
-    "color_variation": (0.0, 2.0), "tint_variation": (0.0, 2.0), "opacity": (0.0, 100.0),
-    "impasto": (0.0, 10.0),
-}
-_RANGES = {
-    "scale_range": (0.05, 16.0), "density_range": (0.0, 1.0), "randomness_range": (0.0, 1.0),
-}
-_GLOBAL_NUMBERS = {
-    "base_photo": (0.0, 1.0), "base_blur": (0.0, 16.0), "structure_sigma": (0.0, 32.0),
-    "structure_smoothing": (0.0, 256.0), "structure_flow": (0.0, 1.0),
-    "structure_flat": (0.0, 1.0), "flat_angle": (-3.1416, 3.1416), "levels": (0.0, 1.0),
-    "sharpen": (0.0, 8.0),
-    "sharpen_radius": (0.5, 64.0), "fill": (0.0, 1.0),
-}
-_LAYER_KEYS = set(_CHOICES) | set(_NUMBERS) | set(_RANGES)
-# "source" is what `stylize photo` records in its outputs' metadata (input, control image,
-# mapping); it describes a render and is ignored when the preset is read back.
-_GLOBAL_KEYS = set(_GLOBAL_NUMBERS) | {"paper", "layers", "source", "tone", "lines"}
+def _value(spec: PresetField, value, where: str):
+    """A number or a list of them, checked against ``spec``'s range."""
+    if spec.kind == "numbers":
+        return ranged_vector(value, where, spec.length, spec.low, spec.high)
+    return ranged_number(value, where, spec.low, spec.high)
+
+
+def _checked_choice(spec: PresetField, value, where: str) -> str:
+    if value not in spec.choices:
+        raise PresetError(f"{where}: {json.dumps(value)} is not one of "
+                          f"{', '.join(spec.choices)}")
+    return value
 
 
 def _layer(data: dict, where: str, inherited: LayerStyle) -> LayerStyle:
     values = {}
-    for key in _LAYER_KEYS & set(data):
+    for key, spec in LAYER_FIELDS.items():
+        if key not in data:
+            continue
         here = f"{where}.{key}"
-        value = data[key]
-        if key in _CHOICES:
-            if value not in _CHOICES[key]:
-                raise PresetError(f"{here}: {json.dumps(value)} is not one of "
-                                  f"{', '.join(_CHOICES[key])}")
-            values[key] = value
-        elif key in _NUMBERS:
-            values[key] = ranged_number(value, here, *_NUMBERS[key])
+        if spec.kind == "choice":
+            values[key] = _checked_choice(spec, data[key], here)
         else:
-            values[key] = ranged_vector(value, here, 2, *_RANGES[key])
+            values[key] = _value(spec, data[key], here)
     layer = replace(inherited, **values)
     small, large = layer.scale_range
     if small > large:
@@ -215,51 +319,44 @@ def _lines(data) -> LineStyle | None:
         return LineStyle()
     if not isinstance(data, dict):
         raise PresetError("photo.lines: expected true, false or an object of line keys")
-    unknown = set(data) - set(LINE_RANGES) - {"color", "strength"}
+    unknown = set(data) - set(LINE_FIELDS)
     if unknown:
         raise PresetError(f"photo.lines.{sorted(unknown)[0]}: unknown key")
-    settings = {key: ranged_number(data[key], f"photo.lines.{key}", *LINE_RANGES[key])
-                for key in LINE_RANGES if key in data}
-    values = {}
-    if "color" in data:
-        values["color"] = ranged_vector(data["color"], "photo.lines.color", 3, 0.0, 10.0)
-    if "strength" in data:
-        values["strength"] = ranged_number(data["strength"], "photo.lines.strength", 0.0, 1.0)
+    values = {key: _value(spec, data[key], f"photo.lines.{key}")
+              for key, spec in LINE_FIELDS.items() if key in data}
+    settings = {key: values.pop(key) for key in LINE_RANGES if key in values}
     return LineStyle(settings=LineSettings(**settings), **values)
 
 
 def photo_style(preset: Preset) -> PhotoStyle:
-    """Validate ``preset.extra["photo"]`` (an empty section when absent) into a PhotoStyle."""
+    """Validate ``preset.extra["photo"]`` (an empty section when absent) into a PhotoStyle,
+    by :data:`PHOTO_FIELDS` and :data:`LAYER_FIELDS`."""
     data = preset.extra.get("photo", {})
     if not isinstance(data, dict):
         raise PresetError("photo: expected an object")
-    unknown = set(data) - _LAYER_KEYS - _GLOBAL_KEYS
+    unknown = set(data) - set(PHOTO_SECTION.fields)
     if unknown:
         raise PresetError(f"photo.{sorted(unknown)[0]}: unknown key")
     values: dict = {}
-    if "paper" in data:
-        paper = data["paper"]
-        values["paper"] = ranged_vector(paper, "photo.paper", 3, 0.0, 10.0)
-    if "tone" in data:
-        if data["tone"] not in TONE_MODES:
-            raise PresetError(f"photo.tone: {json.dumps(data['tone'])} is not one of "
-                              f"{', '.join(TONE_MODES)}")
-        values["tone"] = data["tone"]
-    for key, limits in _GLOBAL_NUMBERS.items():
-        if key in data:
-            values[key] = ranged_number(data[key], f"photo.{key}", *limits)
+    for key, spec in PHOTO_FIELDS.items():
+        if key not in data:
+            continue
+        if spec.kind == "choice":
+            values[key] = _checked_choice(spec, data[key], f"photo.{key}")
+        elif spec.kind in ("number", "numbers"):
+            values[key] = _value(spec, data[key], f"photo.{key}")
     values["lines"] = _lines(data.get("lines"))
     first = _layer(data, "photo", LayerStyle())
     layers = [first]
     noise = [preset]
-    extra = data.get("layers", [])
-    if not isinstance(extra, list) or len(extra) > MAX_LAYERS - 1:
-        raise PresetError(f"photo.layers: expected a list of at most {MAX_LAYERS - 1} layers")
+    extra, most = data.get("layers", []), PHOTO_FIELDS["layers"].length
+    if not isinstance(extra, list) or len(extra) > most:
+        raise PresetError(f"photo.layers: expected a list of at most {most} layers")
     for index, item in enumerate(extra, start=1):
         where = f"photo.layers.{index - 1}"
         if not isinstance(item, dict):
             raise PresetError(f"{where}: expected an object")
-        unknown = set(item) - _LAYER_KEYS - {"noise"}
+        unknown = set(item) - set(LAYERS_ITEM_FIELDS)
         if unknown:
             raise PresetError(f"{where}.{sorted(unknown)[0]}: unknown key")
         layers.append(_layer(item, where, first))
