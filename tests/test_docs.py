@@ -155,84 +155,45 @@ def schema_tables() -> dict[str, dict[str, dict[str, str]]]:
     return tables
 
 
-def _parser():
-    """What the parser accepts, section by section: {section: (keys, numbers, choices,
-    defaults)}. This is the one place that names the parser's modules. The spot noise and
-    its kernel come from the model's one declaration of the format (``PRESET_FIELDS``,
-    ``GAUSSIAN_FIELDS``, which the shipped JSON Schema is written from); the sections, from
-    the modules that validate them."""
+def declared_sections() -> dict:
+    """{section: its declaration (key -> PresetField)}, one per table of the page. This is
+    the one place that names the declaring modules: the spot noise and its kernel in the
+    model, each section beside the parser that validates by it (the shipped JSON Schema is
+    written from all of them; tests/test_section_fields.py checks each parser against its
+    declaration)."""
     from stylize.engine import composite_spec as composite
     from stylize.engine import model
-    from stylize.engine.exemplars import exemplar_names
     from stylize.mesh import settings
-    from stylize.photo import lines, style
+    from stylize.photo import style
 
-    declared = {"preset": model.PRESET_FIELDS, "kernel": model.GAUSSIAN_FIELDS}
+    return {"preset": model.PRESET_FIELDS, "kernel": model.GAUSSIAN_FIELDS,
+            "composite": composite.COMPOSITE_FIELDS, "composite.layer": composite.LAYER_FIELDS,
+            "composite.mask": composite.MASK_FIELDS, "photo": style.PHOTO_FIELDS,
+            "photo.layer": style.LAYER_FIELDS, "photo.lines": style.LINE_FIELDS,
+            "mesh": settings.MESH_FIELDS}
+
+
+def _parser():
+    """What the parsers accept, section by section, from their declarations: (keys, numbers,
+    choices, defaults), each {section: ...}."""
+    declared = declared_sections()
+    keys = {section: set(fields) for section, fields in declared.items()}
     numbers = {section: {key: (spec.low, spec.high) for key, spec in fields.items()
                          if spec.kind in ("number", "integer", "numbers")}
                for section, fields in declared.items()}
-    numbers.update({
-        "composite.layer": {"color": (-10.0, 10.0), "tint": (0.0, 10.0),
-                            "tiles": composite._TILES_LIMITS, "seed": (0, 2**32 - 1),
-                            "relief": (-100.0, 100.0)},
-        "composite.mask": {"at": composite._HEIGHT_LIMITS, "edges": composite._HEIGHT_LIMITS},
-        "photo": {**style._GLOBAL_NUMBERS, "paper": (0.0, 10.0)},
-        "photo.layer": {**style._NUMBERS, **style._RANGES},
-        "photo.lines": {**lines.RANGES, "color": (0.0, 10.0), "strength": (0.0, 1.0)},
-        "mesh": {**settings.SHADING_RANGES, "spp": (1, settings.MAX_SPP)},
-    })
-    numbers["mesh"].pop("bump")  # the preset's own key, not the mesh section's
     choices = {section: {key: spec.choices for key, spec in fields.items()
                          if spec.kind == "choice"}
                for section, fields in declared.items()}
-    choices.update({
-        "composite.layer": {"exemplar": tuple(exemplar_names())},
-        "composite.mask": {"transfer": composite.TRANSFERS},
-        "photo": {"tone": style.TONE_MODES},
-        "photo.layer": dict(style._CHOICES),
-        "mesh": {"filter": settings.MESH_FILTERS, "shade": settings.SHADES,
-                 "slope_lobe": settings.SLOPE_LOBES},
-    })
-    line_style, line_settings = style.LineStyle(), style.LineStyle().settings
-    shading = settings.SHADING_DEFAULTS
     defaults = {section: {key: spec.default for key, spec in fields.items()
                           if spec.default is not None and not spec.required}
                 for section, fields in declared.items()}
-    defaults.update({
-        "composite.layer": {"tiles": composite.Layer.tiles, "seed": composite.Layer.seed,
-                            "tint": composite.Layer.color, "relief": composite.Layer.relief},
-        "composite.mask": {"below": composite.Transfer.below},
-        "photo": {k: getattr(style.PhotoStyle, k) for k in (*style._GLOBAL_NUMBERS, "paper",
-                                                            "tone")},
-        "photo.layer": {k: getattr(style.LayerStyle, k) for k in style._LAYER_KEYS},
-        "photo.lines": {**{k: getattr(line_settings, k) for k in lines.RANGES},
-                        "color": line_style.color, "strength": line_style.strength},
-        "mesh": {"size": settings.DEFAULT_SIZE, "filter": "analytic", "shade": "lit",
-                 "slope_variance": shading.slope_variance, "slope_lobe": shading.slope_lobe,
-                 "slope_pairs": shading.slope_pairs,
-                 **{k: getattr(shading, k) for k in ("uv_scale", "roughness", "specular",
-                                                     "ambient")}},
-    })
-    keys = {section: set(fields) for section, fields in declared.items()}
-    keys.update({
-        "composite": {"layers"},
-        "composite.layer": set(composite._LAYER_KEYS),
-        "composite.mask": set(composite._MASK_KEYS),
-        "photo": set(style._GLOBAL_KEYS),
-        "photo.layer": set(style._LAYER_KEYS),
-        "photo.lines": set(lines.RANGES) | {"color", "strength"},
-        "mesh": set(settings.KEYS),
-    })
     return keys, numbers, choices, defaults
 
 
 def _required():
-    """{section: keys a preset must give}, from the model's declaration."""
-    from stylize.engine import model
-
+    """{section: keys a preset must give}, from the declarations."""
     return {section: {key for key, spec in fields.items() if spec.required}
-            for section, fields in (("preset", model.PRESET_FIELDS),
-                                    ("kernel", model.GAUSSIAN_FIELDS))}
+            for section, fields in declared_sections().items()}
 
 
 def _range(text: str) -> tuple[float, float] | None:

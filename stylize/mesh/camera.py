@@ -14,6 +14,19 @@ import numpy as np
 from ..base.errors import FieldError
 
 CAMERAS = ("front", "grazing")
+_NUMBER = r"\s*[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?\s*"
+
+
+def _any_case(word: str) -> str:
+    # JSON Schema's regular expressions (ECMA-262) have no case-insensitive flag.
+    return "".join(f"[{c.upper()}{c}]" for c in word)
+
+
+CAMERA_PATTERN = (rf"^\s*({'|'.join(_any_case(c) for c in CAMERAS)}|"
+                  rf"{_NUMBER},{_NUMBER},{_NUMBER})\s*$")
+"""What :func:`parse_camera` reads, as a JSON Schema pattern (the ranges it checks aside)."""
+LIGHT_PATTERN = rf"^{_NUMBER},{_NUMBER}(,{_NUMBER})?$"
+"""What :func:`parse_light` reads, as a JSON Schema pattern (the ranges it checks aside)."""
 YFOV = math.radians(40.0)
 """Vertical field of view of every camera; with the pose it fixes the view for an aspect."""
 FRONT_DISTANCE = 2.8

@@ -1,7 +1,8 @@
 """Settings of a mesh render: a preset's ``mesh`` section, then the caller's values on top.
 
 The ``mesh`` object of a preset (``stylize.engine.model`` keeps it as
-``Preset.extra["mesh"]``) may set any of :data:`KEYS`; outputs store the settings they were
+``Preset.extra["mesh"]``) may set any of :data:`KEYS` (declared, with their ranges and defaults, by
+:data:`MESH_FIELDS`); outputs store the settings they were
 made with there, so ``stylize info out.png > p.json; stylize mesh plane --preset p.json -o
 again.png`` repeats a render, as ``stylize texture`` does with ``size``, ``uv`` and ``filter``.
 """
@@ -13,8 +14,17 @@ import math
 from dataclasses import dataclass
 
 from ..base.errors import FieldError
-from ..engine.model import Preset, choice, parse_size, ranged_number
-from .camera import DEFAULT_LIGHTS, CameraSpec, LightSpec, parse_camera, parse_light
+from ..engine.fields import PresetField
+from ..engine.model import PRESET_FIELDS, Preset, choice, parse_size, ranged_number
+from .camera import (
+    CAMERA_PATTERN,
+    DEFAULT_LIGHTS,
+    LIGHT_PATTERN,
+    CameraSpec,
+    LightSpec,
+    parse_camera,
+    parse_light,
+)
 
 MAX_LIGHTS = 16
 """Lights one draw shades with (``MESH_MAX_LIGHTS`` of ``shaders/mesh.frag``, defined from
@@ -30,14 +40,42 @@ PIXEL_SIGMA = 0.5
 BAKE_SIZE = 2048
 ANISOTROPY = 16.0
 MAX_SPP = 4096
-SHADING_RANGES = {
-    "uv_scale": (1e-6, 1e6),
-    "roughness": (0.01, 2.0),  # Beckmann α; below 0.01 the lobe is narrower than float32 slopes
-    "specular": (0.0, 1.0),
-    "ambient": (0.0, 100.0),
-    "bump": (0.0, 100.0),  # the preset's own range (stylize.engine.model)
+DEFAULT_SIZE = (640, 480)
+
+MESH_FIELDS: dict[str, PresetField] = {
+    # In the order resolve() reads them: the light's default depends on the camera.
+    "size": PresetField("size", "the render size", DEFAULT_SIZE),
+    "camera": PresetField("text", "front, grazing or an orbit AZ,EL,DIST (degrees, degrees, "
+                          "bounding radii)", "front", pattern=CAMERA_PATTERN),
+    "light": PresetField("text", "one directional light AZ,EL or AZ,EL,INTENSITY, relative "
+                         "to the camera (default: the camera's)", pattern=LIGHT_PATTERN),
+    "filter": PresetField("choice", "the texture filter", "analytic", choices=MESH_FILTERS),
+    "spp": PresetField("integer", "samples per pixel of the supersampled reference", None, 1,
+                       MAX_SPP),
+    "shade": PresetField("choice", "what is drawn", "lit", choices=SHADES),
+    "uv_scale": PresetField("number", "multiplies the mesh's UVs", 1.0, 1e-6, 1e6),
+    # Beckmann α; below 0.01 the lobe is narrower than float32 slopes.
+    "roughness": PresetField("number", "Beckmann roughness of the base material", 0.3, 0.01,
+                             2.0),
+    "specular": PresetField("number", "Fresnel reflectance at normal incidence (dielectric)",
+                            0.04, 0.0, 1.0),
+    "ambient": PresetField("number", "radiance per unit albedo from the surroundings", 0.1,
+                           0.0, 100.0),
+    "slope_variance": PresetField("flag", "analytic: the slope variance a pixel hides widens "
+                                  "the highlight", True),
+    "slope_lobe": PresetField("choice", "the shape of that highlight", "two-part",
+                              choices=SLOPE_LOBES),
+    "slope_pairs": PresetField("flag", "analytic: also the slope cross terms between "
+                               "overlapping spots", False),
 }
-"""Allowed (low, high) of each numeric :class:`Shading` field."""
+"""Every key of a preset's ``mesh`` section: :func:`resolve` validates by it."""
+MESH_SECTION = PresetField("object", PRESET_FIELDS["mesh"].description, fields=MESH_FIELDS)
+"""The ``mesh`` section as one field, for the complete JSON Schema
+(:func:`stylize.engine.presets.schema.preset_schema`)."""
+_NUMBERS = ("uv_scale", "roughness", "specular", "ambient")
+SHADING_RANGES = {**{key: MESH_FIELDS[key].limits for key in _NUMBERS},
+                  "bump": PRESET_FIELDS["bump"].limits}
+"""Allowed (low, high) of each numeric :class:`Shading` field (the bump is the preset's)."""
 
 
 @dataclass(frozen=True)
@@ -45,13 +83,13 @@ class Shading:
     """Material and mapping parameters of the mesh pass (plain values, no GPU)."""
 
     bump: float
-    uv_scale: float = 1.0
-    roughness: float = 0.3  # Beckmann α of the base material
-    specular: float = 0.04  # Fresnel reflectance at normal incidence (dielectric)
-    ambient: float = 0.1  # radiance per unit albedo from the surroundings
-    slope_variance: bool = True  # analytic only: hidden slope variance widens the lobe
-    slope_lobe: str = "two-part"  # one of SLOPE_LOBES
-    slope_pairs: bool = False  # analytic: also the slope cross terms between overlapping spots
+    uv_scale: float = MESH_FIELDS["uv_scale"].default
+    roughness: float = MESH_FIELDS["roughness"].default
+    specular: float = MESH_FIELDS["specular"].default
+    ambient: float = MESH_FIELDS["ambient"].default
+    slope_variance: bool = MESH_FIELDS["slope_variance"].default
+    slope_lobe: str = MESH_FIELDS["slope_lobe"].default
+    slope_pairs: bool = MESH_FIELDS["slope_pairs"].default
 
     def validate(self) -> None:
         for name, (low, high) in SHADING_RANGES.items():
@@ -60,12 +98,9 @@ class Shading:
                 raise FieldError(name, f"{value:g} is out of range ({low:g} to {high:g})")
 
 
-
-DEFAULT_SIZE = (640, 480)
 SHADING_DEFAULTS = Shading(bump=0.0)
 """Where the material defaults live (the bump always comes from the preset)."""
-KEYS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
-        "specular", "ambient", "slope_variance", "slope_lobe", "slope_pairs")
+KEYS = tuple(MESH_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -128,21 +163,20 @@ def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> Mesh
             return parse(defaults[key], key)
         return default
 
-    size = get("size", lambda v, w: v if isinstance(v, tuple) else parse_size(v, w),
-               DEFAULT_SIZE)
-    camera = get("camera", lambda v, w: parse_camera(v, w) if isinstance(v, str) else v,
-                 CameraSpec("front"))
-    light = get("light", lambda v, w: parse_light(v, w) if isinstance(v, str) else v,
-                DEFAULT_LIGHTS[camera.kind])
-    filter_ = get("filter", lambda v, w: choice(v, w, MESH_FILTERS), "analytic")
-    spp = get("spp", _samples, None)
-    shade = get("shade", lambda v, w: choice(v, w, SHADES), "lit")
-    numbers = {key: get(key, lambda v, w, k=key: ranged_number(v, w, *SHADING_RANGES[k]),
-                        getattr(SHADING_DEFAULTS, key))
-               for key in ("uv_scale", "roughness", "specular", "ambient")}
-    slope_variance = get("slope_variance", _flag, True)
-    slope_lobe = get("slope_lobe", lambda v, w: choice(v, w, SLOPE_LOBES), "two-part")
-    slope_pairs = get("slope_pairs", _flag, False)
+    values = {}
+    for key, spec in MESH_FIELDS.items():
+        if key == "light":
+            default = DEFAULT_LIGHTS[values["camera"].kind]
+        elif key == "camera":
+            default = parse_camera(spec.default)
+        else:
+            default = spec.default
+        values[key] = get(key, _parser(key, spec), default)
+    size, camera, light, filter_, spp, shade = (
+        values[key] for key in ("size", "camera", "light", "filter", "spp", "shade"))
+    numbers = {key: values[key] for key in _NUMBERS}
+    slope_variance, slope_lobe, slope_pairs = (
+        values[key] for key in ("slope_variance", "slope_lobe", "slope_pairs"))
     if spp is not None and given.get("filter") not in (None, "none"):
         raise FieldError("spp", "renders the point-sampled reference: it cannot be combined "
                                 f"with {{other}} {given['filter']}", "request", other="filter")
@@ -152,10 +186,33 @@ def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> Mesh
                         shade=shade, shading=shading)
 
 
-def _samples(value, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SPP:
-        raise FieldError(where, f"expected a whole number of samples 1 to {MAX_SPP}, got "
-                                f"{json.dumps(value)}")
+_TEXT_PARSERS = {"camera": parse_camera, "light": parse_light}
+
+
+def _parser(key: str, spec: PresetField):
+    """``parse(value, where)`` of one key by its declaration. Sizes, cameras and lights the
+    caller gave already parsed (a tuple, a spec) pass as they are."""
+    if spec.kind == "size":
+        return lambda v, w: v if isinstance(v, tuple) else parse_size(v, w)
+    if spec.kind == "text":
+        text = _TEXT_PARSERS[key]
+        return lambda v, w: text(v, w) if isinstance(v, str) else v
+    if spec.kind == "choice":
+        return lambda v, w: choice(v, w, spec.choices)
+    if spec.kind == "integer":
+        return lambda v, w: _samples(v, w, spec)
+    if spec.kind == "number":
+        return lambda v, w: ranged_number(v, w, spec.low, spec.high)
+    if spec.kind == "flag":
+        return _flag
+    raise ValueError(f"no parser for a mesh key of kind {spec.kind!r}")
+
+
+def _samples(value, where: str, spec: PresetField) -> int:
+    if (isinstance(value, bool) or not isinstance(value, int)
+            or not spec.low <= value <= spec.high):
+        raise FieldError(where, f"expected a whole number of samples {spec.low} to "
+                                f"{spec.high}, got {json.dumps(value)}")
     return value
 
 
