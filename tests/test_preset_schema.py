@@ -1,6 +1,7 @@
 """The preset format is declared once (``PRESET_FIELDS`` and ``GAUSSIAN_FIELDS`` in
-stylize/engine/model.py): the parser validates by it, and the JSON Schema shipped beside the
-bundled presets is written from it. Every bundled preset names that schema and passes it.
+stylize/engine/model.py, each section beside the code that owns it): the parsers validate by
+it, and the JSON Schema shipped beside the bundled presets is written from all of it
+(stylize/cli/preset_schema.py). Every bundled preset names that schema and passes it.
 
 The schema is checked with a small validator of the subset it uses (below), so that the
 tests need no JSON Schema package; where ``jsonschema`` is installed it checks too.
@@ -16,14 +17,10 @@ from pathlib import Path
 import pytest
 
 from stylize.base.errors import FieldError
-from stylize.engine.model import preset_from_dict
+from stylize.cli.preset_schema import SECTIONS, complete_schema, complete_schema_text
+from stylize.engine.model import PRESET_FIELDS, preset_from_dict
 from stylize.engine.presets import bundled_preset_data, bundled_preset_names
-from stylize.engine.presets.schema import (
-    SCHEMA_FILE,
-    preset_schema,
-    schema_text,
-    shipped_schema_text,
-)
+from stylize.engine.presets.schema import SCHEMA_FILE, preset_schema, shipped_schema_text
 
 PRESETS = Path(__file__).resolve().parent.parent / "stylize" / "engine" / "presets"
 KEYWORDS = {"$schema", "title", "description", "default", "type", "minimum", "maximum",
@@ -85,8 +82,21 @@ def _file(name: str) -> dict:
 
 
 def test_the_shipped_schema_is_the_one_the_declaration_gives():
-    assert shipped_schema_text() == schema_text()
-    assert json.loads(shipped_schema_text()) == preset_schema()
+    assert shipped_schema_text() == complete_schema_text()
+    assert json.loads(shipped_schema_text()) == complete_schema()
+
+
+def test_every_section_is_declared_in_full():
+    properties = complete_schema()["properties"]
+    sections = [key for key, spec in PRESET_FIELDS.items() if spec.kind == "object"]
+    assert sorted(sections) == ["composite", "mesh", "photo"]
+    for key in sections:
+        assert properties[key]["additionalProperties"] is False, key
+        assert properties[key]["properties"], key
+    assert preset_schema()["properties"]["photo"] == {
+        "description": PRESET_FIELDS["photo"].description, "type": "object"}
+    with pytest.raises(ValueError, match="not a section"):
+        preset_schema({"frequency": SECTIONS["photo"]})
 
 
 def test_the_schema_is_no_bundled_preset():
@@ -103,7 +113,22 @@ def test_every_bundled_preset_names_the_schema(name):
 
 @pytest.mark.parametrize("name", bundled_preset_names())
 def test_every_bundled_preset_passes_the_schema(name):
-    assert violations(preset_schema(), _file(name)) == []
+    assert violations(complete_schema(), _file(name)) == []
+
+
+def test_the_bundled_presets_hold_the_photo_and_composite_sections():
+    sections = {key for name in bundled_preset_names() for key in _file(name)}
+    assert {"photo", "composite"} <= sections
+
+
+@pytest.mark.parametrize("request_", [{}, {"camera": "grazing", "spp": 4, "shade": "albedo"},
+                                      {"camera": "30,-20,3.5", "light": "10,60"}])
+def test_the_mesh_section_an_output_stores_passes_the_schema(request_):
+    from stylize.mesh.settings import resolve
+
+    data = _file("hive")
+    data["mesh"] = resolve(preset_from_dict(bundled_preset_data("hive")), request_).to_dict()
+    assert violations(complete_schema(), data) == []
 
 
 def test_the_parser_ignores_the_schema_key():
@@ -116,25 +141,50 @@ def test_the_parser_ignores_the_schema_key():
     {"density": 1.5}, {"impulses_per_cell": 0}, {"weights": [1.0]}, {"rotation_mode": "spin"},
     {"kernel": []}, {"size": "12 by 3"}, {"uv": [0, 0, 1]}, {"unknown": 1},
     {"kernel": [{"amplitude": 1.0, "offset": [0, 0], "scale": [5.0, 0.1], "angle": 0}]},
+    {"composite": {"layers": [{"color": [0, 0, 0]}]}},
+    {"composite": {"layers": [{"color": [0, 0, 0]}, {"color": [1, 1, 1], "mask": {}}]}},
+    {"composite": {"layers": [{"color": [0, 0, 0]}, {"color": [1, 1, 1],
+                                                      "mask": {"transfer": "step"}}]}},
+    {"composite": {"layers": [{"exemplar": "nowhere"}, {"color": [1, 1, 1]}]}},
 ])
 def test_what_the_schema_refuses_the_parser_refuses(change):
     data = {**bundled_preset_data("hive"), **change}
-    assert violations(preset_schema(), data) != []
+    assert violations(complete_schema(), data) != []
     with pytest.raises(FieldError):
         preset_from_dict(data)
+
+
+@pytest.mark.parametrize("section", [
+    {"photo": {"density": "brightness"}}, {"photo": {"paper": [1, 1]}},
+    {"photo": {"lines": {"width": 9}}}, {"photo": {"lines": 1}},
+    {"photo": {"layers": [{}, {}, {}, {}]}}, {"photo": {"layers": [{"unknown": 1}]}},
+    {"mesh": {"roughness": 3}}, {"mesh": {"spp": 0}}, {"mesh": {"shade": "flat"}},
+    {"mesh": {"camera": "above"}}, {"mesh": {"light": "1"}}, {"mesh": {"slope_pairs": 1}},
+    {"mesh": {"unknown": 1}},
+])
+def test_what_the_schema_refuses_in_a_section_its_module_refuses(section):
+    from stylize.base.errors import PresetError
+    from stylize.mesh.settings import resolve
+    from stylize.photo import photo_style
+
+    data = {**bundled_preset_data("hive"), **section}
+    assert violations(complete_schema(), data) != []
+    with pytest.raises(PresetError):
+        preset = preset_from_dict(data)
+        photo_style(preset) if "photo" in section else resolve(preset, {})
 
 
 def test_a_missing_key_is_refused_by_both():
     data = bundled_preset_data("hive")
     del data["frequency"]
-    assert violations(preset_schema(), data) == [".frequency: missing"]
+    assert violations(complete_schema(), data) == [".frequency: missing"]
     with pytest.raises(FieldError, match="frequency: missing"):
         preset_from_dict(data)
 
 
 def test_a_validator_of_the_standard_agrees():
     jsonschema = pytest.importorskip("jsonschema")
-    schema = preset_schema()
+    schema = complete_schema()
     jsonschema.Draft202012Validator.check_schema(schema)
     validator = jsonschema.Draft202012Validator(schema)
     for name in bundled_preset_names():
