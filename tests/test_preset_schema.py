@@ -189,3 +189,10 @@ def test_a_validator_of_the_standard_agrees():
     validator = jsonschema.Draft202012Validator(schema)
     for name in bundled_preset_names():
         assert list(validator.iter_errors(_file(name))) == []
+
+
+def test_stylize_presets_schema_prints_the_shipped_schema(capsys):
+    from stylize.cli.command_line import main
+
+    assert main(["presets", "--schema"]) == 0
+    assert capsys.readouterr().out == shipped_schema_text()
