@@ -4,6 +4,8 @@ docs_dir: docs
 site_dir: site
 strict: true
 
+# docs/preset.schema.json is a symbolic link to the shipped JSON Schema of presets, so that
+# the site publishes the file the package ships.
 # docs/samples is a symbolic link to the repository's samples/ folder: the pages show the
 # same pictures as README.md, one copy of each, and mkdocs copies them through the link.
 exclude_docs: |
