@@ -8,5 +8,9 @@ scripts/setup.sh --browser
 .venv/bin/python -m ruff check .
 .venv/bin/lint-imports
 NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict -q -d site   # the docs (docs/contributing.md)
-exec .venv/bin/python -m pytest "$@"
+# Two workers, a test file each at a time (its module fixtures, a server, a browser or a
+# cluster, start once): most tests wait on one core for a subprocess, a page or a small
+# render, so two files at once take two thirds of the time of one after the other.
+# Extra arguments go after, so `-n 0` runs them in this process.
+exec .venv/bin/python -m pytest -n 2 --dist loadfile "$@"
 
