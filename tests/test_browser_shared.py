@@ -39,11 +39,6 @@ WIDE = {"width": 1280, "height": 800}
 PHONE = {"width": 390, "height": 844}
 
 
-def record_requests(page) -> list[dict]:
-    """Every JSON message the page sends on its stream (:func:`record_stream`)."""
-    return record_stream(page)[0]
-
-
 def next_mesh_request(page, sent: list[dict], after: int, timeout: float = TIMEOUT) -> dict:
     """The newest mesh request among the messages sent after the first ``after``, once the
     frame that answers it is on screen. ``sent`` fills while the test waits inside
@@ -62,7 +57,7 @@ def density_box(page):
 
 def test_an_edit_in_texture_follows_to_mesh_and_undo_there_reverts_it(browser, server):
     page = open_page(browser, server, "#texture/leopard", WIDE)
-    sent = record_requests(page)
+    sent, _ = record_stream(page)
     next_frame(page, 0)
     settled_frame(page)
     original = float(density_box(page).input_value())
@@ -92,7 +87,7 @@ def test_an_edit_in_texture_follows_to_mesh_and_undo_there_reverts_it(browser, s
 
 def test_a_tab_overrides_visibly_and_goes_back_to_the_shared_preset(browser, server, artifacts):
     page = open_page(browser, server, "#mesh/leopard", WIDE)
-    sent = record_requests(page)
+    sent, _ = record_stream(page)
     wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1)
     frequency = page.get_by_label("frequency value", exact=True)
     shared = float(frequency.input_value())
@@ -160,7 +155,7 @@ def test_the_mesh_tab_uploads_a_glb_by_keyboard_and_sees_through_its_camera(
     path = tmp_path / "scene.glb"
     path.write_bytes(glb())
     page = open_page(browser, server, "#mesh", {"width": 760, "height": 480})
-    sent = record_requests(page)
+    sent, _ = record_stream(page)
     wait_attr(page, "#mesh-canvas", "data-frame-id", lambda v: int(v) >= 1)
     button = page.get_by_role("button", name="Open .glb…", exact=True)
     chooser = open_chooser(page, button)

@@ -8,7 +8,6 @@ the cheap stipple preset; the cluster is the one of tests.test_cluster (RAY_ADDR
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -65,10 +64,8 @@ def frames_of(folder: Path) -> dict[str, bytes]:
 
 
 def manifest(folder: Path) -> list[dict]:
-    # Only ended lines: a running driver may be in the middle of appending the last one.
-    path = folder / MANIFEST_NAME
-    lines = path.read_text().split("\n")[:-1] if path.exists() else []
-    return [r for r in map(json.loads, lines) if "chunk" in r]
+    """The chunks' records of the manifest (:func:`tests.test_cluster.manifest`)."""
+    return [r for r in test_cluster.manifest(folder) if "chunk" in r]
 
 
 def encoded(path: Path) -> np.ndarray:
