@@ -81,6 +81,7 @@ def picture(rows: list[list[str]], imports: set[tuple[str, str]]) -> str:
     height = 2 * MARGIN + len(rows) * ROW_HEIGHT
     centre: dict[str, tuple[float, float]] = {}
     level: dict[str, int] = {}
+    width: dict[str, float] = {}
     boxes = []
     for index, row in enumerate(rows):
         y = MARGIN + index * ROW_HEIGHT + (ROW_HEIGHT - BOX_HEIGHT) / 2
@@ -90,6 +91,7 @@ def picture(rows: list[list[str]], imports: set[tuple[str, str]]) -> str:
             x = MARGIN + slot * cell + (cell - box_width) / 2
             centre[name] = (x + box_width / 2, y)
             level[name] = index
+            width[name] = box_width
             boxes.append(
                 f'<rect x="{x:.1f}" y="{y:.1f}" width="{box_width:.1f}" height="{BOX_HEIGHT}" '
                 f'rx="6" class="box"/>\n'
@@ -107,8 +109,8 @@ def picture(rows: list[list[str]], imports: set[tuple[str, str]]) -> str:
 
     def port(name: str, others: list[str], other: str) -> float:
         order = sorted(others, key=lambda o: (centre[o][0], level[o]))
-        width = min((WIDTH - 2 * MARGIN) / len(rows[level[name]]) - 24, 220) - 24
-        return centre[name][0] + width * ((order.index(other) + 0.5) / len(order) - 0.5)
+        spread = width[name] - 24  # ports keep clear of the rounded corners
+        return centre[name][0] + spread * ((order.index(other) + 0.5) / len(order) - 0.5)
 
     arrows = []
     for importer, imported in drawn:
