@@ -1,7 +1,7 @@
 """``stylize video --ray``: a clip cut into chunks on a Ray cluster of this machine (two CPUs,
-llvmpipe) gives the unchunked run's frames, no seam at the chunk boundaries, a video that is
-the local one byte for byte, a chunk redone after its worker is killed, and a resume that
-does only the chunks missing.
+llvmpipe) gives the unchunked run's frames, no seam at the chunk boundaries, a chunk redone
+after its worker is killed and a resume that does only the chunks missing, both giving the
+undisturbed run's video byte for byte.
 
 Clips are synthetic pans (stylize.video.synthetic: exact flows known) of 96x72 pixels with
 the cheap stipple preset; the cluster is the one of tests.test_cluster (RAY_ADDRESS)."""
@@ -156,29 +156,37 @@ def wait_for_chunks(folder: Path, count: int, process: subprocess.Popen) -> list
     raise AssertionError("the run did not get going")
 
 
-def test_a_killed_worker_has_its_chunk_done_again(pan, tmp_path, cluster_env):
-    out = tmp_path / "out"
+@pytest.fixture(scope="module")
+def undisturbed(pan, tmp_path_factory, cluster_env) -> bytes:
+    """The MP4 of the plan that ``slow_run`` follows (chunks of 8, warm-up 4, two workers),
+    run without delays or faults: what a killed worker's and an interrupted run's video
+    must be, byte for byte."""
+    out = tmp_path_factory.mktemp("undisturbed") / "whole.mp4"
+    video(pan[0], "-o", out, *FAST, "--ray", "--workers", "2", "--chunk-frames", "8",
+          "--warmup", "4", "--quiet", env=cluster_env)
+    return out.read_bytes()
+
+
+def test_a_killed_worker_has_its_chunk_done_again(pan, tmp_path, cluster_env, undisturbed):
+    """A worker killed in its second chunk: that chunk is done again on a restarted worker,
+    and the video is the undisturbed one byte for byte (each frame once, whole, in order),
+    with the chunks' folder gone."""
+    out = tmp_path / "out.mp4"
     process = slow_run(pan, out, cluster_env)
     try:
-        victim = wait_for_chunks(out, 1, process)[0]["pid"]  # now on its next chunk
-        os.kill(victim, signal.SIGKILL)
+        victim = wait_for_chunks(tmp_path / ".out.mp4.stylize-chunks", 1, process)[0]["pid"]
+        os.kill(victim, signal.SIGKILL)  # it is on its next chunk now
         _, stderr = process.communicate(timeout=240)
     finally:
         process.kill()
     assert process.returncode == 0, stderr
     assert "restarted" in stderr and "wrote 40 frames" in stderr
-    reference = tmp_path / "reference"  # the same run, undisturbed
-    video(pan[0], "-o", reference, *FAST, "--ray", "--workers", "2", "--chunk-frames", "8",
-          "--warmup", "4", "--quiet", env=cluster_env)
-    assert frames_of(out) == frames_of(reference)  # each frame once, whole, no temporaries
-    records = manifest(out)
-    assert sorted(r["first"] for r in records) == [0, 8, 16, 24, 32]  # each chunk done once
-    assert all(r["status"] == "done" for r in records)
-    killed = next(r["worker"] for r in records if r["pid"] == victim)
-    assert {r["pid"] for r in records if r["worker"] == killed} - {victim}  # restarted
+    assert out.read_bytes() == undisturbed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mp4"]
 
 
-def test_resume_does_only_the_missing_chunks_of_a_video(pan, tmp_path, cluster_env):
+def test_resume_does_only_the_missing_chunks_of_a_video(pan, tmp_path, cluster_env,
+                                                        undisturbed):
     """An mp4 output interrupted after two chunks and resumed with another worker count is
     the uninterrupted run's file byte for byte: the plan is read back from the manifest,
     so the chunks and their warm-ups are the same, hence the same 8-bit frames in the same
@@ -206,11 +214,8 @@ def test_resume_does_only_the_missing_chunks_of_a_video(pan, tmp_path, cluster_e
     assert f"wrote {40 - kept} frames" in result.stderr
     assert f"{kept} done before" in result.stderr
     assert not chunks.exists()  # removed once the video is in place
-    whole = tmp_path / "whole.mp4"  # the same chunks, uninterrupted
-    video(pan[0], "-o", whole, *FAST, "--ray", "--workers", "2", "--chunk-frames", "8",
-          "--warmup", "4", "--quiet", env=cluster_env)
-    assert out.read_bytes() == whole.read_bytes()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mp4", "whole.mp4"]
+    assert out.read_bytes() == undisturbed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.mp4"]
 
 
 @pytest.mark.slow

@@ -118,18 +118,18 @@ def test_stationary_excess_matches_the_sum_over_spots_far_away():
                    {"amplitude": 0.6, "offset": [0.1, 0], "scale": [0.05, 0.05], "angle": 0.0}],
     })
     footprint = np.eye(2) * 2.5**2
-    rng = np.random.default_rng(3)
-    sums = []
-    for x in rng.uniform(20.0, 40.0, (8, 2)):
-        first = tuple(int(v) - 12 for v in x)
-        last = tuple(int(v) + 12 for v in x)
-        total = 0.0
-        for spot in spot_gaussians(preset, reference_spots(preset, first, last)):
-            own = sum(slope_second_moment(x, *g, footprint) for g in spot)
-            fourth = sum(slope_fourth_moment(x, *g, footprint) for g in spot)
-            hidden = kernel_slope_covariance(x, spot, footprint)
-            total += float(spot_slope_excess(own, hidden, fourth))
-        sums.append(total)
+    points = np.random.default_rng(3).uniform(20.0, 40.0, (8, 2))
+    # Every spot is evaluated at the 8 points at once. The cells reach 10 past the outermost
+    # points, 4 footprint sigmas: the footprint's mass beyond is exp(-8) = 3e-4, far below
+    # the tolerance.
+    first = tuple(int(v) - 10 for v in points.min(axis=0))
+    last = tuple(int(v) + 10 for v in points.max(axis=0))
+    sums = np.zeros(len(points))
+    for spot in spot_gaussians(preset, reference_spots(preset, first, last)):
+        own = sum(slope_second_moment(points, *g, footprint) for g in spot)
+        fourth = sum(slope_fourth_moment(points, *g, footprint) for g in spot)
+        hidden = kernel_slope_covariance(points, spot, footprint)
+        sums += spot_slope_excess(own, hidden, fourth)
     intensity = preset.impulses_per_cell * preset.density
     expected = intensity * stationary_slope_excess_unit(preset) / preset.scale**2
     assert np.mean(sums) == pytest.approx(expected, rel=0.12)
