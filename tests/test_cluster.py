@@ -101,20 +101,30 @@ def test_batch_matches_the_local_one_and_reports_the_bad_file(tmp_path, cluster_
         assert {r["worker"] for r in records.values()} <= {0, 1}
 
 
-def start_slow_run(tmp_path, cluster_env):
-    """(inputs, output folder, process) of a background `--ray` run over ten photos on two
-    workers, each photo delayed 0.4 s so that a test can act in the middle of it."""
-    inputs = photos(tmp_path / "in", 10)
+@pytest.fixture(scope="module")
+def ten(tmp_path_factory) -> tuple[Path, dict[str, bytes]]:
+    """(folder of ten photos, their local run's files): the photos of the slow runs and what
+    every run over them must write."""
+    folder = tmp_path_factory.mktemp("ten")
+    inputs = photos(folder / "in", 10)
+    local = stylize(inputs, "-o", folder / "local", *FAST)
+    assert local.returncode == 0, local.stderr
+    return inputs, visible(folder / "local")
+
+
+def start_slow_run(inputs, tmp_path, cluster_env):
+    """(output folder, process) of a background `--ray` run over ``inputs`` (ten photos) on
+    two workers, each photo delayed 0.4 s so that a test can act in the middle of it."""
     out = tmp_path / "out"
     env = dict(cluster_env, **{TEST_DELAY_VARIABLE: "0.4"})
     process = subprocess.Popen(command(inputs, "-o", out, *FAST, "--ray", "--workers", "2"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env=env, cwd=ROOT)
-    return inputs, out, process
+    return out, process
 
 
-def test_a_killed_worker_is_restarted_and_nothing_is_lost(tmp_path, cluster_env):
-    inputs, out, process = start_slow_run(tmp_path, cluster_env)
+def test_a_killed_worker_is_restarted_and_nothing_is_lost(ten, tmp_path, cluster_env):
+    out, process = start_slow_run(ten[0], tmp_path, cluster_env)
     try:
         victim = wait_for_done(out, 2, process)[0]["pid"]
         os.kill(victim, signal.SIGKILL)
@@ -123,8 +133,7 @@ def test_a_killed_worker_is_restarted_and_nothing_is_lost(tmp_path, cluster_env)
         process.kill()
     assert process.returncode == 0, stderr
     assert "restarted" in stderr and "wrote 10 of 10" in stderr
-    stylize(inputs, "-o", tmp_path / "local", *FAST)
-    assert visible(out) == visible(tmp_path / "local")  # each once, whole, no temporaries
+    assert visible(out) == ten[1]  # each once, whole, no temporaries
     done = [Path(r["output"]).name for r in manifest(out) if r["status"] == "done"]
     assert sorted(done) == sorted(visible(out))  # recorded done exactly once each
     assert all(r["status"] == "done" for r in manifest(out))
@@ -132,8 +141,9 @@ def test_a_killed_worker_is_restarted_and_nothing_is_lost(tmp_path, cluster_env)
     assert {r["pid"] for r in manifest(out) if r["worker"] == killed} - {victim}  # restarted
 
 
-def test_resume_finishes_only_what_an_interrupted_run_left(tmp_path, cluster_env):
-    inputs, out, process = start_slow_run(tmp_path, cluster_env)
+def test_resume_finishes_only_what_an_interrupted_run_left(ten, tmp_path, cluster_env):
+    inputs, local = ten
+    out, process = start_slow_run(inputs, tmp_path, cluster_env)
     try:
         wait_for_done(out, 3, process)
         process.send_signal(signal.SIGINT)
@@ -154,8 +164,7 @@ def test_resume_finishes_only_what_an_interrupted_run_left(tmp_path, cluster_env
     again = manifest(out)[len(first):]
     assert {Path(r["output"]).name for r in again}.isdisjoint(done)
     assert len(again) == 10 - len(done)
-    stylize(inputs, "-o", tmp_path / "local", *FAST)
-    assert visible(out) == visible(tmp_path / "local")
+    assert visible(out) == local
     # Other parameters are another job: nothing counts as done for them.
     other = stylize(inputs, "-o", out, *FAST, "--seed", "7", "--ray", "--resume",
                     "--quiet", env=cluster_env)
