@@ -17,22 +17,15 @@ import numpy as np
 import pytest
 
 from stylize.base.errors import StylizeError
-from stylize.benchmark import (
-    FLOOR,
+from stylize.benchmark import QUICK_CONFIG, VARIANT_NAMES, plot_from_report, sweep_preset
+from stylize.benchmark.plot import PAPER_COLORS, PLOT_COLORS, PLOT_SIZE
+from stylize.benchmark.scenes import FLOOR, WINDOW_MARGIN, BenchScene
+from stylize.benchmark.timing import (
     FLOOR_STEP,
-    PAPER_COLORS,
-    PLOT_COLORS,
-    PLOT_SIZE,
-    QUICK_CONFIG,
-    VARIANT_NAMES,
-    WINDOW_MARGIN,
-    BenchScene,
     FrameTimer,
     choose_timer,
     floor_program,
     fullscreen_draw,
-    plot_from_report,
-    sweep_preset,
 )
 from stylize.cli import command_line as cli
 from stylize.engine.kernel_pack import pack_kernel

@@ -15,15 +15,9 @@ from stylize.engine.model import preset_from_dict
 from stylize.engine.presets import load_preset
 from stylize.engine.renderer import TextureResult
 from stylize.io.images import read_image, srgb_encode, write_image
-from stylize.photo import (
-    analysis,
-    parse_mapping,
-    photo_preset_names,
-    photo_style,
-    photo_uv,
-    stylize_photo,
-)
+from stylize.photo import analysis, photo_preset_names, photo_style, photo_uv, stylize_photo
 from stylize.photo.compose import composite_layer, stroke_shading
+from stylize.photo.maps import parse_mapping
 
 PHOTOS = Path(__file__).resolve().parent.parent / "samples" / "photos"
 SHIPPED = {"painterly", "stipple", "hatching", "mosaic", "pointillism", "sketch"}

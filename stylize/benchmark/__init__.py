@@ -48,45 +48,16 @@ from .config import (
     BenchConfig,
     bench_config,
 )
-from .paper import PAPER_FIG5_SIZE, PAPER_TABLE1_MS, PAPER_TABLE1_SIZE
-from .plot import (
-    PAPER_COLORS,
-    PLOT_COLORS,
-    PLOT_SIZE,
-    check_plot_request,
-    draw_sweep_plot,
-    plot_from_report,
-    write_plot,
-)
-from .report import evaluate_targets, format_report, report_json
-from .runner import bench_scenes, culling_agreement, run_bench
-from .scenes import (
-    FLOOR,
-    FULL_MODEL,
-    SWEEP_KERNELS,
-    TABLE1_SCENES,
-    VARIANT_NAMES,
-    VARIANTS,
-    WINDOW_MARGIN,
-    BenchScene,
-    Variant,
-    sweep_preset,
-)
-from .timing import (
-    FLOOR_STEP,
-    FrameTimer,
-    choose_timer,
-    floor_program,
-    fullscreen_draw,
-)
+from .plot import check_plot_request, plot_from_report, write_plot
+from .report import format_report, report_json
+from .runner import run_bench
+from .scenes import VARIANT_NAMES, sweep_preset
 
+# What the command line and a script need: a run's settings and its defaults, the run, its
+# report and plot, and the sweep's presets. The scenes' tables, the timer, the floor program
+# and the paper's numbers stay in their modules (the tests read them there).
 __all__ = [
-    "DEFAULT_SAMPLE_MS", "FLOOR", "FLOOR_STEP", "FULL_MODEL", "MIN_REPEATS", "PAPER_COLORS",
-    "PAPER_FIG5_SIZE", "PAPER_TABLE1_MS", "PAPER_TABLE1_SIZE", "PLOT_COLORS", "PLOT_SIZE",
-    "QUICK_CONFIG", "SWEEP_KERNELS", "TABLE1_SCENES", "TIMERS", "VARIANTS", "VARIANT_NAMES",
-    "WINDOW_MARGIN", "BenchConfig", "BenchScene", "FrameTimer", "Variant", "bench_config",
-    "bench_scenes", "check_plot_request", "choose_timer", "culling_agreement",
-    "draw_sweep_plot", "evaluate_targets", "floor_program", "format_report",
-    "fullscreen_draw", "plot_from_report", "report_json", "run_bench", "sweep_preset",
-    "write_plot",
+    "DEFAULT_SAMPLE_MS", "MIN_REPEATS", "QUICK_CONFIG", "TIMERS", "VARIANT_NAMES",
+    "BenchConfig", "bench_config", "check_plot_request", "format_report", "plot_from_report",
+    "report_json", "run_bench", "sweep_preset", "write_plot",
 ]

@@ -16,7 +16,7 @@ from importlib import import_module
 
 _EXPORTS = {
     "LayerStyle": "style", "PhotoStyle": "style", "photo_style": "style", "photo_uv": "style",
-    "parse_mapping": "maps", "stylize_photo": "pipeline",
+    "stylize_photo": "pipeline",
 }
 
 

@@ -9,6 +9,6 @@ app on a local port in a thread.
 from .app import create_app
 from .background import BackgroundServer
 from .config import ServerConfig
-from .worker import RenderWorker, Superseded
+from .worker import RenderWorker
 
-__all__ = ["BackgroundServer", "RenderWorker", "ServerConfig", "Superseded", "create_app"]
+__all__ = ["BackgroundServer", "RenderWorker", "ServerConfig", "create_app"]

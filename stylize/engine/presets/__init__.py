@@ -150,8 +150,6 @@ def photo_preset_names() -> list[str]:
 
 
 __all__ = [
-    "Override", "apply_overrides", "bundled_preset_data", "bundled_preset_names",
-    "load_preset", "load_preset_data", "parse_assignment", "photo_preset_names",
-    "preset_source_data",
-    "resolve_preset", "resolve_preset_data",
+    "Override", "bundled_preset_data", "bundled_preset_names", "load_preset",
+    "parse_assignment", "photo_preset_names", "resolve_preset", "resolve_preset_data",
 ]
