@@ -10,7 +10,10 @@ say, is looked up in the package's ``_EXPORTS``, its table of lazy names). A nam
 docstring alone, as does a package without ``__all__``.
 
 :class:`SphinxRoles` (mkdocs.yml, the python handler's ``extensions``) turns the docstrings'
-Sphinx roles, ``:func:`name```, into code spans, which Markdown renders.
+Sphinx roles, ``:func:`name```, into code spans, which Markdown renders, and their examples
+(an ``Example:`` line, then doctest blocks, which Markdown would read as quotes) into a bold
+label and ``pycon`` code blocks, without the ``# doctest:`` directives (a line not run keeps
+its ``# not run: REASON``).
 """
 
 from __future__ import annotations
@@ -23,14 +26,36 @@ import griffe
 
 _MARKER = re.compile(r"^<!-- public-api: ([\w.]+) -->$", re.MULTILINE)
 _ROLE = re.compile(r":(?:py:)?(?:mod|func|class|meth|attr|data|obj|exc|const):`[~.]*([^`]+)`")
+_DIRECTIVE = re.compile(r"\s*#\s*doctest:[^\n'\"]*$")  # doctest's own pattern, at a line's end
+
+
+def fence_examples(text: str) -> str:
+    """``text`` with each doctest block (a ``>>>`` line up to the next blank line, as doctest
+    and reST read it) fenced as ``pycon`` at its own indentation, directives dropped, and
+    the ``Example:`` line before them in bold."""
+    lines, out, index = text.split("\n"), [], 0
+    while index < len(lines):
+        line = lines[index]
+        if not line.lstrip().startswith(">>>"):
+            out.append(line.replace("Example:", "**Example:**") if line.strip() == "Example:"
+                       else line)
+            index += 1
+            continue
+        indent = line[: len(line) - len(line.lstrip())]
+        out.append(f"{indent}```pycon")
+        while index < len(lines) and lines[index].strip():
+            out.append(_DIRECTIVE.sub("", lines[index]))
+            index += 1
+        out.append(f"{indent}```")
+    return "\n".join(out)
 
 
 class SphinxRoles(griffe.Extension):
-    """Docstrings' ``:role:`target``` as ```target```."""
+    """Docstrings' ``:role:`target``` as ```target```, their examples as code blocks."""
 
     def on_instance(self, *, obj, **_) -> None:
         if obj.docstring is not None:
-            obj.docstring.value = _ROLE.sub(r"`\1`", obj.docstring.value)
+            obj.docstring.value = fence_examples(_ROLE.sub(r"`\1`", obj.docstring.value))
 
 
 def _value(package, name: str):

@@ -6,11 +6,30 @@ never the interface: each adapter words the field its own way (``--size`` on the
 line, the JSON key over HTTP), from :attr:`FieldError.field` and :attr:`FieldError.origin`.
 The command line's wording, :func:`cli_message`, is here because a cluster run that the
 command line starts words its failures the same way.
+
+Example:
+
+>>> from stylize.base.errors import FieldError, cli_message
+>>> error = FieldError("uv_scale", "expected a number from 0.01 to 100, got 0", "request")
+>>> str(error), error.origin
+('uv_scale: expected a number from 0.01 to 100, got 0', 'request')
+>>> cli_message(error)  # the command line names the field by its flag
+'--uv-scale: expected a number from 0.01 to 100, got 0'
 """
 
 
 class StylizeError(Exception):
-    """Bad input from the user: a preset, a file, a size. The message names the problem."""
+    """Bad input from the user: a preset, a file, a size. The message names the problem.
+
+    Example:
+
+    >>> from stylize import StylizeError, load_preset
+    >>> try:
+    ...     load_preset("hive", ["density=7"])
+    ... except StylizeError as error:
+    ...     print(error)
+    density: 7 is out of range (allowed 0 to 1)
+    """
 
 
 class PresetError(StylizeError):

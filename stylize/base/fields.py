@@ -3,6 +3,16 @@
 The validators of :mod:`stylize.engine.model` name the field they are given; a job's own fields
 (``size``, ``uv``, ``filter``...) go through :func:`requested`, which marks the error's
 origin so that each adapter can word it: the CLI as its flag, HTTP as the JSON key.
+
+Example:
+
+>>> from stylize.base.fields import requested_choice, requested_number
+>>> requested_number("uv_scale", 2, 0.01, 100)
+2.0
+>>> requested_choice("filter", "box", ["none", "analytic"])
+Traceback (most recent call last):
+...
+stylize.base.errors.FieldError: filter: "box" is not one of none, analytic
 """
 
 from __future__ import annotations

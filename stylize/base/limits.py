@@ -1,4 +1,11 @@
-"""Documented limits on what one request may ask for (README: "Limits")."""
+"""Documented limits on what one request may ask for (README: "Limits").
+
+Example:
+
+>>> from stylize.base import limits
+>>> limits.MAX_SIDE, limits.MAX_PIXELS == limits.MAX_SIDE ** 2, limits.MAX_JSON_DEPTH
+(8192, True, 64)
+"""
 
 MAX_SIDE = 8192
 """Largest output width or height, in pixels."""

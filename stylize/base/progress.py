@@ -1,5 +1,14 @@
 """Progress bars on stderr for renders, batches and benchmarks: tqdm's, with the rate and the
 time left, drawn only when stderr is a terminal (unless forced), so logs and pipes stay clean.
+
+Example:
+
+>>> from stylize.base.progress import Progress
+>>> with Progress("tiles", total=4) as progress:  # stderr is no terminal here: nothing drawn
+...     progress(3, 4)
+...     progress.update()
+>>> progress.enabled, progress.done
+(False, 4)
 """
 
 from __future__ import annotations

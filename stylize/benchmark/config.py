@@ -13,14 +13,53 @@ from .paper import PAPER_FIG5_SIZE, PAPER_TABLE1_SIZE
 from .scenes import SWEEP_KERNELS, TABLE1_SCENES, VARIANT_NAMES
 
 MIN_REPEATS = 5
-"""The benchmark's rule: the median of at least five timed samples."""
+"""The benchmark's rule: the median of at least five timed samples.
+
+Example:
+
+>>> from stylize.benchmark import MIN_REPEATS, bench_config
+>>> bench_config(repeats=MIN_REPEATS - 1)
+Traceback (most recent call last):
+...
+stylize.base.errors.StylizeError: --repeats: at least 5 draws are timed (got 4)
+"""
 DEFAULT_SAMPLE_MS = 25.0
-"""A timed sample repeats a draw until it lasts this long (FrameTimer.measure)."""
+"""A timed sample repeats a draw until it lasts this long (FrameTimer.measure).
+
+Example:
+
+>>> from stylize.benchmark import DEFAULT_SAMPLE_MS, QUICK_CONFIG, bench_config
+>>> bench_config().sample_ms == DEFAULT_SAMPLE_MS, QUICK_CONFIG.sample_ms  # quick: one draw
+(True, 0.0)
+"""
 TIMERS = ("auto", "query", "clock")
+"""How draws are timed (``--timer``): GL timer queries (``query``), ``finish()`` and a wall
+clock (``clock``), or ``auto``: queries on hardware, the clock on a software rasterizer,
+whose timer queries miss its deferred rasterization.
+
+Example:
+
+>>> from stylize.benchmark import TIMERS, bench_config
+>>> TIMERS, bench_config(timer="clock").timer
+(('auto', 'query', 'clock'), 'clock')
+"""
 
 
 @dataclass(frozen=True)
 class BenchConfig:
+    """The settings of one ``stylize bench`` run, the paper's sizes by default (Fig. 5 at
+    1920×1080, Table 1 at 2048²); :func:`bench_config` makes a validated one.
+
+    Example:
+
+    >>> from stylize.benchmark import BenchConfig
+    >>> config = BenchConfig(sweep_kernels=(1, 8), scenes=("hive",))
+    >>> config.sweep_size, config.scene_size, config.repeats
+    ((1920, 1080), (2048, 2048), 5)
+    >>> config.command_line()
+    'stylize bench --size 1920x1080 --scene-size 2048x2048 --kernels 1,8 --scenes hive ...'
+    """
+
     sweep_size: tuple[int, int] = PAPER_FIG5_SIZE
     scene_size: tuple[int, int] = PAPER_TABLE1_SIZE
     sweep_kernels: tuple[int, ...] = SWEEP_KERNELS
@@ -66,12 +105,30 @@ class BenchConfig:
 
 QUICK_CONFIG = BenchConfig(sweep_size=(64, 36), scene_size=(64, 64), sweep_kernels=(1, 4, 11),
                            warmup=1, sample_ms=0.0, quick=True)
-"""Every variant and scene, culling on and off, at sizes that run in about 5 s on llvmpipe."""
+"""Every variant and scene, culling on and off, at sizes that run in about 5 s on llvmpipe.
+
+Example:
+
+>>> from stylize.benchmark import QUICK_CONFIG
+>>> QUICK_CONFIG.sweep_size, QUICK_CONFIG.scene_size, QUICK_CONFIG.sweep_kernels
+((64, 36), (64, 64), (1, 4, 11))
+"""
 
 
 def bench_config(quick: bool = False, **changes) -> BenchConfig:
     """The defaults (QUICK_CONFIG's when ``quick``) with ``changes`` (BenchConfig fields),
-    validated."""
+    validated.
+
+    Example:
+
+    >>> from stylize.benchmark import bench_config
+    >>> bench_config(quick=True, scenes=("fiber",)).scenes
+    ('fiber',)
+    >>> bench_config(variants=("ours", "theirs"))
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.StylizeError: --variants: 'theirs' is not one of pavie, ours, ...
+    """
     config = dataclasses.replace(QUICK_CONFIG if quick else BenchConfig(), **changes)
     config.validate()
     return config

@@ -49,7 +49,17 @@ def _matplotlib():
 
 
 def check_plot_request(path: str | os.PathLike, config: BenchConfig) -> None:
-    """Fail before a run whose plot cannot be drawn: not a PNG name, no sweep, no matplotlib."""
+    """Fail before a run whose plot cannot be drawn: not a PNG name, no sweep, no matplotlib.
+
+    Example:
+
+    >>> from stylize.benchmark import QUICK_CONFIG, check_plot_request
+    >>> check_plot_request("fig5.png", QUICK_CONFIG)  # a PNG, a sweep: the run may start
+    >>> check_plot_request("fig5.jpg", QUICK_CONFIG)
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.StylizeError: fig5.jpg: the plot is written as PNG (use a .png name)
+    """
     if Path(path).suffix.lower() != ".png":
         raise StylizeError(f"{path}: the plot is written as PNG (use a .png name)")
     if not config.sweep_kernels:
@@ -185,13 +195,33 @@ def draw_sweep_plot(report: dict) -> np.ndarray:
 
 
 def write_plot(report: dict, path: str | os.PathLike) -> Path:
-    """Draw the plot and write it as a PNG that names the command and renderer it shows."""
+    """Draw the plot and write it as a PNG that names the command and renderer it shows.
+
+    Example:
+
+    >>> from stylize.benchmark import bench_config, run_bench, write_plot
+    >>> config = bench_config(quick=True, sweep_size=(16, 8), scenes=(), variants=("ours",))
+    >>> report = run_bench(renderer, config)
+    >>> write_plot(report, "fig5.png")  # not run: matplotlib draws it in 4 s  # doctest: +SKIP
+    PosixPath('fig5.png')
+    """
     return write_image(path, draw_sweep_plot(report), ["R", "G", "B"],
                        {"command": report.get("command", ""), "renderer": report["renderer"]})
 
 
 def plot_from_report(json_path: str | os.PathLike, png_path: str | os.PathLike) -> Path:
-    """The plot of a report saved by ``stylize bench --json``."""
+    """The plot of a report saved by ``stylize bench --json``.
+
+    Example:
+
+    >>> from stylize.benchmark import plot_from_report
+    >>> plot_from_report("bench.json", "fig5.png")  # not run: 4 s of matplotlib  # doctest: +SKIP
+    PosixPath('fig5.png')
+    >>> plot_from_report("no-such-report.json", "fig5.png")
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.StylizeError: no-such-report.json: cannot read the report (...)
+    """
     try:
         report = json.loads(Path(json_path).read_text("utf-8"))
     except (OSError, json.JSONDecodeError) as exc:

@@ -96,7 +96,17 @@ def _ms(value: float) -> str:
 
 
 def format_report(report: dict) -> str:
-    """Markdown: the device, the Table 1 and Fig. 5 tables, the agreement and the targets."""
+    """Markdown: the device, the Table 1 and Fig. 5 tables, the agreement and the targets.
+
+    Example:
+
+    >>> from stylize.benchmark import bench_config, format_report, run_bench
+    >>> config = bench_config(quick=True, sweep_size=(16, 8), sweep_kernels=(4,), scenes=(),
+    ...                       variants=("ours",))
+    >>> table = format_report(run_bench(renderer, config))
+    >>> print(next(line for line in table.splitlines() if line.startswith("| sweep4")))
+    | sweep4 | 16x8 | 4 | 36.0 | ... |
+    """
     rows = report["rows"]
     index = _index(rows)
     variants = [v for v in VARIANT_NAMES if any(r["variant"] == v for r in rows)]
@@ -166,7 +176,17 @@ def format_report(report: dict) -> str:
 
 def report_json(report: dict) -> str:
     """The report as ``--json`` writes it (and :func:`~stylize.benchmark.plot.plot_from_report`
-    reads it)."""
+    reads it).
+
+    Example:
+
+    >>> import json
+    >>> from stylize.benchmark import bench_config, report_json, run_bench
+    >>> config = bench_config(quick=True, sweep_size=(16, 8), scenes=(), variants=("ours",))
+    >>> saved = json.loads(report_json(run_bench(renderer, config)))
+    >>> saved["command"]
+    'stylize bench --size 16x8 --scene-size 64x64 --kernels 1,4,11 --scenes none ...'
+    """
     return json.dumps(report, indent=1) + "\n"
 
 

@@ -85,6 +85,15 @@ def run_bench(
     Per scene, four counted renders (filter none/analytic × culling off/on, read back) give
     ``gaussians_per_pixel``, ``evaluated_per_pixel`` and the culling agreement; the timed draws
     then render straight into a framebuffer.
+
+    Example:
+
+    >>> from stylize.benchmark import bench_config, run_bench
+    >>> config = bench_config(quick=True, sweep_size=(16, 8), sweep_kernels=(4,), scenes=(),
+    ...                       variants=("ours",))
+    >>> report = run_bench(renderer, config)  # 3x3 cells x 1 impulse x 4 Gaussians a pixel
+    >>> sorted({(row["variant"], row["gaussians_per_pixel"]) for row in report["rows"]})
+    [('floor', 36.0), ('ours', 36.0)]
     """
     config.validate()
     variants = [v for v in VARIANTS if v.name in config.variants]

@@ -35,6 +35,15 @@ VARIANTS = (
             True),
 )
 VARIANT_NAMES = tuple(v.name for v in VARIANTS)
+"""The curves of Fig. 5 (``--variants``): Pavie et al.'s parameterization, then the paper's,
+with the analytic filter, the slopes, or both.
+
+Example:
+
+>>> from stylize.benchmark import VARIANT_NAMES
+>>> VARIANT_NAMES
+('pavie', 'ours', 'ours_filtered', 'ours_partials', 'ours_partials_filtered')
+"""
 FLOOR = "floor"
 """The ``variant`` of the floor's rows (``shaders/bench_floor.frag``)."""
 FULL_MODEL = "ours_partials_filtered"
@@ -81,6 +90,13 @@ def sweep_preset(gaussians_per_kernel: int) -> Preset:
     WINDOW_MARGIN. Without culling every pixel then evaluates 3×3 cells × 1 impulse × N
     Gaussians, Pavie et al.'s evaluation; with culling, the pixels an impulse's kernel cannot
     reach (about 2/3 of the window) and the Gaussians farther than 4.5σ are skipped.
+
+    Example:
+
+    >>> from stylize.benchmark import sweep_preset
+    >>> preset = sweep_preset(4)
+    >>> preset.name, len(preset.kernel), preset.impulses_per_cell, preset.density
+    ('sweep4', 4, 1, 1.0)
     """
     radius = 1.0 - WINDOW_MARGIN - REACH_SIGMAS * max(SWEEP_SIGMAS)
     n = gaussians_per_kernel

@@ -178,7 +178,18 @@ def _catch_stop_signals() -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``stylize`` command on ``argv`` (default the process's) and return its exit
-    status: 2 for a usage or input error, 128 + the signal's number when stopped."""
+    status: 2 for a usage or input error, 128 + the signal's number when stopped.
+
+    Example:
+
+    >>> from stylize.cli import main
+    >>> main(["presets"])
+    brushed       Brushed metal: many very long, thin strokes along one direction.
+    ...
+    0
+    >>> main(["texture", "hive", "--size", "0x8", "-o", "hive.png"])  # one line on stderr
+    2
+    """
     stdout = sys.stdout
     sys.stdout = _GuardedStdout(stdout)
     handlers = _catch_stop_signals()

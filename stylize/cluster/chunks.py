@@ -2,6 +2,14 @@
 same to stylize once their tracking and warm-up are counted, the plan a resumed run reuses,
 and what identifies a run's chunks (the digest of its parameters and inputs). Plain Python:
 Ray is not imported here.
+
+Example:
+
+>>> from stylize.cluster.chunks import TRACKING_COST, WARMUP, plan_chunks
+>>> plan_chunks(240, 3, WARMUP, TRACKING_COST)  # later chunks track further: shorter
+[(0, 112), (112, 183), (183, None)]
+>>> plan_chunks(240, 3, WARMUP, TRACKING_COST, longest=100)  # --chunk-frames 100
+[(0, 100), (100, 200), (200, None)]
 """
 
 from __future__ import annotations

@@ -17,6 +17,16 @@ only once it is in place.
 
 Ray is an optional extra (``pip install 'stylize[cluster]'``): only this package imports it,
 and only ``--ray`` imports this package.
+
+Example:
+
+>>> from stylize.cli import main
+>>> from stylize.cluster import photo
+>>> photo.MAX_ATTEMPTS  # tries per file before the run reports it failed
+3
+>>> main(["photo", "samples/photos", "-o", "styled", "--ray", "--workers", "4",
+...       "--resume"])  # not run: it starts a Ray cluster  # doctest: +SKIP
+0
 """
 
 from __future__ import annotations

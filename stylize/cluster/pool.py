@@ -6,6 +6,18 @@ run finished, which ``--resume`` reads.
 
 Ray is an optional extra (``pip install 'stylize[cluster]'``): only this package imports it,
 and only ``--ray`` imports this package.
+
+Example:
+
+>>> from pathlib import Path
+>>> from stylize.cluster.pool import MANIFEST_NAME, Manifest, connect, import_ray
+>>> manifest = Manifest(Path(MANIFEST_NAME))  # what --resume reads in the output folder
+>>> manifest.append({"input": "a.jpg", "output": "out/a.png", "status": "done", "digest": "1f"})
+>>> manifest.close()
+>>> manifest.finished()
+{('a.jpg', 'out/a.png'): '1f'}
+>>> connect(import_ray(), "auto")  # not run: starts a Ray cluster, seconds  # doctest: +SKIP
+True
 """
 
 from __future__ import annotations

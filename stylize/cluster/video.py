@@ -24,6 +24,16 @@ this process encodes the video (audio copied) once every chunk is in, then remov
 manifest records each chunk done (JSON lines, a :class:`~.pool.Manifest`, as for photos), so
 ``--resume`` does only the chunks missing; a dead worker is restarted by Ray and its chunk
 done again (its frames overwrite themselves whole, each at most ``MAX_ATTEMPTS`` times).
+
+Example:
+
+>>> from stylize.cli import main
+>>> from stylize.cluster.chunks import WARMUP
+>>> WARMUP, 0.6 ** WARMUP < 1 / 800 / 255  # the smoothing's start left after the warm-up
+(24, True)
+>>> main(["video", "clip.mp4", "-o", "styled.mp4", "--ray",
+...       "--gather"])  # not run: it starts a Ray cluster  # doctest: +SKIP
+0
 """
 
 from __future__ import annotations

@@ -44,7 +44,17 @@ def control_transform(uv: tuple[float, float, float, float],
 @dataclass
 class ControlMaps:
     """Per-impulse control maps, each (H, W) float32 or None, aligned with the output
-    window; every map given must have the same size (:meth:`shape`)."""
+    window; every map given must have the same size (:meth:`shape`).
+
+    Example:
+
+    >>> import numpy as np
+    >>> from stylize import ControlMaps, load_preset
+    >>> ramp = ControlMaps(density=np.array([[0.0, 1.0]] * 2, np.float32))  # none, then all
+    >>> result = renderer.render_texture(load_preset("hive"), size=(16, 8), controls=ramp)
+    >>> ramp.shape(), bool(result.height[:, :4].std() < result.height[:, -4:].std())
+    ((2, 2), True)
+    """
 
     rotation: np.ndarray | None = None
     scale: np.ndarray | None = None

@@ -98,7 +98,16 @@ GAUSSIAN_FIELDS: dict[str, PresetField] = {
 
 @dataclass(frozen=True)
 class Gaussian:
-    """One elliptical Gaussian of a kernel (paper Eq. 3), in cell units."""
+    """One elliptical Gaussian of a kernel (paper Eq. 3), in cell units.
+
+    Example:
+
+    >>> from stylize import Gaussian
+    >>> lobe = Gaussian(amplitude=1.0, offset=(0.0, 0.0), scale=(0.2, 0.1), angle=0.0)
+    >>> lobe.covariance()  # scale: its standard deviations along u and v (turned by angle)
+    array([[0.04, 0.  ],
+           [0.  , 0.01]])
+    """
 
     amplitude: float
     offset: tuple[float, float]
@@ -113,7 +122,18 @@ class Gaussian:
 @dataclass(frozen=True)
 class Preset:
     """A validated spot-noise description. Build with :func:`preset_from_dict`; the defaults
-    are :data:`PRESET_FIELDS`'."""
+    are :data:`PRESET_FIELDS`'.
+
+    Example:
+
+    >>> from dataclasses import replace
+    >>> from stylize import load_preset
+    >>> hive = load_preset("hive")
+    >>> hive.frequency, hive.impulses_per_cell, len(hive.kernel), hive.rotation_mode
+    (12.0, 5, 1, 'mirror')
+    >>> replace(hive, density=0.5).to_dict()["density"]  # frozen: a change is a copy
+    0.5
+    """
 
     name: str
     frequency: float
@@ -258,7 +278,21 @@ def parse_filter(value, where: str = "filter") -> str:
 
 
 def preset_from_dict(data, name: str = "custom") -> Preset:
-    """Validate ``data`` (parsed JSON) into a :class:`Preset`; errors name the field."""
+    """Validate ``data`` (parsed JSON) into a :class:`Preset`; errors name the field.
+
+    Example:
+
+    >>> from stylize import preset_from_dict
+    >>> spot = {"amplitude": 1, "offset": [0, 0], "scale": [0.2, 0.2], "angle": 0}
+    >>> data = {"frequency": 4, "impulses_per_cell": 1, "density": 1, "jitter": 0.5,
+    ...         "weights": [1, 1], "seed": 1, "kernel": [spot]}
+    >>> preset_from_dict(data, name="dots").kernel[0].scale
+    (0.2, 0.2)
+    >>> preset_from_dict({**data, "kernel": [{**spot, "scale": [0.2, -1]}]})
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.FieldError: kernel.0.scale.1: -1 is out of range (allowed 0.001 to 4)
+    """
     if not isinstance(data, dict):
         raise PresetError("preset: expected a JSON object")
     unknown = set(data) - set(PRESET_FIELDS)

@@ -74,6 +74,14 @@ class Renderer:
     Passes that keep GPU objects between draws (meshes, live frames, the benchmark, the
     server's caches) ask :meth:`resources` for a set of their own and never call the
     context's factories themselves.
+
+    Example:
+
+    >>> from stylize import Renderer, load_preset
+    >>> with Renderer(ctx=renderer.ctx) as borrowing:  # Renderer(): a context of its own
+    ...     result = borrowing.render_texture(load_preset("hive"), size=(16, 8))
+    >>> result.albedo.shape, result.height.shape, result.albedo.dtype
+    ((8, 16, 3), (8, 16), dtype('float32'))
     """
 
     def __init__(self, ctx: moderngl.Context | None = None, device: int | None = None):

@@ -12,7 +12,19 @@ import numpy as np
 
 @dataclass
 class TextureResult:
-    """A flat render; every array is float32, row 0 first (v = V0 + ½ Δv)."""
+    """A flat render; every array is float32, row 0 first (v = V0 + ½ Δv).
+
+    Example:
+
+    >>> import numpy as np
+    >>> from stylize import load_preset
+    >>> result = renderer.render_texture(load_preset("fiber"), size=(16, 16), uv=(0, 0, 2, 2))
+    >>> normals = result.normals(bump=0.02)  # the bump map's normals, paper Eq. 9
+    >>> normals.shape, bool(np.allclose(np.linalg.norm(normals, axis=2), 1, atol=1e-6))
+    ((16, 16, 3), True)
+    >>> result.channels()[1]  # the stack an .exr texture holds
+    ['R', 'G', 'B', 'height', 'dhdu', 'dhdv']
+    """
 
     albedo: np.ndarray  # (H, W, 3) linear RGB
     height: np.ndarray  # (H, W)

@@ -1,7 +1,17 @@
 """Files a run reads and writes: atomic writes (write beside the target, then rename, so a
 failure never leaves a partial output where the user asked for one), the hidden temporary
 files those writes leave while they last (removed on a signal too), the check that no
-output replaces an input it should not, and output folders."""
+output replaces an input it should not, and output folders.
+
+Example:
+
+>>> from stylize.io.files import FileUse, check_file_uses, write_text_atomic
+>>> photo = write_text_atomic("photo.png", "pixels")  # written beside it, then renamed
+>>> check_file_uses([FileUse(photo, "the photo")], [FileUse(photo, "-o")])
+Traceback (most recent call last):
+...
+stylize.base.errors.StylizeError: photo.png: -o would overwrite the photo; name another ...
+"""
 
 from __future__ import annotations
 

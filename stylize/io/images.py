@@ -4,6 +4,16 @@ Integer formats (PNG, JPEG, TIFF, WebP) store sRGB-encoded values; float formats
 float TIFF) store linear values. Every write goes to a temporary file beside the target and is
 renamed into place, so a failed write never leaves a partial output behind. Parameters travel
 in ``ImageDescription`` (kept by every format here) and ``stylize:params`` (PNG and EXR).
+
+Example:
+
+>>> import numpy as np
+>>> from stylize.io.images import read_image, read_params, write_image
+>>> write_image("grey.png", np.full((2, 3, 3), 0.5), params={"preset": "hive"})
+PosixPath('grey.png')
+>>> image = read_image("grey.png")  # 188 of 255 in the file (sRGB), linear again here
+>>> image.size, round(float(image.pixels[0, 0, 0]), 3), read_params("grey.png")
+((3, 2), 0.503, {'preset': 'hive'})
 """
 
 from __future__ import annotations

@@ -1,6 +1,17 @@
 """JSON text from the user (preset files, ``--set`` values, the parameters stored in an
 image) parsed within limits: every way it can fail is a :class:`JSONTextError` with a
 one-line reason, never a RecursionError or the interpreter's own digit-limit ValueError.
+
+Example:
+
+>>> from stylize.io.jsontext import JSONTextError, parse_json
+>>> parse_json('{"density": 0.5}')
+{'density': 0.5}
+>>> try:
+...     parse_json("[" * 100 + "]" * 100)
+... except JSONTextError as error:
+...     print(error)
+nested deeper than 64 levels
 """
 
 from __future__ import annotations

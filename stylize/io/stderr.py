@@ -1,4 +1,14 @@
-"""The process's standard error while native libraries decode files."""
+"""The process's standard error while native libraries decode files.
+
+Example:
+
+>>> import os
+>>> from stylize.io.stderr import native_stderr_dropped
+>>> with native_stderr_dropped():
+...     written = os.write(2, b"libpng warning: this goes nowhere\\n")
+>>> written
+34
+"""
 
 from __future__ import annotations
 

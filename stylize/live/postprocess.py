@@ -93,6 +93,18 @@ class FramePostProcessor(MotionFollower):
         depth_range: the camera's (near, far) to linearize a perspective depth buffer; None
             reads the depth texture as linear 0..1.
         normals_encoded: the normal texture stores 0.5 + 0.5 n (8-bit) instead of n.
+
+    Example:
+
+    >>> import numpy as np
+    >>> from stylize import load_preset
+    >>> from stylize.live import FramePostProcessor
+    >>> frame = np.linspace(0, 1, 16 * 16 * 3, dtype=np.float32)  # a frame, linear RGB
+    >>> with renderer.resources() as theirs, \\
+    ...         FramePostProcessor(renderer, load_preset("stipple"), (16, 16)) as post:
+    ...     drawn = post.process(theirs.texture((16, 16), 3, frame))  # a moderngl Framebuffer
+    ...     print(drawn.size, len(drawn.read(components=3, dtype="f4")) // 4)  # W, H; floats
+    (16, 16) 768
     """
 
     def __init__(

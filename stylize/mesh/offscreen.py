@@ -67,7 +67,18 @@ float32 linear light (the shading before the sRGB encoding and the 8-bit roundin
 class SpotNoiseRenderer:
     """pyrender's ``OffscreenRenderer(viewport_width, viewport_height)``, drawing with the
     spot-noise mesh pass. ``renderer`` borrows a :class:`stylize.Renderer` (and its context)
-    instead of making one. Use from one thread; :meth:`delete` (or ``with``) releases it."""
+    instead of making one. Use from one thread; :meth:`delete` (or ``with``) releases it.
+
+    Example:
+
+    >>> from stylize.mesh import SpotNoiseRenderer
+    >>> from stylize.mesh.scene import load_scene
+    >>> scene = load_scene("sphere").scene  # a pyrender.Scene: a sphere, a camera, a light
+    >>> with SpotNoiseRenderer(16, 16, renderer=renderer) as spot:
+    ...     color, depth = spot.render(scene, preset="hive")
+    >>> color.shape, color.dtype, float(depth[0, 0]), bool(depth[8, 8] > 0)  # sky, sphere
+    ((16, 16, 3), dtype('uint8'), 0.0, True)
+    """
 
     def __init__(self, viewport_width: int, viewport_height: int, point_size: float = 1.0,
                  *, renderer: Renderer | None = None, bake_size: int = BAKE_SIZE):

@@ -44,6 +44,16 @@ def stylize_photo(
             :mod:`stylize.photo.maps`).
         size: output (W, H); default the photo's size.
         progress: called with (done, total) as tiles of every layer finish.
+
+    Example:
+
+    >>> import numpy as np
+    >>> from stylize import load_preset
+    >>> from stylize.photo import stylize_photo
+    >>> photo = np.linspace(0, 1, 16 * 24 * 3, dtype=np.float32).reshape(16, 24, 3)
+    >>> out = stylize_photo(renderer, photo, load_preset("stipple"), size=(12, 8))
+    >>> out.shape, out.dtype
+    ((8, 12, 3), dtype('float32'))
     """
     style = photo_style(preset)
     rgb = checked_photo(rgb)

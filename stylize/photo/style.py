@@ -211,7 +211,17 @@ def _default(fields: dict[str, PresetField], key: str):
 @dataclass(frozen=True)
 class LayerStyle:
     """How one layer's noise is driven by the photo and composited on the canvas; the
-    defaults are :data:`LAYER_FIELDS`'."""
+    defaults are :data:`LAYER_FIELDS`'.
+
+    Example:
+
+    >>> from stylize import load_preset
+    >>> from stylize.photo import LayerStyle, photo_style
+    >>> LayerStyle().rotation, LayerStyle().density  # strokes along the photo's structure
+    ('structure', 'none')
+    >>> photo_style(load_preset("hatching")).layers[0].density  # more ink where it is dark
+    'darkness'
+    """
 
     rotation: str = _default(LAYER_FIELDS, "rotation")
     scale: str = _default(LAYER_FIELDS, "scale")
@@ -244,7 +254,15 @@ class LineStyle:
 @dataclass(frozen=True)
 class PhotoStyle:
     """A validated ``"photo"`` section; ``layers[i]`` pairs with ``noise[i]``; the defaults
-    are :data:`PHOTO_FIELDS`'."""
+    are :data:`PHOTO_FIELDS`'.
+
+    Example:
+
+    >>> from stylize.photo import LayerStyle, PhotoStyle
+    >>> default = PhotoStyle()  # what a preset without a "photo" section gets
+    >>> default.paper, default.tone, default.layers == (LayerStyle(),)
+    ((1.0, 1.0, 1.0), 'calibrated', True)
+    """
 
     paper: tuple[float, float, float] = _default(PHOTO_FIELDS, "paper")
     base_photo: float = _default(PHOTO_FIELDS, "base_photo")
@@ -330,7 +348,20 @@ def _lines(data) -> LineStyle | None:
 
 def photo_style(preset: Preset) -> PhotoStyle:
     """Validate ``preset.extra["photo"]`` (an empty section when absent) into a PhotoStyle,
-    by :data:`PHOTO_FIELDS` and :data:`LAYER_FIELDS`."""
+    by :data:`PHOTO_FIELDS` and :data:`LAYER_FIELDS`.
+
+    Example:
+
+    >>> from stylize import load_preset
+    >>> from stylize.photo import photo_style
+    >>> style = photo_style(load_preset("painterly"))
+    >>> len(style.layers), [noise.name for noise in style.noise], style.paper
+    (2, ['painterly', 'painterly'], (0.8, 0.75, 0.65))
+    >>> photo_style(load_preset("painterly", ["photo.tone=sepia"]))
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.PresetError: photo.tone: "sepia" is not one of calibrated, none
+    """
     data = preset.extra.get("photo", {})
     if not isinstance(data, dict):
         raise PresetError("photo: expected an object")
@@ -366,5 +397,12 @@ def photo_style(preset: Preset) -> PhotoStyle:
 
 def photo_uv(width: int, height: int) -> tuple[float, float, float, float]:
     """The uv window of a (W, H) output: square cells, ``frequency`` cells per image height,
-    so strokes keep their size relative to the picture whatever its resolution."""
+    so strokes keep their size relative to the picture whatever its resolution.
+
+    Example:
+
+    >>> from stylize.photo import photo_uv
+    >>> photo_uv(1920, 1080), photo_uv(960, 540)  # the same window at half the resolution
+    ((0.0, 0.0, 1.7777777777777777, 1.0), (0.0, 0.0, 1.7777777777777777, 1.0))
+    """
     return (0.0, 0.0, width / height, 1.0)

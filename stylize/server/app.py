@@ -77,7 +77,17 @@ __all__ = ["create_app"]
 def create_app(config: ServerConfig | None = None, worker: RenderWorker | None = None,
                warm: bool = True) -> Starlette:
     """The ASGI app. Without ``worker`` it starts (and at shutdown stops) its own render thread;
-    with ``warm`` it compiles the texture program at start-up, so the first preview is fast."""
+    with ``warm`` it compiles the texture program at start-up, so the first preview is fast.
+
+    Example:
+
+    >>> from stylize.server import create_app
+    >>> app = create_app(warm=False)  # its render thread starts with the app's lifespan
+    >>> [route.path for route in app.routes][:4]
+    ['/healthz', '/api/presets', '/api/presets/validate', '/api/presets/{name}']
+    >>> import uvicorn
+    >>> uvicorn.run(app, port=8000)  # not run: it serves until stopped  # doctest: +SKIP
+    """
     config = config or ServerConfig()
     owns = worker is None
     worker = worker or RenderWorker(max_queued_pixels=config.max_queued_pixels)

@@ -184,7 +184,18 @@ def uvicorn_server(app, log_level: str = "warning",
 
 
 class BackgroundServer:
-    """``with BackgroundServer(create_app()) as server: httpx.get(server.url + "healthz")``."""
+    """``with BackgroundServer(create_app()) as server: httpx.get(server.url + "healthz")``.
+
+    Example:
+
+    >>> import httpx
+    >>> from stylize.server import BackgroundServer, create_app
+    >>> with BackgroundServer(create_app(warm=False)) as server:  # on a free local port
+    ...     health = httpx.get(server.url + "healthz", timeout=60).json()
+    ...     png = httpx.post(server.url + "api/texture", json={"size": [16, 8]}, timeout=60)
+    >>> server.url.startswith("http://127.0.0.1:"), health["status"], png.headers["content-type"]
+    (True, 'ok', 'image/png')
+    """
 
     def __init__(self, app, host: str = "127.0.0.1", port: int = 0, start_timeout: float = 60):
         self.app = app

@@ -18,7 +18,16 @@ MIB = 1 << 20
 @dataclass
 class ServerConfig:
     """What one server accepts. Defaults suit one person's machine; ``stylize serve`` flags
-    change them (README: "Safety and limits")."""
+    change them (README: "Safety and limits").
+
+    Example:
+
+    >>> from stylize.server import ServerConfig, create_app
+    >>> config = ServerConfig(max_texture_pixels=256 * 256, allowed_hosts=("*",))
+    >>> config.max_upload_bytes >> 20, config.default_texture_size  # MiB, pixels
+    (32, (512, 512))
+    >>> app = create_app(config)  # a server that renders at most 256² a texture
+    """
 
     max_upload_bytes: int = 32 << 20
     max_upload_pixels: int = 25_000_000

@@ -123,6 +123,16 @@ class RenderWorker:
 
     ``renderer_factory`` runs on the thread (the context must be made where it is used); if it
     raises (no OpenGL), every job fails with that error and :attr:`error` holds it.
+
+    Example:
+
+    >>> from stylize import load_preset
+    >>> from stylize.server import RenderWorker
+    >>> hive = load_preset("hive")
+    >>> with RenderWorker() as worker:  # its thread makes a GL context of its own
+    ...     future = worker.submit(lambda own: own.render_texture(hive, size=(16, 8)))
+    ...     print(future.result(timeout=60).albedo.shape, worker.stats()["done"])
+    (8, 16, 3) 1
     """
 
     def __init__(self, renderer_factory: Callable[[], Any] = _default_renderer,

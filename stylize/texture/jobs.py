@@ -20,10 +20,28 @@ from ..engine.model import FILTERS, PARAMETERIZATIONS, Preset, parse_filter, par
 from ..io.images import ImageWriter, normals_as_data
 
 DEFAULT_TEXTURE_PRESET = "hive"
+"""The preset of a server request that names none (and the photo job's last resort when
+no photo preset ships).
+
+Example:
+
+>>> from stylize.engine.presets import resolve_preset
+>>> from stylize.texture import DEFAULT_TEXTURE_PRESET
+>>> DEFAULT_TEXTURE_PRESET, resolve_preset(DEFAULT_TEXTURE_PRESET).frequency
+('hive', 12.0)
+"""
 DEFAULT_SIZE = (1024, 1024)
 """Output size of ``stylize texture`` when neither the caller nor the preset gives one."""
 PREVIEW_SIZE = (512, 512)
-"""The app's Texture preview size when the request and the preset give none."""
+"""The app's Texture preview size when the request and the preset give none.
+
+Example:
+
+>>> from stylize import load_preset
+>>> from stylize.texture import PREVIEW_SIZE, texture_job
+>>> PREVIEW_SIZE, texture_job(load_preset("hive"), default_size=PREVIEW_SIZE).size
+((512, 512), (512, 512))
+"""
 DEFAULT_UV = (0.0, 0.0, 1.0, 1.0)
 TEXTURE_CHANNELS = ("R", "G", "B", "height", "dhdu", "dhdv")
 """The channels of an .exr texture, in the order of ``TextureResult.channels``."""
@@ -43,7 +61,20 @@ _AMBIENT = 0.3
 
 @dataclass(frozen=True)
 class TextureJob:
-    """One flat render of ``preset``: validated, with every default resolved."""
+    """One flat render of ``preset``: validated, with every default resolved.
+
+    Example:
+
+    >>> from stylize import load_preset
+    >>> from stylize.io.images import read_image
+    >>> from stylize.texture import TextureJob
+    >>> job = TextureJob(load_preset("hive"), (16, 8), (0, 0, 1, 0.5), "none", view="lit")
+    >>> job.view_pixels(job.render(renderer)).shape  # what `stylize texture` writes
+    (8, 16, 3)
+    >>> job.write(renderer, "hive.exr")  # the float channels, and params() in the metadata
+    >>> read_image("hive.exr").channel_names  # OpenEXR stores the channels by name
+    ['R', 'G', 'B', 'dhdu', 'dhdv', 'height']
+    """
 
     preset: Preset
     size: tuple[int, int]
@@ -158,7 +189,20 @@ def texture_job(
 ) -> TextureJob:
     """A :class:`TextureJob`; ``size`` (N, ``"WxH"`` or [W, H]), ``uv`` (``"U0,V0,U1,V1"``
     or four numbers) and ``filter`` default to the preset's own, then to the defaults here.
-    ``max_pixels`` is the caller's limit on the area (a server's is below the engine's)."""
+    ``max_pixels`` is the caller's limit on the area (a server's is below the engine's).
+
+    Example:
+
+    >>> from stylize import load_preset
+    >>> from stylize.texture import texture_job
+    >>> job = texture_job(load_preset("hive"), size="16x8", uv="0,0,2,1")
+    >>> job.size, job.uv, job.filter, job.params()["size"]
+    ((16, 8), (0.0, 0.0, 2.0, 1.0), 'analytic', [16, 8])
+    >>> texture_job(load_preset("hive"), size="16x8", max_pixels=64)
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.FieldError: size: 16x8 is over the limit of 64 pixels
+    """
     size = requested("size", parse_size, size) if size is not None else (
         preset.size or tuple(default_size))
     if size[0] * size[1] > max_pixels:

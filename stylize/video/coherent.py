@@ -26,6 +26,17 @@ textures"), so a stroke stays on the surface that moved.
   The random colour of each spot (``color_variation``) is drawn per impulse in the shader
   (``lcsn_impulse_tint``), so it moves with the spot instead of flickering as the spot
   crosses screen texels.
+
+Example:
+
+>>> from stylize import load_preset
+>>> from stylize.io.images import read_image
+>>> from stylize.video.coherent import CoherentStylizer
+>>> still = read_image("samples/photos/chelsea.png").rgb()[::8, ::8]  # 57x38, not moving
+>>> with CoherentStylizer(renderer, load_preset("stipple"), (57, 38)) as coherent:
+...     first, second = coherent.stylize(still), coherent.stylize(still)
+>>> first.shape, bool(abs(second - first).max() < 1e-6), coherent.renewals  # it stays still
+((38, 57, 3), True, 0)
 """
 
 from __future__ import annotations

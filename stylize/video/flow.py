@@ -3,6 +3,18 @@
 Conventions: a flow is (H, W, 2) float32 pixels, (dx, dy) with x to the right and y down. The
 *backward* flow b of frame t says where each of its pixels was in frame t - 1: pixel x of
 frame t shows what x + b(x) showed. Pixel centres are at integer positions here.
+
+Example:
+
+>>> import numpy as np
+>>> from stylize.io.images import read_image
+>>> from stylize.video.flow import FlowEstimator, flow_gray
+>>> from stylize.video.synthetic import MOTIONS, synthetic_clip
+>>> frames, _, _ = synthetic_clip(read_image("samples/photos/chelsea.png").rgb(), (48, 32),
+...                               2, MOTIONS["pan"])
+>>> backward, valid = FlowEstimator().backward_and_valid(*map(flow_gray, frames))
+>>> np.round(np.median(backward[valid], axis=0), 2)  # the pan: 3 right, 1 down a frame
+array([-3., -1.], dtype=float32)
 """
 
 from __future__ import annotations

@@ -9,6 +9,18 @@ Nothing partial is left behind: a video is written to a hidden temporary file be
 output and renamed into place once whole; each frame of a sequence is written atomically
 (:func:`stylize.io.images.write_image`), so an interrupted run leaves whole frames only, and a
 rerun with ``resume`` skips those already there.
+
+Example:
+
+>>> import numpy as np
+>>> from fractions import Fraction
+>>> from stylize.video.io import FrameSource, VideoWriter, read_video_params
+>>> with VideoWriter("clip.mp4", (16, 8), Fraction(24), params={"preset": "hive"}) as out:
+...     for grey in (0.0, 0.5, 1.0):
+...         out.write(np.full((8, 16, 3), grey, np.float32))
+>>> clip = FrameSource("clip.mp4")
+>>> clip.info.count, [frame.name for frame, _ in clip.frames()], read_video_params("clip.mp4")
+(3, ['clip.00000', 'clip.00001', 'clip.00002'], {'preset': 'hive'})
 """
 
 from __future__ import annotations

@@ -1,6 +1,16 @@
 """Video jobs (``stylize video``): where a clip's result goes, how its frames are named, and
 the metadata every output carries. Plain Python; the decoding, the encoding and the
 stylization are in :mod:`stylize.video`.
+
+Example:
+
+>>> from fractions import Fraction
+>>> from stylize import load_preset
+>>> from stylize.video.jobs import even_size, plan_video_output, video_params
+>>> even_size((321, 240)), plan_video_output("clip.mp4", ".mov", None, None).kind
+((320, 240), 'video')
+>>> video_params(load_preset("hive"), (320, 240), Fraction(24), "auto", "in.mov")["photo"]
+{...'source': {'input': 'in.mov', 'video': {'flow': 'auto', 'fps': '24', 'start': 0.0}}...}
 """
 
 from __future__ import annotations

@@ -9,6 +9,18 @@ writes the analytic local mean beside the noise (the blend of layers needs it).
 
 :class:`AdvectedNoisePass` keeps its textures and framebuffer between frames: a clip of one
 size makes them once, and each frame only writes new pixels into them.
+
+Example:
+
+>>> from stylize import load_preset
+>>> from stylize.video.coherent import screen_coords
+>>> from stylize.video.noise import AdvectedNoisePass
+>>> hive, noise_pass = load_preset("hive"), AdvectedNoisePass(renderer, (16, 8))
+>>> noise = noise_pass.render(hive, screen_coords((16, 8)))  # coordinates not moved yet
+>>> flat = renderer.render_texture(hive, size=(16, 8), uv=(0, 0, 2, 1))  # the same window
+>>> float(abs(noise.height - flat.height).max()), noise.mean_albedo.shape
+(0.0, (8, 16, 3))
+>>> noise_pass.release()
 """
 
 from __future__ import annotations

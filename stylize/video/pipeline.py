@@ -4,6 +4,20 @@
 strokes stay where the screen puts them); ``flow="auto"`` keeps the strokes on what moves
 (:class:`.coherent.CoherentStylizer`). Either way the GL context, the compiled programs and
 the measured tone curve are made once for the clip.
+
+Example:
+
+>>> from stylize import load_preset
+>>> from stylize.io.images import read_image
+>>> from stylize.video.pipeline import ClipStylizer
+>>> from stylize.video.synthetic import MOTIONS, synthetic_clip, warping_error
+>>> chelsea = read_image("samples/photos/chelsea.png").rgb()
+>>> frames, *motion = synthetic_clip(chelsea, (48, 32), 3, MOTIONS["pan"])  # flows, masks
+>>> for flow in ("auto", "none"):  # strokes that follow the pan, or stay on the screen
+...     with ClipStylizer(renderer, load_preset("stipple"), (48, 32), flow) as stylizer:
+...         print(flow, round(warping_error([stylizer.stylize(f) for f in frames], *motion), 3))
+auto 0.004
+none 0.026
 """
 
 from __future__ import annotations

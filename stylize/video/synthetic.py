@@ -9,6 +9,17 @@ exact backward flow follows: b_t(x) = c_F + M_{t-1}⁻¹ (s - c_I - T_{t-1}) - x
 The warping error (Lai et al. 2018, "Learning blind video temporal consistency"):
 E = mean over the pixels x visible in frames t and t - 1 of |O_t(x) - O_{t-1}(x + b(x))|,
 on sRGB-encoded values in [0, 1], averaged over the channels and the frame pairs.
+
+Example:
+
+>>> from stylize.io.images import read_image
+>>> from stylize.video.synthetic import MOTIONS, synthetic_clip, warping_error
+>>> photo = read_image("samples/photos/chelsea.png").rgb()
+>>> frames, flows, masks = synthetic_clip(photo, (48, 32), 3, MOTIONS["pan"])
+>>> len(frames), frames[0].shape, flows[1][16, 24]  # each pixel was 3 left, 1 up before
+(3, (32, 48, 3), array([-3., -1.], dtype=float32))
+>>> warping_error(frames, flows, masks) < 1e-6  # the clip itself moves exactly so
+True
 """
 
 from __future__ import annotations

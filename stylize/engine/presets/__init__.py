@@ -20,7 +20,15 @@ from ..model import Preset, preset_from_dict
 from .bundled import bundled_preset_data, bundled_preset_names, parse_preset_json
 
 Override = tuple[str, object]
-"""A dotted preset key and the value to put there."""
+"""A dotted preset key and the value to put there.
+
+Example:
+
+>>> from stylize.engine.presets import Override, resolve_preset
+>>> turn: Override = ("kernel.0.angle", 0.5)
+>>> resolve_preset("hive", [turn]).kernel[0].angle
+0.5
+"""
 
 
 def load_preset_data(spec: str) -> dict:
@@ -104,7 +112,16 @@ def resolve_preset_data(
 ) -> tuple[dict, str]:
     """(preset data, name) before validation: the source, its empty ``sections`` added (so
     an override such as ``mesh.camera`` works on any preset), the ``overrides``, ``seed``,
-    then ``defaults`` for keys still absent."""
+    then ``defaults`` for keys still absent.
+
+    Example:
+
+    >>> from stylize.engine.presets import resolve_preset_data
+    >>> data, name = resolve_preset_data("hive", [("mesh.camera", "grazing")],
+    ...                                  sections=["mesh"], seed=7)
+    >>> name, data["mesh"], data["seed"]
+    ('hive', {'camera': 'grazing'}, 7)
+    """
     data, name = preset_source_data(source, files=files)
     for section in sections:
         data.setdefault(section, {})
@@ -118,14 +135,32 @@ def resolve_preset_data(
 
 def resolve_preset(source, overrides: Sequence[Override] = (), **options) -> Preset:
     """A validated preset from ``source`` with ``overrides``; ``options`` as
-    :func:`resolve_preset_data` (``seed``, ``files``, ``sections``, ``defaults``)."""
+    :func:`resolve_preset_data` (``seed``, ``files``, ``sections``, ``defaults``).
+
+    Example:
+
+    >>> from stylize.engine.presets import resolve_preset
+    >>> resolve_preset("hive", [("density", 0.5)]).density
+    0.5
+    >>> resolve_preset("/etc/passwd", files=False)  # a server's request names no file
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.NotFound: unknown preset '/etc/passwd' (bundled: brushed, ...)
+    """
     data, name = resolve_preset_data(source, overrides, **options)
     return preset_from_dict(data, name=name)
 
 
 def parse_assignment(text: str) -> Override:
     """``"KEY=VALUE"`` -> (KEY, VALUE parsed as JSON, or the text itself when it is not
-    JSON): ``kernel.0.angle=0.5``, ``weights=[0.5,1]``, ``photo.density=darkness``."""
+    JSON): ``kernel.0.angle=0.5``, ``weights=[0.5,1]``, ``photo.density=darkness``.
+
+    Example:
+
+    >>> from stylize.engine.presets import parse_assignment
+    >>> parse_assignment("weights=[0.5,1]"), parse_assignment("photo.density=darkness")
+    (('weights', [0.5, 1]), ('photo.density', 'darkness'))
+    """
     key, sep, value = text.partition("=")
     if not sep or not key:
         raise OverrideError(text[:80], "expected KEY=VALUE")
@@ -139,13 +174,28 @@ def parse_assignment(text: str) -> Override:
 
 def load_preset(spec: str, overrides: Sequence[Override | str] = ()) -> Preset:
     """A bundled or file preset, validated, with overrides given as pairs or as
-    ``"KEY=VALUE"`` text: ``load_preset("hive", ["density=0.5"])``."""
+    ``"KEY=VALUE"`` text: ``load_preset("hive", ["density=0.5"])``.
+
+    Example:
+
+    >>> from stylize import load_preset
+    >>> preset = load_preset("hive", ["density=0.5", ("kernel.0.angle", 0.2)])
+    >>> preset.name, preset.frequency, preset.density, preset.kernel[0].angle
+    ('hive', 12.0, 0.5, 0.2)
+    """
     pairs = [parse_assignment(o) if isinstance(o, str) else o for o in overrides]
     return resolve_preset(spec, pairs)
 
 
 def photo_preset_names() -> list[str]:
-    """Bundled presets made for photographs (their JSON has a ``"photo"`` section), sorted."""
+    """Bundled presets made for photographs (their JSON has a ``"photo"`` section), sorted.
+
+    Example:
+
+    >>> from stylize.photo import photo_preset_names
+    >>> photo_preset_names()[:2], "hive" in photo_preset_names()  # hive has no photo section
+    (['hatching', 'mosaic'], False)
+    """
     return [name for name in bundled_preset_names() if "photo" in bundled_preset_data(name)]
 
 

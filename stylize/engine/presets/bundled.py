@@ -20,7 +20,15 @@ SCHEMA_SUFFIX = ".schema.json"
 
 
 def bundled_preset_names() -> list[str]:
-    """Names of the presets that ship with stylize, sorted."""
+    """Names of the presets that ship with stylize, sorted.
+
+    Example:
+
+    >>> from stylize.engine.presets import bundled_preset_names
+    >>> names = bundled_preset_names()
+    >>> names[:3], "hive" in names
+    (['brushed', 'bubbles', 'cobblestones'], True)
+    """
     folder = resources.files(PACKAGE)
     return sorted(p.name[:-5] for p in folder.iterdir()
                   if p.name.endswith(".json") and not p.name.endswith(SCHEMA_SUFFIX))
@@ -36,7 +44,18 @@ def parse_preset_json(text: str, where: str) -> dict:
 
 
 def bundled_preset_data(name: str) -> dict:
-    """The JSON data of the bundled preset ``name``; anything else is :class:`NotFound`."""
+    """The JSON data of the bundled preset ``name``; anything else is :class:`NotFound`.
+
+    Example:
+
+    >>> from stylize.engine.presets import bundled_preset_data
+    >>> bundled_preset_data("hive")["kernel"]
+    [{'amplitude': 1.0, 'offset': [0.0, 0.0], 'scale': [0.16, 0.05], 'angle': 0.0}]
+    >>> bundled_preset_data("hives")
+    Traceback (most recent call last):
+    ...
+    stylize.base.errors.NotFound: unknown preset 'hives' (bundled: brushed, bubbles, ...)
+    """
     if not isinstance(name, str) or name not in bundled_preset_names():
         shown = name if isinstance(name, str) else json.dumps(name)
         raise NotFound(f"unknown preset {shown[:80]!r} (bundled: "
