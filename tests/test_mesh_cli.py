@@ -39,7 +39,8 @@ def test_mesh_without_uvs_to_exr_says_so_and_keeps_linear_channels(tmp_path):
     alpha = image.pixels[..., image.channel_names.index("A")]
     rgb = image.pixels[..., [image.channel_names.index(c) for c in "RGB"]]
     covered = alpha == 1.0
-    # The sphere fills about π/4 · (1/2.8)² / (4/3 · tan²20°) ≈ 20% of the frame.
+    # Seen from 3 bounding radii (the box's: √3 the sphere's), the sphere fills about
+    # π/4 · (1/(3√3))² / (4/3 · tan²20°) ≈ 16% of the frame.
     assert 0.1 < covered.mean() < 0.4
     assert np.all(np.isfinite(rgb)) and rgb[covered].std() > 0.0
 

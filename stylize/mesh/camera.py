@@ -31,6 +31,12 @@ YFOV = math.radians(40.0)
 """Vertical field of view of every camera; with the pose it fixes the view for an aspect."""
 FRONT_DISTANCE = 2.8
 """Front and orbit distances are in bounding-sphere radii: 2.8 frames a sphere in a 40° fov."""
+FILE_DEFAULT_CAMERA = "40,30,3"
+"""The default view of a mesh file (the built-in shapes keep ``front``): an orbit 40° to the
+right of the front and 30° above it, so a model lying flat (a plate in the xz plane) is seen
+from above at three-quarters instead of edge-on, 3 bounding-sphere radii away, where the
+sphere's angular radius, asin(1/3) = 19.5°, fits inside the 20° half of the vertical field of
+view: the whole model is in the frame at any aspect of 1 or wider."""
 GRAZING_HEIGHT = 0.026
 """Grazing eye height above the surface, in lengths of the surface ahead: the far edge is
 atan(0.026) = 1.5° below the horizon, so the last rows show the horizon's far field."""

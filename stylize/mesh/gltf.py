@@ -8,7 +8,7 @@ Hierarchy", "Cameras"; the ``KHR_lights_punctual`` extension):
 
 * the GLB container: a 12-byte header (magic ``glTF``, version 2, total length), then chunks
   of (length, type, data), the first of type ``JSON``, an optional ``BIN`` after it, each
-  length a multiple of 4;
+  length a multiple of 4 (a file that skips the padding is read, with a warning);
 * the node hierarchy of the file's scene (``scene``, else the first of ``scenes``, else every
   root node): each node's local transform is its column-major ``matrix`` or T · R · S from
   ``translation``, ``rotation`` (a unit quaternion x, y, z, w) and ``scale``; its world
@@ -35,6 +35,7 @@ from __future__ import annotations
 import json
 import math
 import struct
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NoReturn
@@ -119,22 +120,34 @@ def _glb_chunks(data: bytes, name: str) -> tuple[bytes, bytes | None]:
     if length != len(data):
         raise MeshError(f"{name}: the GLB header says {length} bytes, the file has "
                         f"{len(data)} (truncated or padded)")
-    offset, chunks = 12, []
+    offset, chunks, unpadded = 12, [], []
     while offset < length:
         if length - offset < 8:
             raise MeshError(f"{name}: a GLB chunk header is cut short at byte {offset}")
         size, kind = struct.unpack_from("<II", data, offset)
-        if size % 4 or offset + 8 + size > length:
+        if offset + 8 + size > length:
             raise MeshError(f"{name}: the GLB chunk at byte {offset} has a bad length {size} "
-                            f"(a multiple of 4 within the file)")
+                            f"(it runs past the file's end)")
+        if size % 4:
+            unpadded.append(offset)
         chunks.append((kind, data[offset + 8 : offset + 8 + size]))
         offset += 8 + size
     if not chunks or chunks[0][0] != CHUNK_JSON:
         raise MeshError(f"{name}: the first GLB chunk is not the JSON chunk")
     if len(chunks) > 1 and chunks[1][0] != CHUNK_BIN:
         raise MeshError(f"{name}: the second GLB chunk is not the BIN chunk")
+    if unpadded and name not in _WARNED:
+        # The specification asks for 4-byte padding, and some writers skip it; trimesh and
+        # pyrender read such files as they are, and so does this reader, saying so once.
+        _WARNED.add(name)
+        print(f"stylize: {name}: warning: the GLB chunk at byte {unpadded[0]} is not padded "
+              f"to a multiple of 4 bytes (read as it is)", file=sys.stderr)
     # The JSON chunk is padded with spaces to 4 bytes (the specification's rule).
     return chunks[0][1], chunks[1][1] if len(chunks) > 1 else None
+
+
+_WARNED: set[str] = set()
+"""Files the unpadded-chunk warning was given for (the file is read more than once)."""
 
 
 def pack_glb(document: dict, binary: bytes | None) -> bytes:

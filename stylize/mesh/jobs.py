@@ -19,7 +19,7 @@ from ..base.limits import MAX_SIDE
 from ..engine.model import Preset, parse_size
 from ..engine.presets import Override, bundled_preset_names, resolve_preset
 from ..io.images import normals_as_data
-from .camera import CameraSpec, parse_camera
+from .camera import FILE_DEFAULT_CAMERA, CameraSpec, parse_camera
 from .geometry import BUILTIN_SHAPES
 from .settings import BAKE_SIZE, MESH_FILTERS, SHADES, MeshSettings, resolve
 
@@ -74,6 +74,9 @@ def mesh_job(mesh: str, preset: Preset, request: dict | None = None,
             MIN_BAKE_SIZE <= bake_size <= MAX_SIDE):
         raise FieldError("bake_size", f"{bake_size} is out of range ({MIN_BAKE_SIZE} to "
                                       f"{MAX_SIDE})", "request")
+    if mesh not in BUILTIN_SHAPES:
+        # A file's own camera, when it has one, replaces this (``stylize mesh``'s file view).
+        defaults = {"camera": FILE_DEFAULT_CAMERA, **(defaults or {})}
     return MeshJob(mesh, preset, resolve(preset, request or {}, defaults), bake_size)
 
 

@@ -19,6 +19,7 @@ from ..engine.model import PRESET_FIELDS, Preset, choice, parse_size, ranged_num
 from .camera import (
     CAMERA_PATTERN,
     DEFAULT_LIGHTS,
+    FILE_DEFAULT_CAMERA,
     LIGHT_PATTERN,
     CameraSpec,
     LightSpec,
@@ -46,7 +47,8 @@ MESH_FIELDS: dict[str, PresetField] = {
     # In the order resolve() reads them: the light's default depends on the camera.
     "size": PresetField("size", "the render size", DEFAULT_SIZE),
     "camera": PresetField("text", "front, grazing or an orbit AZ,EL,DIST (degrees, degrees, "
-                          "bounding radii)", "front", pattern=CAMERA_PATTERN),
+                          "bounding radii); mesh files default to the orbit "
+                          f"{FILE_DEFAULT_CAMERA}", "front", pattern=CAMERA_PATTERN),
     "light": PresetField("text", "one directional light AZ,EL or AZ,EL,INTENSITY, relative "
                          "to the camera (default: the camera's)", pattern=LIGHT_PATTERN),
     "filter": PresetField("choice", "the texture filter", "analytic", choices=MESH_FILTERS),
