@@ -22,6 +22,10 @@
 // 0, of the point-sampled mask, every exemplar point sampled too. Composites with a spot-noise
 // preset layer are shaded from their bake instead (stylize.mesh.shading).
 //
+// MESH_MAPPING 1 (triplanar) or 2 (object) lays the noise by projections of object space
+// instead of the UVs (lib/triplanar.glsl): each projection filtered by its own exact Jacobian,
+// their slopes combined as the gradient of the blended height (docs/MATH.md).
+//
 // Lights are a short list (MESH_MAX_LIGHTS) in pyrender's units, all through the same BRDF:
 // directional lights give their irradiance at normal incidence (lux), point and spot lights
 // their intensity (candela) over the squared distance, spots times pyrender's smooth cone
@@ -31,6 +35,7 @@
 #include "lib/brdf.glsl"
 #include "lib/footprint.glsl"
 #include "lib/photo.glsl"
+#include "lib/triplanar.glsl"
 
 #ifndef MESH_BAKED
 #define MESH_BAKED 0
@@ -40,6 +45,9 @@
 #endif
 #ifndef MESH_COMPOSITE
 #define MESH_COMPOSITE 0
+#endif
+#ifndef MESH_MAPPING
+#define MESH_MAPPING 0 // 0: the UVs, 1: triplanar, 2: object space (the dominant projection)
 #endif
 #if MESH_COMPOSITE
 #include "lib/byexample.glsl"
@@ -56,6 +64,8 @@ in vec3 v_position;
 in vec3 v_normal;
 in vec4 v_tangent;
 in vec2 v_uv;
+in vec3 v_object_position;
+in vec3 v_object_normal;
 
 uniform float u_uv_scale;          // uv = mesh uv · scale
 uniform float u_frequency;         // cells per unit of uv
@@ -86,6 +96,9 @@ uniform float u_specular;          // Fresnel reflectance at normal incidence (a
 uniform float u_metallic;          // glTF's metallic factor: 1 reflects the albedo, no diffuse
 uniform int u_slope_variance;      // 1: add the hidden slope covariance to the lobe
 uniform int u_two_part_lobe;      // 1: the hidden covariance in a two-part lobe (lib/brdf.glsl)
+uniform mat3 u_normal_from_model;  // inverse transpose of the pose's 3×3 (mesh.vert's)
+uniform float u_object_scale;      // noise coordinates q per object-space unit (MESH_MAPPING)
+uniform float u_triplanar_sharpness; // exponent of the triplanar weights, 1 to 64
 #if MESH_BAKED
 uniform sampler2D t_albedo;        // linear rgb, mip-mapped, anisotropic
 uniform sampler2D t_normal;        // tangent-space normal normalize(-α∇h, 1), same sampler
@@ -138,6 +151,52 @@ vec3 mesh_composite_albedo(vec2 uv, vec2 p, vec3 footprint, float mask_height)
 }
 #endif
 
+#if MESH_MAPPING && !MESH_BAKED
+// Object mapping's band: blend within 0.1 of a tie between |n| components (about ±4° of the
+// 45° line between two faces of a box).
+const float MESH_OBJECT_BAND = 0.1;
+// Each projection's noise is shifted by its own offset (cells): where two projections see the
+// same coordinates (an edge of a box along a diagonal plane) they stay independent.
+const vec2 MESH_PROJECTION_OFFSET[3] = vec2[3](vec2(0.0), vec2(37.31, 11.83),
+                                                vec2(-19.67, 53.91));
+
+struct MeshObjectNoise {
+    vec3 albedo;
+    vec3 gradient;   // Σ w_k E_k ∂h_k/∂p (object space, per unit of noise coordinates)
+    mat3 covariance; // Σ w_k² E_k Cov_k E_kᵀ (the projections' noises are independent)
+    float share;     // Σ w_k q_k (the two-part lobe's share)
+};
+
+// The blended noise at noise coordinates q (object space times u_object_scale), for q's exact
+// steps per pixel (step_x, step_y), with the projections' weights.
+MeshObjectNoise mesh_object_noise(vec3 q, vec3 step_x, vec3 step_y, vec3 weights)
+{
+    MeshObjectNoise result = MeshObjectNoise(vec3(0.0), vec3(0.0), mat3(0.0), 0.0);
+    for (int k = 0; k < 3; ++k) {
+        float w = weights[k];
+        if (w <= 0.0) {
+            continue;
+        }
+        // Projection k's Jacobian: its 2D coordinates' derivatives along the pixel's x and y.
+        vec3 footprint = footprint_covariance(triplanar_project(step_x, k) * u_frequency,
+                                              triplanar_project(step_y, k) * u_frequency);
+        LcsnSample s = lcsn_evaluate(triplanar_project(q, k) * u_frequency
+                                     + MESH_PROJECTION_OFFSET[k], footprint);
+        result.albedo += w * s.albedo;
+        result.gradient += w * triplanar_embed(s.slope, k);
+        float share = 1.0;
+#if LCSN_MOMENTS
+        result.covariance += (w * w) * triplanar_embed_covariance(s.slope_covariance, k);
+        if (u_two_part_lobe != 0) {
+            share = brdf_lobe_share(s.slope_covariance, s.slope_excess);
+        }
+#endif
+        result.share += w * share;
+    }
+    return result;
+}
+#endif
+
 layout(location = 0) out vec4 out_lit;              // linear rgb radiance, coverage 1
 layout(location = 1) out vec4 out_albedo;           // linear rgb, eye depth along u_forward
 layout(location = 2) out vec4 out_normal;           // world-space shading normal, 1
@@ -160,24 +219,32 @@ void main()
     vec3 mapped = texture(t_normal, st).xyz;
     slope = -mapped.xy / max(mapped.z, 1e-4);
 #else
-    vec2 p = uv * u_frequency;
     vec3 chord_x = dFdx(v_position);
     vec3 chord_y = dFdy(v_position);
-    vec2 uv_chord_x = dFdx(p);
-    vec2 uv_chord_y = dFdy(p);
     vec3 plane = cross(chord_x, chord_y);
-    vec2 dpdx = uv_chord_x;
-    vec2 dpdy = uv_chord_y;
-    if (dot(plane, plane) > 0.0) {
+    // The surface point's exact steps per pixel along x and y (lib/footprint.glsl), where the
+    // triangle is not seen edge-on.
+    bool exact = dot(plane, plane) > 0.0;
+    vec3 step_x = chord_x;
+    vec3 step_y = chord_y;
+    if (exact) {
         plane = normalize(plane);
-        bool ok_x;
-        bool ok_y;
-        vec3 step_x = u_orthographic != 0
+        step_x = u_orthographic != 0
             ? footprint_surface_step_parallel(u_forward, u_ray_step_x, plane)
             : footprint_surface_step(v_position, u_eye, u_forward, u_ray_step_x, plane);
-        vec3 step_y = u_orthographic != 0
+        step_y = u_orthographic != 0
             ? footprint_surface_step_parallel(u_forward, u_ray_step_y, plane)
             : footprint_surface_step(v_position, u_eye, u_forward, u_ray_step_y, plane);
+    }
+#if MESH_MAPPING == 0
+    vec2 p = uv * u_frequency;
+    vec2 uv_chord_x = dFdx(p);
+    vec2 uv_chord_y = dFdy(p);
+    vec2 dpdx = uv_chord_x;
+    vec2 dpdy = uv_chord_y;
+    if (exact) {
+        bool ok_x;
+        bool ok_y;
         vec2 exact_x = footprint_uv_step(step_x, chord_x, chord_y, uv_chord_x, uv_chord_y, ok_x);
         vec2 exact_y = footprint_uv_step(step_y, chord_x, chord_y, uv_chord_x, uv_chord_y, ok_y);
         if (ok_x && ok_y) {
@@ -201,6 +268,30 @@ void main()
         share = brdf_lobe_share(s.slope_covariance, s.slope_excess);
     }
 #endif
+#else
+    // q is affine in position everywhere (not only on the triangle, as uv is), so its exact
+    // steps are the surface steps taken to object space: the pose's inverse 3×3 is the
+    // transpose of u_normal_from_model. A triangle seen (near) edge-on keeps the chords.
+    mat3 model_from_world = transpose(u_normal_from_model);
+    float xx = dot(chord_x, chord_x);
+    float xy = dot(chord_x, chord_y);
+    float yy = dot(chord_y, chord_y);
+    if (!(xx * yy - xy * xy > 1e-10 * xx * yy)) {
+        step_x = chord_x;
+        step_y = chord_y;
+    }
+    vec3 n_object = normalize(v_object_normal);
+    float spread = length(dFdx(n_object)) + length(dFdy(n_object));
+#if MESH_MAPPING == 1
+    vec3 weights = triplanar_weights(n_object, u_triplanar_sharpness, spread);
+#else
+    vec3 weights = triplanar_dominant_weights(n_object, MESH_OBJECT_BAND, spread);
+#endif
+    MeshObjectNoise noise = mesh_object_noise(
+        v_object_position * u_object_scale, model_from_world * step_x * u_object_scale,
+        model_from_world * step_y * u_object_scale, weights);
+    albedo = noise.albedo;
+#endif
 #endif
 
     albedo *= u_albedo_tint;
@@ -216,6 +307,20 @@ void main()
     if (u_normal_texture != 0) {
         frame = tangent_frame_mapped(frame, texture(t_normal_map, v_uv).xyz * 2.0 - 1.0);
     }
+#if MESH_MAPPING && !MESH_BAKED
+    // The blended height's gradient on the surface (the surface gradient, docs/MATH.md): in
+    // world space the object-space gradient g is G g (G = u_normal_from_model), and its
+    // components on the frame's tangents, t·G g = (Gᵀt)·g, are the slopes of Eq. 9.
+    vec3 along_t = model_from_world * frame.t;
+    vec3 along_b = model_from_world * frame.b;
+    float to_surface = u_bump * u_frequency;
+    slope = to_surface * vec2(dot(along_t, noise.gradient), dot(along_b, noise.gradient));
+#if LCSN_MOMENTS
+    hidden = (to_surface * to_surface)
+        * triplanar_frame_covariance(noise.covariance, along_t, along_b);
+    share = noise.share;
+#endif
+#endif
     vec3 normal = tangent_to_world(frame, tangent_bumped_normal(slope));
     // An orthographic camera's rays are parallel: every fragment is seen along -u_forward.
     vec3 toward_eye = u_orthographic != 0 ? -u_forward : normalize(u_eye - v_position);

@@ -17,6 +17,8 @@ out vec3 v_position;
 out vec3 v_normal;
 out vec4 v_tangent;
 out vec2 v_uv;
+out vec3 v_object_position; // model space: triplanar and object mapping (mesh.frag)
+out vec3 v_object_normal;
 
 void main()
 {
@@ -26,5 +28,7 @@ void main()
     // Tangents are surface directions: they move with the pose itself, not its inverse.
     v_tangent = vec4(mat3(u_world_from_model) * in_tangent.xyz, in_tangent.w * u_handedness);
     v_uv = in_uv;
+    v_object_position = in_position;
+    v_object_normal = in_normal;
     gl_Position = u_clip_from_world * world;
 }

@@ -58,6 +58,47 @@ def rmse(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a[mask].astype(np.float64) - b[mask]))))
 
 
+SEAM_UV_JUMP = 8.0
+"""A pair of neighbouring pixels straddles a UV seam when its uv difference is this many times
+the median over all pairs: inside a chart the uv changes smoothly from pixel to pixel (the
+median is that change), across a chart edge it jumps by a chart's offset."""
+
+
+def seam_jump(albedo: np.ndarray, uv: np.ndarray, covered: np.ndarray
+              ) -> tuple[float, int]:
+    """(mean colour step across UV seams / mean step beside them, how many seam pairs had a
+    pair beside them to compare with (once per side))
+    for an (H, W, 3) image whose pixels saw the (H, W, 2) scaled ``uv`` (a mesh render's
+    :attr:`MeshResult.uv`), over horizontal and vertical neighbours both ``covered``.
+
+    A pair straddles a seam when its uv step is :data:`SEAM_UV_JUMP` times the median. The
+    step beside it is that of the pairs two pixels before and after it along the same line
+    (not across a seam themselves): the same place on the surface, the same foreshortening, so
+    the ratio is about 1 where no seam shows, and well above 1 where the noise breaks at the
+    chart edges (it does not continue across them)."""
+    seam_steps, beside_steps = [], []
+    for axis in (0, 1):
+        both = np.logical_and(covered, np.roll(covered, -1, axis))
+        both = np.delete(both, -1, axis)
+        colour = np.abs(np.diff(albedo.astype(np.float64), axis=axis)).sum(-1)
+        step = np.linalg.norm(np.diff(uv.astype(np.float64), axis=axis), axis=-1)
+        seam = both & (step > SEAM_UV_JUMP * np.median(step[both]))
+        plain = both & ~seam
+        for shift in (2, -2):
+            # The pair `shift` pixels along, and whether it is a plain one (edges: not).
+            other = np.roll(plain, shift, axis)
+            edge = [slice(None)] * 2
+            edge[axis] = slice(0, shift) if shift > 0 else slice(shift, None)
+            other[tuple(edge)] = False
+            used = seam & other
+            seam_steps.append(colour[used])
+            beside_steps.append(np.roll(colour, shift, axis)[used])
+    seam_step, beside = np.concatenate(seam_steps), np.concatenate(beside_steps)
+    if not len(seam_step):
+        return float("nan"), 0
+    return float(seam_step.mean() / max(beside.mean(), 1e-12)), len(seam_step)
+
+
 def compare(
     meshes: MeshRenderer,
     scene: MeshScene,
@@ -67,7 +108,8 @@ def compare(
     shading: Shading,
     progress=None,
 ) -> Comparison:
-    """Render the reference and every mode of :data:`MODES` and measure them."""
+    """Render the reference and every mode of :data:`MODES` and measure them (but
+    ``mipmap``, which bakes the UVs, under the triplanar and object mappings)."""
     first = spp // 2
     parts = [pixel_filter_offsets(spp - first)]
     if first:
@@ -83,6 +125,8 @@ def compare(
     mask = reference.covered()
     results = {}
     for index, mode in enumerate(MODES, start=3):
+        if mode == "mipmap" and shading.mapping != "uv":
+            continue
         mode_shading = replace(
             shading,
             slope_variance=mode in ("analytic", "analytic_gaussian_lobe", "analytic_spot_pairs"),
@@ -101,6 +145,7 @@ def compare(
         "preset": preset.name,
         "bump": shading.bump,
         "uv_scale": shading.uv_scale,
+        "mapping": shading.mapping,
         "roughness": shading.roughness,
         "pixels_compared": int(mask.sum()),
         "metric": "RMSE of linear RGB over pixels fully covered in the reference",
@@ -191,17 +236,18 @@ def figure(comparison: Comparison, background=(0.02, 0.02, 0.02)) -> np.ndarray:
     height, width = ref.coverage.shape
     mask = comparison.mask
     metrics = comparison.metrics
-    columns = ["reference", *MODES]
+    modes = [mode for mode in MODES if mode in comparison.results]
+    columns = ["reference", *modes]
     titles = [LABELS[c].format(spp=ref.spp, bake=metrics["mipmap"]["bake_size"])
               for c in columns]
     rows = [np.hstack([_label(width, [t]) for t in titles])]
     for shade in SHADES:
         images = [ref.image(shade, background)]
-        images += [comparison.results[m].image(shade, background) for m in MODES]
+        images += [comparison.results[m].image(shade, background) for m in modes]
         rows.append(np.hstack([srgb_encode(i) for i in images]))
-        errors = [comparison.results[m].image(shade) - ref.image(shade) for m in MODES]
+        errors = [comparison.results[m].image(shade) - ref.image(shade) for m in modes]
         filtered = [np.sqrt(np.mean(np.square(e), -1))[mask]
-                    for mode, e in zip(MODES, errors, strict=True) if mode != "none"]
+                    for mode, e in zip(modes, errors, strict=True) if mode != "none"]
         scale = max((float(np.percentile(e, 99)) for e in filtered if e.size), default=1.0)
         noise = metrics.get("reference_noise", {}).get(shade)
         first = [f"{shade}: |mode - ref|", f"0 to {scale:.3g} (linear)"]
@@ -209,7 +255,7 @@ def figure(comparison: Comparison, background=(0.02, 0.02, 0.02)) -> np.ndarray:
             first.append(f"ref noise ~{noise:.2g}")
         legend = [_label(width, first, height=0)]
         heat = [np.full((height, width, 3), 0.1, np.float32)]
-        for mode, error in zip(MODES, errors, strict=True):
+        for mode, error in zip(modes, errors, strict=True):
             heat.append(_heat(error, scale, mask))
             value = metrics["modes"][mode][f"{shade}_rmse"]
             legend.append(_label(width, [f"RMSE {value:.4g}"]))

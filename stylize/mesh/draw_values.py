@@ -54,9 +54,11 @@ class DrawValues:
     apart for its length: it uses the renderer's :meth:`far_limits`, :meth:`bake`,
     :meth:`material_texture` and :meth:`exemplar_textures` caches and its ``renderer``."""
 
-    def draw_values(self, draw: MeshDraw, preset: Preset, mode: str, shading: Shading
-                     ) -> tuple[Preset, KernelPack, dict]:
-        """(preset, its kernel pack, uniforms) of one draw: its pose, material and noise."""
+    def draw_values(self, draw: MeshDraw, preset: Preset, mode: str, shading: Shading,
+                    unit: float = 1.0) -> tuple[Preset, KernelPack, dict]:
+        """(preset, its kernel pack, uniforms) of one draw: its pose, material and noise.
+        ``unit`` is the world length one unit of triplanar or object noise coordinates spans
+        (before ``shading.uv_scale``)."""
         # A draw's own preset brings its own bump; the render's comes through ``shading``.
         bump = shading.bump if draw.preset is None else draw.preset.bump
         preset = draw.preset if draw.preset is not None else preset
@@ -72,6 +74,10 @@ class DrawValues:
             "u_emissive": tuple(float(e) for e in draw.emissive),
             "u_frequency": preset.frequency,
             "u_bump": bump,
+            # Object space to noise coordinates: the pose's mean scale makes the unit a world
+            # length (exactly so for rigid and uniformly scaled poses).
+            "u_object_scale": shading.uv_scale * abs(np.linalg.det(linear)) ** (1.0 / 3.0)
+            / unit,
         }
         if mode == "analytic" and shading.slope_variance:
             pair_product, pair_mean = kernel_pair_constants(preset, MAX_GAUSSIANS)

@@ -142,6 +142,36 @@ def builtin(name: str, detail: int = 64) -> tuple[np.ndarray, np.ndarray, np.nda
     raise ValueError(f"unknown built-in shape {name!r}")
 
 
+def cut_into_charts(positions: np.ndarray, normals: np.ndarray, uvs: np.ndarray,
+                    faces: np.ndarray, charts: tuple[int, int] = (4, 8), seed: int = 0
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The mesh with a bad UV atlas, as an unwrapper that packs charts carelessly makes: the
+    uv domain cut into ``charts`` = (rows, columns) charts by each triangle's centroid, each
+    chart turned, scaled (0.4 to 2.5) and moved to a place of its own, the vertices on chart
+    borders split. The surface is the same; its UVs jump at every chart edge (tests and the
+    mapping samples show what triplanar and object mapping make of it)."""
+    rng = np.random.default_rng(seed)
+    rows, cols = charts
+    lo, hi = uvs.min(0), uvs.max(0)
+    # Cuts at random places (not at the shape's own symmetry lines, such as the sphere's 45°
+    # meridians, where triplanar's blend zones lie too).
+    where = (uvs[faces].mean(1) - lo) / np.maximum(hi - lo, 1e-12)
+    chart = (np.searchsorted(np.sort(rng.uniform(0.0, 1.0, rows - 1)), where[:, 1]) * cols
+             + np.searchsorted(np.sort(rng.uniform(0.0, 1.0, cols - 1)), where[:, 0]))
+    angle = rng.uniform(0.0, 2 * math.pi, rows * cols)
+    scale = np.exp(rng.uniform(math.log(0.4), math.log(2.5), rows * cols))
+    offset = rng.uniform(0.0, 8.0, (rows * cols, 2))
+    # One vertex per (vertex, chart) that uses it.
+    keys, new_faces = np.unique(np.stack([faces.ravel(), np.repeat(chart, 3)], 1), axis=0,
+                                return_inverse=True)
+    vertex, which = keys[:, 0], keys[:, 1]
+    c, s = np.cos(angle[which]), np.sin(angle[which])
+    local = uvs[vertex] - lo
+    turned = np.stack([c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1]], 1)
+    new_uvs = turned * scale[which, None] + offset[which]
+    return positions[vertex], normals[vertex], new_uvs, new_faces.reshape(-1, 3)
+
+
 def triangle_uv_derivatives(
     positions: np.ndarray, uvs: np.ndarray, faces: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

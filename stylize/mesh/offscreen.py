@@ -42,7 +42,7 @@ from .scene import (
     primitive_arrays,
     texture_rows,
 )
-from .settings import BAKE_SIZE, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
+from .settings import BAKE_SIZE, MAPPINGS, MESH_FILTERS, SHADES, SHADING_RANGES, Shading
 from .shading import MeshRenderer
 
 PYRENDER_DEPTH_SAMPLE = (0.125, -0.375)
@@ -108,7 +108,8 @@ class SpotNoiseRenderer:
     # -- rendering --------------------------------------------------------------------------
     def render(self, scene, preset="hive", presets: dict | None = None,
                filter: str = "analytic", shade: str = "lit", uv_scale: float = 1.0,
-               flags: int | None = None, pixel_offset: tuple[float, float] = (0.0, 0.0)):
+               flags: int | None = None, pixel_offset: tuple[float, float] = (0.0, 0.0),
+               mapping: str = "uv"):
         """``(color, depth)`` of the pyrender ``scene``, or ``depth`` alone with
         ``RenderFlags.DEPTH_ONLY``; ``RenderFlags.FLAT`` shows the unlit albedo.
 
@@ -117,6 +118,9 @@ class SpotNoiseRenderer:
         that ``presets`` does not name; ``presets`` maps node names (or nodes) to presets.
         ``filter`` is the mesh pass's (analytic, none, mipmap), ``shade`` lit, albedo or
         normals (world normals as 0.5 + 0.5 n), ``uv_scale`` multiplies every UV.
+        ``mapping`` lays the noise by the UVs (``uv``) or by projections of each node's
+        object space (``triplanar``, ``object``; noise coordinates per bounding-sphere radius
+        of the scene's meshes, times ``uv_scale``).
         ``pixel_offset`` moves every pixel's sample (and its footprint) that many pixels right
         and down of the pixel centre (see :data:`PYRENDER_DEPTH_SAMPLE`).
         """
@@ -147,7 +151,9 @@ class SpotNoiseRenderer:
         low, high = SHADING_RANGES["uv_scale"]
         if not low <= float(uv_scale) <= high:
             raise StylizeError(f"uv_scale: {uv_scale:g} is out of range ({low:g} to {high:g})")
-        shading = Shading(bump=default.bump, uv_scale=float(uv_scale))
+        if mapping not in MAPPINGS:
+            raise StylizeError(f"mapping: {mapping!r} is not one of {', '.join(MAPPINGS)}")
+        shading = Shading(bump=default.bump, uv_scale=float(uv_scale), mapping=mapping)
         if not mesh_scene.draws:
             result = None
         else:

@@ -131,6 +131,24 @@ class MeshScene:
     def mesh_draws(self) -> list[MeshDraw]:
         return self.draws if self.draws is not None else [MeshDraw(self.mesh)]
 
+    def bounding_radius(self) -> float:
+        """The radius of a sphere around every draw: each draw's own sphere (its model box's
+        half-diagonal, times its pose's mean scale, about the box centre placed by the pose)
+        and their union about the middle of their centres. With one draw it is the mesh's
+        bounding radius wherever the pose puts and turns it (the camera's unit length for
+        an identity pose; the triplanar and object mappings' default unit)."""
+        centres, radii = [], []
+        for draw in self.mesh_draws():
+            lo, hi = (np.asarray(b, np.float64) for b in draw.mesh.bounds())
+            pose = np.asarray(draw.pose, np.float64)
+            scale = abs(np.linalg.det(pose[:3, :3])) ** (1.0 / 3.0)
+            centres.append(pose[:3, :3] @ (0.5 * (lo + hi)) + pose[:3, 3])
+            radii.append(0.5 * float(np.linalg.norm(hi - lo)) * scale)
+        centres = np.array(centres)
+        middle = 0.5 * (centres.min(0) + centres.max(0))
+        reach = np.linalg.norm(centres - middle, axis=1) + np.array(radii)
+        return max(float(reach.max()), 1e-6)
+
     def orthographic(self, size: tuple[int, int]) -> bool:
         """Whether the camera's rays are parallel (a projection with no perspective row)."""
         node = self.scene.main_camera_node

@@ -32,6 +32,10 @@ MAX_LIGHTS = 16
 this): pyrender's own limit is 4 of each kind, 12 in all, and it drops the rest."""
 MESH_FILTERS = ("analytic", "none", "mipmap")
 SHADES = ("lit", "albedo", "normals")
+MAPPINGS = ("uv", "triplanar", "object")
+"""How the noise is laid on a mesh (``shaders/lib/triplanar.glsl``): by its UVs, by three
+planar projections of object space blended by the normal, or by the projection along the
+normal's dominant axis (blended only near a tie)."""
 SLOPE_LOBES = ("two-part", "gaussian")
 """How the slope variance a pixel hides shapes the highlight (lib/brdf.glsl): ``two-part``
 puts it on the share of the footprint the spots fill, over a flat rest; ``gaussian`` spreads it
@@ -55,7 +59,15 @@ MESH_FIELDS: dict[str, PresetField] = {
     "spp": PresetField("integer", "samples per pixel of the supersampled reference", None, 1,
                        MAX_SPP),
     "shade": PresetField("choice", "what is drawn", "lit", choices=SHADES),
-    "uv_scale": PresetField("number", "multiplies the mesh's UVs", 1.0, 1e-6, 1e6),
+    "uv_scale": PresetField("number", "multiplies the mesh's UVs (triplanar, object: the "
+                            "noise coordinates)", 1.0, 1e-6, 1e6),
+    "mapping": PresetField("choice", "how the noise is laid on the mesh: its UVs, or "
+                           "projections of object space", "uv", choices=MAPPINGS),
+    "mapping_unit": PresetField("number", "triplanar, object: the object-space length one "
+                                "unit of noise coordinates spans (0: the bounding-sphere "
+                                "radius)", 0.0, 0.0, 1e6),
+    "triplanar_sharpness": PresetField("number", "triplanar: the exponent of the blend "
+                                       "weights |n_k|^s", 4.0, 1.0, 64.0),
     # Beckmann α; below 0.01 the lobe is narrower than float32 slopes.
     "roughness": PresetField("number", "Beckmann roughness of the base material", 0.3, 0.01,
                              2.0),
@@ -74,7 +86,8 @@ MESH_FIELDS: dict[str, PresetField] = {
 MESH_SECTION = PresetField("object", PRESET_FIELDS["mesh"].description, fields=MESH_FIELDS)
 """The ``mesh`` section as one field, for the complete JSON Schema
 (:func:`stylize.engine.presets.schema.preset_schema`)."""
-_NUMBERS = ("uv_scale", "roughness", "specular", "ambient")
+_NUMBERS = ("uv_scale", "mapping_unit", "triplanar_sharpness", "roughness", "specular",
+            "ambient")
 SHADING_RANGES = {**{key: MESH_FIELDS[key].limits for key in _NUMBERS},
                   "bump": PRESET_FIELDS["bump"].limits}
 """Allowed (low, high) of each numeric :class:`Shading` field (the bump is the preset's)."""
@@ -86,6 +99,9 @@ class Shading:
 
     bump: float
     uv_scale: float = MESH_FIELDS["uv_scale"].default
+    mapping: str = MESH_FIELDS["mapping"].default
+    mapping_unit: float = MESH_FIELDS["mapping_unit"].default
+    triplanar_sharpness: float = MESH_FIELDS["triplanar_sharpness"].default
     roughness: float = MESH_FIELDS["roughness"].default
     specular: float = MESH_FIELDS["specular"].default
     ambient: float = MESH_FIELDS["ambient"].default
@@ -98,6 +114,8 @@ class Shading:
             value = getattr(self, name)
             if not (math.isfinite(value) and low <= value <= high):
                 raise FieldError(name, f"{value:g} is out of range ({low:g} to {high:g})")
+        if self.mapping not in MAPPINGS:
+            raise FieldError("mapping", f"{self.mapping!r} is not one of {', '.join(MAPPINGS)}")
 
 
 SHADING_DEFAULTS = Shading(bump=0.0)
@@ -124,6 +142,9 @@ class MeshSettings:
             "filter": self.filter,
             "shade": self.shade,
             "uv_scale": self.shading.uv_scale,
+            "mapping": self.shading.mapping,
+            "mapping_unit": self.shading.mapping_unit,
+            "triplanar_sharpness": self.shading.triplanar_sharpness,
             "roughness": self.shading.roughness,
             "specular": self.shading.specular,
             "ambient": self.shading.ambient,
@@ -183,7 +204,7 @@ def resolve(preset: Preset, request: dict, defaults: dict | None = None) -> Mesh
         raise FieldError("spp", "renders the point-sampled reference: it cannot be combined "
                                 f"with {{other}} {given['filter']}", "request", other="filter")
     shading = Shading(bump=preset.bump, slope_variance=slope_variance, slope_lobe=slope_lobe,
-                      slope_pairs=slope_pairs, **numbers)
+                      slope_pairs=slope_pairs, mapping=values["mapping"], **numbers)
     return MeshSettings(size=size, camera=camera, light=light, filter=filter_, spp=spp,
                         shade=shade, shading=shading)
 

@@ -53,6 +53,7 @@ from .scene import MeshScene
 from .settings import (
     ANISOTROPY,
     BAKE_SIZE,
+    MAPPINGS,
     MAX_LIGHTS,
     MESH_FILTERS,
     Shading,
@@ -212,6 +213,7 @@ class MeshRenderer(DrawValues):
         defines["LCSN_LOBE_SHARE"] = int(moments and shading.slope_lobe == "two-part")
         defines["MESH_BAKED"] = int(mode == "mipmap")
         defines["MESH_MAX_LIGHTS"] = MAX_LIGHTS
+        defines["MESH_MAPPING"] = MAPPINGS.index(shading.mapping)
         if hierarchy is not None and mode != "mipmap":
             defines["MESH_COMPOSITE"] = 1
             defines["COMPOSITE_JOINT"] = int(mode == "analytic" and hierarchy == "joint")
@@ -318,13 +320,21 @@ class MeshRenderer(DrawValues):
         if offsets is None:
             offsets = (pixel_filter_offsets(spp) if spp is not None
                        else np.array([pixel_offset or (0.0, 0.0)], float))
+        if shading.mapping != "uv" and (mode == "mipmap" or any(
+                is_composite(preset if draw.preset is None else draw.preset)
+                for draw in scene.mesh_draws())):
+            raise StylizeError(f"mapping {shading.mapping}: the mipmap bake and composite "
+                               f"textures are laid by the UVs (use mapping uv, or filter "
+                               f"analytic or none with a noise preset)")
         start = time.perf_counter()
         # Composites drawn per pixel (a draw's own preset may be one) compile the layers in.
         per_pixel = any(is_composite(p) and not composite_needs_bake(p) for p in
                         [preset if draw.preset is None else draw.preset
                          for draw in scene.mesh_draws()])
         program = self._program(mode, shading, hierarchy if per_pixel else None)
-        draws = [(self._vao(program, draw.mesh), self.draw_values(draw, preset, mode, shading))
+        unit = shading.mapping_unit or scene.bounding_radius()
+        draws = [(self._vao(program, draw.mesh),
+                  self.draw_values(draw, preset, mode, shading, unit))
                  for draw in scene.mesh_draws()]
         self._bind(program, scene, size, shading)
         if len(draws) == 1:
@@ -391,6 +401,7 @@ class MeshRenderer(DrawValues):
             "u_ray_step_y": tuple(step_y),
             "u_orthographic": int(scene.orthographic(size)),
             "u_uv_scale": shading.uv_scale,
+            "u_triplanar_sharpness": shading.triplanar_sharpness,
             "u_eye": tuple(eye),
             "u_light_count": len(lights),
             "u_light_position": position.astype(np.float32).tobytes(),

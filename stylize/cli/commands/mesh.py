@@ -21,8 +21,9 @@ from ._common import (
 if TYPE_CHECKING:
     from ...mesh.jobs import MeshJob
 
-_SETTINGS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "roughness",
-             "slope_variance", "slope_lobe", "slope_pairs")
+_SETTINGS = ("size", "camera", "light", "filter", "spp", "shade", "uv_scale", "mapping",
+             "mapping_unit", "triplanar_sharpness", "roughness", "slope_variance",
+             "slope_lobe", "slope_pairs")
 """The flags that are mesh settings (``stylize.mesh.settings.KEYS``)."""
 
 
@@ -50,6 +51,15 @@ def add_mesh_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bump", type=float, help="bump strength α of paper Eq. 9 "
                                                    "(default: the preset's)")
     parser.add_argument("--uv-scale", type=float, help="multiply the mesh's UVs (default 1)")
+    parser.add_argument("--mapping", choices=("uv", "triplanar", "object"),
+                        help="uv (default): the mesh's UVs; triplanar: three projections of "
+                             "object space blended by the normal; object: the projection "
+                             "along the normal's dominant axis (for meshes without good UVs)")
+    parser.add_argument("--mapping-unit", type=float, metavar="L",
+                        help="triplanar, object: the object-space length of one unit of "
+                             "noise coordinates (default: the bounding-sphere radius)")
+    parser.add_argument("--triplanar-sharpness", type=float, metavar="S",
+                        help="triplanar: exponent of the blend weights |n_k|^S (default 4)")
     parser.add_argument("--roughness", type=float,
                         help="Beckmann roughness of the base material (default 0.3)")
     parser.add_argument("--bake-size", type=int, default=BAKE_SIZE, metavar="N",
