@@ -122,6 +122,10 @@ export class MeshTab extends FrameView {
     fileCamera.disabled = fileCamera.hidden = !(info && info.camera);
     if (fileCamera.disabled && camera.value === "file") camera.value = "orbit";
     shape.disabled = camera.value === "grazing";
+    // The mipmap panel bakes the UVs: not offered with the other mappings.
+    const mipmap = document.querySelector('.mesh-filter[value="mipmap"]');
+    mipmap.disabled = document.getElementById("mesh-mapping").value !== "uv";
+    if (mipmap.disabled) mipmap.checked = false;
     const lights = info ? info.lights.length : 0;
     document.getElementById("mesh-file-info").textContent = info
       ? `${info.name}: ${info.triangles} triangles, ${info.camera ? `its ${info.camera} camera` : "no camera"}, ${lights ? `${lights} light${lights === 1 ? "" : "s"} of its own` : "no lights (the default light)"}.`
@@ -170,6 +174,7 @@ export class MeshTab extends FrameView {
       camera: grazing ? "grazing" : view === "file" ? "file" : [o.azimuth, o.elevation, o.distance],
       filters, shade: document.getElementById("mesh-shade").value, size: [w, h],
       uv_scale: +document.getElementById("mesh-uv").value,
+      mapping: document.getElementById("mesh-mapping").value,
     });
   }
 
@@ -252,6 +257,8 @@ export class MeshTab extends FrameView {
       this.orbit.distance = Math.max(1.2, Math.min(12, this.orbit.distance * Math.exp(e.deltaY * 0.001)));
       this.request(true);
     }, { passive: false });
+    // Before the request below: the mipmap panel is dropped first when the mapping leaves uv.
+    document.getElementById("mesh-mapping").addEventListener("change", () => this.syncControls());
     for (const el of document.querySelectorAll("#view-mesh select, .mesh-filter")) {
       el.addEventListener("change", () => this.request());
     }

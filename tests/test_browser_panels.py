@@ -163,6 +163,18 @@ def test_mesh_without_a_filter_clears_the_stage_and_says_so(browser, server, art
     assert message.is_hidden()
     assert canvas.get_attribute("data-filters") == "analytic"
     assert channel_std(shot(page, "#mesh-canvas")) > 10
+
+    # The mipmap panel bakes the UVs: with another mapping it is unticked and not offered,
+    # and the request carries the mapping.
+    mipmap = page.locator('.mesh-filter[value="mipmap"]')
+    mipmap.check()
+    page.locator("#mesh-mapping").select_option("triplanar")
+    assert mipmap.is_disabled() and not mipmap.is_checked()
+    until(page, lambda: [m for m in sent if m.get("type") == "mesh"
+                         and m.get("mapping") == "triplanar" and m["filters"] == ["analytic"]],
+          "a triplanar mesh request")
+    page.locator("#mesh-mapping").select_option("uv")
+    assert mipmap.is_enabled()
     close(page)
 
 

@@ -181,3 +181,14 @@ def test_the_seam_measure_sees_a_step_at_a_uv_jump_and_nothing_else():
     assert pairs == 2 * height and abs(plain - 1.0) < 0.3
     broken = smooth + 0.2 * (x >= 20)[None, :, None]
     assert seam_jump(broken, uv, covered)[0] > 5.0
+
+
+def test_the_mesh_view_takes_a_mapping_but_not_with_the_mipmap_panel(hive):
+    from stylize.mesh.jobs import mesh_view_job
+
+    job = mesh_view_job(hive, mapping="object", max_pixels=1 << 20)
+    assert job.panel_settings("analytic").shading.mapping == "object"
+    assert mesh_view_job(hive, max_pixels=1 << 20).mapping == "uv"
+    with pytest.raises(StylizeError, match="mipmap panel bakes the UVs"):
+        mesh_view_job(hive, mapping="triplanar", filters=["analytic", "mipmap"],
+                      max_pixels=1 << 20)

@@ -229,8 +229,15 @@ def test_stream_mesh_frames_show_the_filter_modes_side_by_side(server):  # noqa:
                             "filters": ["analytic"], "size": [64, 48]}))
         header, image = next_frame(ws)
         assert header["camera"] == "10,40,3" and image.shape == (48, 64, 3)
+        assert header["mapping"] == "uv"
+        ws.send(json.dumps({"type": "mesh", "id": 3, "mesh": "cube", "mapping": "triplanar",
+                            "filters": ["analytic"], "size": [64, 48]}))
+        header, image = next_frame(ws)
+        assert header["mapping"] == "triplanar" and channel_std(image) > 5
         for bad, words in (({"mesh": "/etc/passwd"}, "mesh"), ({"filters": ["blur"]}, "filters"),
-                           ({"camera": "above"}, "camera"), ({"shade": "x"}, "shade")):
+                           ({"camera": "above"}, "camera"), ({"shade": "x"}, "shade"),
+                           ({"mapping": "spherical"}, "mapping"),
+                           ({"mapping": "object", "filters": ["mipmap"]}, "mipmap panel")):
             ws.send(json.dumps({"type": "mesh", "id": 3, "size": [32, 32], **bad}))
             reply = json.loads(ws.recv(timeout=60))
             assert reply["type"] == "error" and words in reply["error"], reply

@@ -21,7 +21,7 @@ from ..engine.presets import Override, bundled_preset_names, resolve_preset
 from ..io.images import normals_as_data
 from .camera import FILE_DEFAULT_CAMERA, CameraSpec, parse_camera
 from .geometry import BUILTIN_SHAPES
-from .settings import BAKE_SIZE, MESH_FILTERS, SHADES, MeshSettings, resolve
+from .settings import BAKE_SIZE, MAPPINGS, MESH_FILTERS, SHADES, MeshSettings, resolve
 
 DEFAULT_MESH_PRESET = "hive"
 MESH_FILTER_REACH = 4.0
@@ -145,14 +145,15 @@ class MeshViewJob:
     shade: str
     uv_scale: float = 1.0
     file_camera: bool = False  # an uploaded glTF file's camera instead of ``camera``
+    mapping: str = "uv"
 
     def panel_settings(self, filter: str) -> MeshSettings:
         return resolve(self.preset, {"camera": str(self.camera), "filter": filter,
-                                     "uv_scale": self.uv_scale})
+                                     "uv_scale": self.uv_scale, "mapping": self.mapping})
 
 
 def mesh_view_job(preset: Preset, *, mesh=None, filters=None, size=None, camera=None,
-                  shade=None, uv_scale=None, max_pixels: int) -> MeshViewJob:
+                  shade=None, uv_scale=None, mapping=None, max_pixels: int) -> MeshViewJob:
     """A :class:`MeshViewJob`; every value defaults to the view's own (``VIEW_*``)."""
     filters = list(VIEW_FILTERS) if filters is None else filters
     if (not isinstance(filters, list) or not 1 <= len(filters) <= 3
@@ -165,6 +166,10 @@ def mesh_view_job(preset: Preset, *, mesh=None, filters=None, size=None, camera=
     shade = requested_choice("shade", shade if shade is not None else "lit", SHADES)
     uv_scale = requested_number("uv_scale", uv_scale if uv_scale is not None else 1.0,
                                 *VIEW_UV_SCALE)
+    mapping = requested_choice("mapping", mapping if mapping is not None else "uv", MAPPINGS)
+    if mapping != "uv" and "mipmap" in filters:
+        raise FieldError("mapping", f"{mapping}: the mipmap panel bakes the UVs (choose uv, "
+                                    f"or the analytic and none panels)", "request")
     mesh = _view_mesh(mesh if mesh is not None else VIEW_MESH)
     file_camera = camera == FILE_CAMERA
     if file_camera and not mesh.startswith(UPLOAD_PREFIX):
@@ -172,7 +177,7 @@ def mesh_view_job(preset: Preset, *, mesh=None, filters=None, size=None, camera=
     camera = CameraSpec("front") if file_camera else _view_camera(
         camera if camera is not None else list(VIEW_CAMERA))
     return MeshViewJob(preset, mesh, camera, tuple(filters), size, shade, uv_scale,
-                       file_camera)
+                       file_camera, mapping)
 
 
 UPLOAD_PREFIX = "upload:"

@@ -81,14 +81,14 @@ def texture_request(body: dict, max_pixels: int, default_size: tuple[int, int]
 
 def mesh_request(body: dict, max_pixels: int) -> MeshViewJob:
     """The Mesh view's request: ``mesh``, ``preset``, ``overrides``, ``camera``,
-    ``filters``, ``shade``, ``uv_scale``, ``size`` (all optional)."""
+    ``filters``, ``shade``, ``uv_scale``, ``mapping``, ``size`` (all optional)."""
     body = _body(body)
     preset = mesh_preset(body.get("preset"), request_overrides(body.get("overrides")),
                          files=False)
     return mesh_view_job(preset, mesh=body.get("mesh"), filters=body.get("filters"),
                          size=body.get("size"), camera=body.get("camera"),
                          shade=body.get("shade"), uv_scale=body.get("uv_scale"),
-                         max_pixels=max_pixels)
+                         mapping=body.get("mapping"), max_pixels=max_pixels)
 
 
 def live_request(body: dict, max_pixels: int, default_preset: str) -> LiveViewJob:

@@ -15,7 +15,8 @@ Client -> server (text, JSON):
   "quality": 30..95}``: render one frame (``size`` is the view's size in device pixels).
 * ``{"type": "mesh", "id": N, "mesh": "sphere"|"torus"|"plane"|"cube"|"upload:HEX",
   "preset": .., "camera": "front"|"grazing"|[AZ, EL, DIST]|"file", "filters": ["analytic",
-  "none", "mipmap"], "shade": "lit"|"albedo"|"normals", "uv_scale": S, "size": [W, H]}``:
+  "none", "mipmap"], "shade": "lit"|"albedo"|"normals", "uv_scale": S, "mapping":
+  "uv"|"triplanar"|"object", "size": [W, H]}``:
   the filter modes side by side, each W / len(filters) wide. ``upload:HEX`` is the ``mesh``
   that ``POST /api/mesh`` answered for an uploaded GLB (lit by its own lights when it has
   some); ``"file"`` sees through that file's camera.
@@ -100,7 +101,8 @@ def frame_job(server, message: dict):
         camera = "file" if request.file_camera else str(request.camera)
         return mesh_job(server.worker, request, budgets, checkpoint, upload), {
             "mesh": request.mesh, "filters": list(request.filters), "shade": request.shade,
-            "camera": camera, "uv_scale": request.uv_scale}, _pixels(request.size)
+            "camera": camera, "uv_scale": request.uv_scale, "mapping": request.mapping
+        }, _pixels(request.size)
     request = live_request(message, limit, server.default_live_preset())
     return live_job(server.worker, request, budgets, checkpoint), {
         "mesh": request.mesh, "azimuth": request.azimuth, "preset": request.preset.name,
