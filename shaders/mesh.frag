@@ -281,11 +281,16 @@ void main()
         step_y = chord_y;
     }
     vec3 n_object = normalize(v_object_normal);
-    float spread = length(dFdx(n_object)) + length(dFdy(n_object));
+    // The normal's variance over the footprint (σ = ½ pixel) widens the blend of the filtered
+    // noise only: point samples (and the reference, their average) see the blend as it is.
+    vec3 turn_x = dFdx(n_object);
+    vec3 turn_y = dFdy(n_object);
+    float normal_variance = LCSN_FILTER != 0
+        ? 0.25 * (dot(turn_x, turn_x) + dot(turn_y, turn_y)) : 0.0;
 #if MESH_MAPPING == 1
-    vec3 weights = triplanar_weights(n_object, u_triplanar_sharpness, spread);
+    vec3 weights = triplanar_weights(n_object, u_triplanar_sharpness, normal_variance);
 #else
-    vec3 weights = triplanar_dominant_weights(n_object, MESH_OBJECT_BAND, spread);
+    vec3 weights = triplanar_dominant_weights(n_object, MESH_OBJECT_BAND, normal_variance);
 #endif
     MeshObjectNoise noise = mesh_object_noise(
         v_object_position * u_object_scale, model_from_world * step_x * u_object_scale,

@@ -113,16 +113,16 @@ def charted_sphere(tmp_path_factory):
 
 @pytest.mark.parametrize("mapping", ["triplanar", "object"])
 def test_no_jump_at_the_charts_edges(meshes, hive, charted_sphere, mapping):
-    """seam_jump: the colour step across the UV seams over the step beside them. With ~240
-    comparisons the mean's own sampling error is ~7% (a step's spread is about its mean):
-    1.2 is above 1 by three of those. uv shows the seams (2.6 measured), triplanar and object
-    do not (0.8)."""
+    """seam_jump: the colour step across the UV seams over the step beside them. With ~600
+    comparisons the mean's own sampling error is ~4% (a step's spread is about its mean):
+    1.2 is above 1 by five of those. uv shows the seams (5.4 measured), triplanar and object
+    do not (0.98, 0.96)."""
     jumps = {}
     for name in ("uv", mapping):
         result = meshes.render(charted_sphere, hive, SIZE, shading=Shading(
             bump=hive.bump, mapping=name))
         jumps[name], pairs = seam_jump(result.albedo, result.uv, result.covered())
-        assert pairs > 150
+        assert pairs > 400
     assert jumps["uv"] >= 2.0
     assert jumps[mapping] <= 1.2
 
@@ -192,3 +192,16 @@ def test_the_mesh_view_takes_a_mapping_but_not_with_the_mipmap_panel(hive):
     with pytest.raises(StylizeError, match="mipmap panel bakes the UVs"):
         mesh_view_job(hive, mapping="triplanar", filters=["analytic", "mipmap"],
                       max_pixels=1 << 20)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("distance", [3.0, 8.0])
+def test_sharp_blends_on_a_distant_sphere_are_filtered(meshes, hive, distance):
+    """Sharpness 64: the blends between projections are narrow, and on a sphere 3 or 8
+    bounding radii away (23 and 8 pixels wide) the normal turns by 0.1 to 0.3 rad a pixel, so
+    the weights change within a pixel. Filtered noise and weights together stay within the
+    0.25 bound of the grazing test (measured 0.07 and 0.08)."""
+    scene = load_scene("sphere", f"30,25,{distance:g}")
+    found = errors(meshes, scene, hive, Shading(bump=0.004, mapping="triplanar",
+                                                triplanar_sharpness=64.0))
+    assert found["analytic albedo"] <= 0.25 * found["none albedo"]

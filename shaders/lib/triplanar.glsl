@@ -45,24 +45,29 @@ vec3 triplanar_normalised(vec3 w)
     return w / max(w.x + w.y + w.z, 1e-30);
 }
 
-// Triplanar weights |n_k|^s for the unit object-space normal n, normalised to sum 1.
-// A weight moves from 0 to 1 as the normal turns by about 1/s radians (d|n_k|^s/dθ ~ s), so a
-// pixel over which the normal turns by `spread` radians would see it jump by ~s·spread: the
-// exponent is softened to s/(1 + 2 s spread), which keeps that below 1/2 a pixel and every
-// blend transition at least about two pixels wide (it does not alias). s = sharpness, 1 to 64.
-vec3 triplanar_weights(vec3 n, float sharpness, float spread)
+// Triplanar weights |n_k|^s for the unit object-space normal n, normalised to sum 1, as the
+// filtered noise sees them: averaged over the pixel. Near its axis |n_k|^s = cos^s θ ≈
+// exp(-s θ²/2), a Gaussian in the angle θ of variance 1/s; the normal's spread over the
+// footprint, a Gaussian of variance v = σ² (|∂n/∂x|² + |∂n/∂y|²) (σ = ½ pixel, the
+// footprint's), widens it to 1/s + v, so the averaged weight is that of the exponent
+// s/(1 + s v). Where the normal barely turns within a pixel (s v ≪ 1) the weights are the
+// point-sampled ones; where it turns fast (a curved surface far away) the blend is as wide as
+// the pixel's average of the sharp one, which a point sample at the centre would alias.
+// s = sharpness, 1 to 64; v = normal_variance, radians².
+vec3 triplanar_weights(vec3 n, float sharpness, float normal_variance)
 {
-    float s = sharpness / (1.0 + 2.0 * sharpness * spread);
+    float s = sharpness / (1.0 + sharpness * normal_variance);
     return triplanar_normalised(pow(abs(n), vec3(s)));
 }
 
 // Object-space mapping's weights: the projection along the normal's dominant axis alone, but
 // within `band` (in |n_k| units) of a tie, where the dominant axis changes, a linear blend to
-// the other (max(|n_k| - max|n| + band, 0)), so the switch is no seam. The band is widened to
-// twice the normal's turn across the pixel, as for triplanar_weights.
-vec3 triplanar_dominant_weights(vec3 n, float band, float spread)
+// the other (max(|n_k| - max|n| + band, 0)), so the switch is no seam. For the filtered noise
+// the band is widened, in quadrature, by twice the normal's standard deviation over the
+// footprint (as triplanar_weights, whose argument it takes).
+vec3 triplanar_dominant_weights(vec3 n, float band, float normal_variance)
 {
     vec3 a = abs(n);
-    float b = max(band, 2.0 * spread);
+    float b = sqrt(band * band + 4.0 * normal_variance);
     return triplanar_normalised(max(a - max(a.x, max(a.y, a.z)) + b, 0.0));
 }
