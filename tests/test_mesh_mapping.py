@@ -205,3 +205,15 @@ def test_sharp_blends_on_a_distant_sphere_are_filtered(meshes, hive, distance):
     found = errors(meshes, scene, hive, Shading(bump=0.004, mapping="triplanar",
                                                 triplanar_sharpness=64.0))
     assert found["analytic albedo"] <= 0.25 * found["none albedo"]
+
+
+def test_compare_leaves_the_mipmap_column_out_with_other_mappings(meshes, hive):
+    from stylize.mesh.comparison import MODES, compare, figure
+
+    scene = load_scene("plane", "grazing")
+    size = (32, 24)
+    comparison = compare(meshes, scene, hive, size, 4, Shading(bump=0.004, mapping="object"))
+    assert set(comparison.results) == set(MODES) - {"mipmap"}
+    assert comparison.metrics["mapping"] == "object"
+    # One column per render: the reference and the five modes left.
+    assert figure(comparison).shape[1] == (1 + len(MODES) - 1) * size[0]

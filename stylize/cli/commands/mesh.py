@@ -133,13 +133,13 @@ def mesh_reads(args: argparse.Namespace) -> list[FileUse]:
 
 
 def load_scene_for(job: MeshJob, quiet: bool):
-    """The job's scene; a note on stderr when the mesh has no UVs of its own."""
+    """The job's scene; a note on stderr when the noise is laid by UVs the mesh lacks."""
     from ...mesh.scene import load_scene  # pyrender and trimesh: loaded only to render
 
     scene = load_scene(job.mesh, job.settings.camera, job.settings.light)
-    if scene.mesh.uv_source == "box" and not quiet:
+    if scene.mesh.uv_source == "box" and job.settings.shading.mapping == "uv" and not quiet:
         print(f"stylize: {job.mesh} has no UVs: using box-projected UVs (seams where the "
-              f"dominant axis changes)", file=sys.stderr)
+              f"dominant axis changes; --mapping triplanar has none)", file=sys.stderr)
     if "composite" in job.preset.extra and not quiet:
         from ...engine.composite import check_composite, has_preset_layer
 
