@@ -217,3 +217,32 @@ def test_compare_leaves_the_mipmap_column_out_with_other_mappings(meshes, hive):
     assert comparison.metrics["mapping"] == "object"
     # One column per render: the reference and the five modes left.
     assert figure(comparison).shape[1] == (1 + len(MODES) - 1) * size[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mapping, degrees", [("triplanar", 45.0), ("object", 30.0)])
+def test_hidden_slope_covariance_of_the_blend_matches_the_reference(meshes, mapping, degrees):
+    """test_mesh_render's isolated-spots check through the projections: at 45° triplanar's
+    covariance is the weights' squares times each projection's, taken to the shading frame.
+    The same tolerances (a 128-sample covariance is ~12% off per pixel, ~0.3% over ~2000
+    pixels; 5% for the linearised footprint); measured 0.99 and 1.03 of the reference's mean
+    trace, r 0.97 and 0.98."""
+    from .test_mesh_render import ISOLATED_KERNELS
+
+    sparse = mesh_preset({
+        "frequency": 6, "impulses_per_cell": 1, "density": 1.0, "jitter": 0.4,
+        "weights": [1, 1], "seed": 3, "bump": 0.004, "color": [0.8, 0.6, 0.3],
+        "kernel": ISOLATED_KERNELS["ellipse"]})
+    scene = turned_plane(load_scene("plane", "grazing"), degrees)
+    shading = Shading(bump=0.004, uv_scale=4.0, mapping=mapping, mapping_unit=2.0)
+    spp = 128
+    reference = meshes.render(scene, sparse, SIZE, spp=spp, shading=shading)
+    analytic = meshes.render(scene, sparse, SIZE, shading=shading)
+    covered = reference.covered()
+    ref_trace = spp / (spp - 1) * (reference.slope_covariance[..., 0]
+                                   + reference.slope_covariance[..., 2])[covered]
+    gpu_trace = (analytic.slope_covariance[..., 0] + analytic.slope_covariance[..., 2])[covered]
+    assert abs(gpu_trace.mean() - ref_trace.mean()) < 0.05 * ref_trace.mean()
+    assert np.corrcoef(gpu_trace, ref_trace)[0, 1] > 0.9
+    slope_error = np.sqrt(np.mean((analytic.slope - reference.slope)[covered] ** 2))
+    assert slope_error < 0.15 * np.sqrt(np.mean(reference.slope[covered] ** 2))
