@@ -210,10 +210,13 @@ class Scene:
             depth_attachment=self.depth)
         self._previous = None
 
-    def pose(self, t: float) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-        """(view_from_world, clip_from_world, world_from_model of each object) at time t."""
+    def pose(self, t: float, view: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        """(view_from_world, clip_from_world, world_from_model of each object) at time t;
+        the camera circles the scene unless ``view`` (a view_from_world) places it."""
         width, height = self.size
-        view = orbit(0.3 * t, math.radians(23), DISTANCE)
+        if view is None:
+            view = orbit(0.3 * t, math.radians(23), DISTANCE)
         clip = perspective(FOV_Y, width / height, NEAR, FAR) @ view
         placements = [
             trimesh.transformations.rotation_matrix(t, (1, 0.3, 0)),
@@ -225,10 +228,11 @@ class Scene:
         ]
         return view, clip, placements
 
-    def render(self, t: float) -> None:
-        """Draw the frame at time t; its motion vectors point to where each point was in the
-        frame drawn before (none for the first frame, or after :meth:`cut`)."""
-        view, clip, placements = self.pose(t)
+    def render(self, t: float, view: np.ndarray | None = None) -> None:
+        """Draw the frame at time t (seen from ``view``, see :meth:`pose`); its motion vectors
+        point to where each point was in the frame drawn before (none for the first frame, or
+        after :meth:`cut`)."""
+        view, clip, placements = self.pose(t, view)
         previous_clip, previous_placements = self._previous or (clip, placements)
         self._previous = (clip, placements)
         frame_size = tuple(float(v) for v in self.size)

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Idempotent set-up for a fresh Debian 12 / Ubuntu machine (run as root, or with sudo):
 # system libraries through apt-get, a virtual environment at .venv, stylize installed editable
-# with its extras (cluster: Ray, for `stylize photo --ray` and its tests). Quick when nothing
-# is missing: apt is asked only for absent packages, pip only when pyproject.toml changed
-# since the last install.
+# with its extras (cluster: Ray, for `stylize photo --ray`; window: moderngl-window, for
+# samples/live_window.py; and their tests). Quick when nothing is missing: apt is asked only
+# for absent packages, pip only when pyproject.toml changed since the last install.
 #   scripts/setup.sh            engine, photo, mesh and app
 #   scripts/setup.sh --browser  also Chromium, for the browser tests
 #   scripts/setup.sh --gmic     also G'MIC, the optional baseline of `stylize evaluate photos`
@@ -63,7 +63,7 @@ if [[ ! -f "$stamp" || "$(cat "$stamp")" != "$want" ]] || ! .venv/bin/python -c 
     # pip's and the build backend's chatter goes to a log, shown only when the install fails.
     log=.venv/install.log
     if ! { .venv/bin/python -m pip install -q --upgrade pip "setuptools>=77" &&
-        .venv/bin/python -m pip install -q -e ".[mesh,app,bench,cluster,dev]"; } >"$log" 2>&1; then
+        .venv/bin/python -m pip install -q -e ".[mesh,app,bench,cluster,window,dev]"; } >"$log" 2>&1; then
         cat "$log" >&2
         echo "setup: the install failed (log: $log)" >&2
         exit 1
