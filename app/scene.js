@@ -275,6 +275,49 @@ export class MeshTab extends FrameView {
   }
 }
 
+// Adaptive resolution: the live frame is this fraction of the canvas, one of LEVELS, chosen
+// so that a frame comes back within TARGET_MS (5 frames/s); the canvas shows it upsampled.
+// The server keeps a post-processor per frame size (its tone calibration is measured once),
+// so a few fixed levels are reused rather than a new size each frame. The level goes coarser
+// when frames take over 1.1x the target and finer when the finer level's predicted time is
+// under 0.9x: the band between keeps it from swinging. SETTLE frames must agree before it
+// changes (each change restarts the strokes' motion), and the first frame after a change,
+// which makes its processor, is not counted. When the mesh stops turning, one frame at the
+// full canvas refines the picture.
+export const LEVELS = [1, 0.7, 0.5, 0.35, 0.25, 0.18, 0.125];
+const TARGET_MS = 200;
+const SETTLE = 3;
+
+export function adaptiveStart(level = 2) {
+  return { level, smoothed: null, votes: 0, skip: 1, seen: {} };
+}
+
+// A frame's time at `level`: an overhead plus a cost per pixel, a + b s², fitted by least
+// squares to the times seen at other levels; with one level seen, its time scaled by the
+// pixel ratio (an upper bound, since the overhead is scaled too).
+function predictedMs(seen, level) {
+  const points = Object.entries(seen).map(([l, ms]) => [LEVELS[+l] ** 2, ms]);
+  const area = LEVELS[level] ** 2;
+  if (points.length === 1) return points[0][1] * area / points[0][0];
+  const mean = (f) => points.reduce((sum, p) => sum + f(p), 0) / points.length;
+  const mx = mean(([x]) => x), my = mean(([, y]) => y);
+  const b = Math.max(0, mean(([x, y]) => (x - mx) * (y - my)) / mean(([x]) => (x - mx) ** 2));
+  return Math.max(0, my - b * mx) + b * area;
+}
+
+// The adaptive state after a frame of the current level took `ms` (from request to arrival).
+export function nextLevel(state, ms) {
+  if (state.skip > 0) return { ...state, skip: state.skip - 1 };
+  const smoothed = state.smoothed == null ? ms : 0.6 * state.smoothed + 0.4 * ms;
+  const seen = { ...state.seen, [state.level]: smoothed };
+  let want = 0;
+  if (smoothed > 1.1 * TARGET_MS && state.level < LEVELS.length - 1) want = 1;
+  else if (state.level > 0 && predictedMs(seen, state.level - 1) < 0.9 * TARGET_MS) want = -1;
+  const votes = want === 0 ? 0 : Math.sign(state.votes) === want ? state.votes + want : want;
+  if (Math.abs(votes) < SETTLE) return { ...state, smoothed, votes, seen };
+  return { level: state.level + want, smoothed: null, votes: 0, skip: 1, seen };
+}
+
 export class LiveTab extends FrameView {
   constructor({ editor, stream, limits }) {
     super("live-canvas", "live-stage");
@@ -284,9 +327,21 @@ export class LiveTab extends FrameView {
     this.azimuth = 0;
     this.last = 0;
     this.inFlight = false;
-    for (const id of ["live-play", "live-scale", "live-shape", "live-strokes"]) {
+    this.adaptive = adaptiveStart();
+    for (const id of ["live-play", "live-speed", "live-scale", "live-shape", "live-strokes"]) {
       document.getElementById(id).addEventListener("change", () => this.request());
     }
+  }
+
+  moving() {
+    return document.getElementById("live-play").checked && +document.getElementById("live-speed").value > 0;
+  }
+
+  // The fraction of the canvas to render now, and whether the adaptive level chose it.
+  scale() {
+    const choice = document.getElementById("live-scale").value;
+    if (choice !== "auto") return { scale: +choice, adapting: false };
+    return this.moving() ? { scale: LEVELS[this.adaptive.level], adapting: true } : { scale: 1, adapting: false };
   }
 
   // One frame in flight: the next is asked for when one arrives, so the rate is whatever
@@ -296,11 +351,12 @@ export class LiveTab extends FrameView {
     // A frame lost with a dropped connection must not stop the loop for good.
     if (!this.active || (this.inFlight && now - this.sentAt < 15000)) return;
     this.sentAt = now;
-    if (document.getElementById("live-play").checked && this.last) {
+    if (this.moving() && this.last) {
       this.azimuth = (this.azimuth + (+document.getElementById("live-speed").value) * Math.min(0.5, (now - this.last) / 1000)) % 360;
     }
     this.last = now;
-    const scale = +document.getElementById("live-scale").value;
+    const { scale, adapting } = this.scale();
+    this.sent = { scale, adapting };
     const [w, h] = fitPixels(Math.max(16, Math.round(this.canvas.width * scale)),
       Math.max(16, Math.round(this.canvas.height * scale)), this.maxPixels);
     this.inFlight = true;
@@ -313,13 +369,28 @@ export class LiveTab extends FrameView {
 
   onFrame(header, bitmap) {
     this.inFlight = false;
-    if (this.accept(header, bitmap)) this.canvas.dataset.strokes = header.strokes;
-    if (this.active && document.getElementById("live-play").checked) this.request();
+    const ms = performance.now() - this.sentAt;
+    if (this.accept(header, bitmap)) {
+      const { scale, adapting } = this.sent;
+      Object.assign(this.canvas.dataset, { strokes: header.strokes, scale: String(scale), size: `${header.width}x${header.height}` });
+      const how = adapting ? "adaptive" : document.getElementById("live-scale").value === "auto" ? "still, full" : "fixed";
+      setStatus("live-resolution", `${header.width}×${header.height} (${Math.round(scale * 100)} %, ${how})`);
+      if (adapting) this.adaptive = nextLevel(this.adaptive, ms);
+    }
+    // Turning: the next frame. Stopped while an adaptive frame was on its way: the refined one.
+    if (this.active && (this.moving() || this.sent.adapting)) this.request();
   }
 
   onError() { this.inFlight = false; }
 
-  presetChanged() { if (!this.inFlight) this.request(); }
+  // Another canvas size: other times per level.
+  fit() { super.fit(); this.adaptive = adaptiveStart(this.adaptive ? this.adaptive.level : 2); }
+
+  presetChanged() {
+    // Another preset costs another time: adapt again, from where the level is.
+    this.adaptive = adaptiveStart(this.adaptive.level);
+    if (!this.inFlight) this.request();
+  }
 
   deactivate() { super.deactivate(); this.last = 0; }
 }

@@ -171,3 +171,64 @@ def test_the_live_tab_toggle_is_named_reachable_and_streamed(browser, server):  
     wait_attr(page, "#live-canvas", "data-strokes", lambda v: v == "screen")
     assert page.problems == []
     page.context.close()
+
+
+LEVELS = (1, 0.7, 0.5, 0.35, 0.25, 0.18, 0.125)  # app/scene.js's
+
+
+def test_the_adaptive_level_settles_where_frames_keep_up(browser, server):  # noqa: F811
+    """The page's controller (app/scene.js ``nextLevel``) against frames whose time is an
+    overhead plus a cost per pixel: it settles on the finest level whose frames take under
+    200 ms (5 frames/s) and stays there, from a start too fine and from one too coarse."""
+    page = open_page(browser, server, "#texture", {"width": 640, "height": 400})
+    settled = page.evaluate("""async () => {
+        const { LEVELS, adaptiveStart, nextLevel } = await import("/scene.js");
+        const run = (overhead, full, level) => {
+            let state = adaptiveStart(level), seen = [];
+            for (let i = 0; i < 60; i++) {
+                const s = LEVELS[state.level];
+                state = nextLevel(state, overhead + full * s * s);
+                seen.push(state.level);
+            }
+            return [LEVELS.length, seen.slice(-20)];
+        };
+        return [run(40, 1000, 2), run(40, 1000, 6), run(20, 100, 4), run(400, 50, 0)];
+    }""")
+    assert settled[0][0] == len(LEVELS)
+    # 40 + 1000 s²: 0.35 takes 163 ms, under 0.9x the target, and 0.5 290 ms, over 1.1x;
+    # 20 + 100 s²: even the full canvas keeps up; an overhead of 400 ms that no level
+    # removes: the coarsest.
+    expected = [LEVELS.index(0.35), LEVELS.index(0.35), 0, len(LEVELS) - 1]
+    for (_, tail), level in zip(settled, expected, strict=True):
+        assert tail == [level] * 20, (tail, level)
+    page.context.close()
+
+
+@pytest.mark.slow
+def test_the_live_view_streams_at_an_adaptive_size_and_refines_when_still(
+        browser, server):  # noqa: F811
+    """With the default adaptive resolution, each frame is one of the levels' share of the
+    canvas and the page says which; once the mesh stops turning, one frame at the full canvas
+    comes. The frame rate seen is printed: a report, not a timed assertion."""
+    page = open_page(browser, server, "#live", {"width": 760, "height": 480})
+    wait_attr(page, "body", "data-tab", lambda v: v == "live")
+    assert page.locator("#live-scale").input_value() == "auto"
+    wait_attr(page, "#live-canvas", "data-frame-id", lambda v: v is not None and int(v) >= 8)
+    width, height = page.evaluate("[document.getElementById('live-canvas').width, "
+                                  "document.getElementById('live-canvas').height]")
+    canvas = page.locator("#live-canvas")
+    scale = float(canvas.get_attribute("data-scale"))
+    assert scale in LEVELS[1:]
+    shown = canvas.get_attribute("data-size")
+    want = (max(16, round(width * scale)), max(16, round(height * scale)))
+    assert shown == f"{want[0]}x{want[1]}"
+    readout = page.locator("#live-resolution").text_content()
+    assert readout.startswith(f"{want[0]}×{want[1]} ") and "adaptive" in readout
+    rate = page.locator("#status-fps").text_content()
+    print(f"live view: {rate} at {shown} of {width}x{height}")
+    page.locator("#live-play").uncheck()
+    wait_attr(page, "#live-canvas", "data-scale", lambda v: v == "1")
+    assert canvas.get_attribute("data-size") == f"{width}x{height}"
+    assert "still" in page.locator("#live-resolution").text_content()
+    assert page.problems == []
+    page.context.close()
