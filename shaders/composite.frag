@@ -37,6 +37,8 @@ void main()
 #if COMPOSITE_JOINT
     CompositeMask distribution = composite_mask(p, footprint);
     float mask_variance = composite_mask_footprint_variance(distribution);
+    float coverage[COMPOSITE_MAX_LAYERS];
+    composite_joint_coverage(distribution, coverage);
 #else
     float mask_variance = 0.0;
 #endif
@@ -70,15 +72,17 @@ void main()
             layer_height = u_layer_relief[i] * image.a;
             layer_slope = u_layer_relief[i] * texelFetch(t_layer_table[i], texel, 0).xy;
         }
-        float weight = 1.0;
-        if (i > 0) {
 #if COMPOSITE_JOINT
-            weight = composite_joint_weight(u_layer_transfer[i], u_layer_edges[i],
-                                            u_layer_plane_weight[i], distribution);
-#else
-            weight = composite_transfer(u_layer_transfer[i], u_layer_edges[i], mask.height);
-#endif
+        // Each layer by the share of the pixel it shows (lib/composite_mask.glsl).
+        if (i == 1) {
+            first_weight = composite_joint_weight(i, distribution);
         }
+        albedo += coverage[i] * layer_albedo;
+        relief += coverage[i] * layer_height;
+        relief_slope += coverage[i] * layer_slope;
+#else
+        float weight = i > 0 ? composite_transfer(u_layer_transfer[i], u_layer_edges[i],
+                                                  mask.height) : 1.0;
         if (i == 1) {
             first_weight = weight;
         }
@@ -86,6 +90,7 @@ void main()
         albedo = mix(albedo, layer_albedo, weight);
         relief = mix(relief, layer_height, weight);
         relief_slope = mix(relief_slope, layer_slope, weight);
+#endif
     }
     out_albedo_height = vec4(albedo, mask.height + relief);
     // Slopes per unit of uv: dh/du = f dh/dp; the layers' own are per unit of uv already.

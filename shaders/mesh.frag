@@ -99,6 +99,8 @@ vec3 mesh_composite_albedo(vec2 uv, vec2 p, vec3 footprint, float mask_height)
 {
 #if COMPOSITE_JOINT
     CompositeMask distribution = composite_mask(p, footprint);
+    float coverage[COMPOSITE_MAX_LAYERS];
+    composite_joint_coverage(distribution, coverage);
 #endif
     vec3 albedo = vec3(0.0);
     for (int i = 0; i < COMPOSITE_MAX_LAYERS; ++i) {
@@ -122,17 +124,15 @@ vec3 mesh_composite_albedo(vec2 uv, vec2 p, vec3 footprint, float mask_height)
 #endif
             layer_albedo = composite_exemplar_albedo(i, y);
         }
-        float weight = 1.0;
-        if (i > 0) {
 #if COMPOSITE_JOINT
-            weight = composite_joint_weight(u_layer_transfer[i], u_layer_edges[i],
-                                            u_layer_plane_weight[i], distribution);
+        // Each layer by the share of the pixel it shows (lib/composite_mask.glsl).
+        albedo += coverage[i] * layer_albedo;
 #else
-            weight = composite_transfer(u_layer_transfer[i], u_layer_edges[i], mask_height);
-#endif
-        }
+        float weight = i > 0 ? composite_transfer(u_layer_transfer[i], u_layer_edges[i],
+                                                  mask_height) : 1.0;
         // Over: each layer covers what lies under it by its weight (the base by 1).
         albedo = mix(albedo, layer_albedo, weight);
+#endif
     }
     return albedo;
 }

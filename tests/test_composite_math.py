@@ -107,10 +107,11 @@ def test_expected_transfer_against_quadrature(transfer):
 def test_gpu_expected_transfer_matches_float64(renderer, mask):
     # The GPU's weight against the float64 expectation at the GPU's own mean and variance:
     # erf (Abramowitz and Stegun 7.1.26) within 1.5e-7, float32 arithmetic in the closed form's
-    # terms (coefficients up to 3 (1 + 6τ)² for τ ≤ ½, ~50, times ε = 6e-8): 1e-5.
+    # terms (coefficients up to 3 (1 + 6τ)² for τ ≤ ½, ~50, times ε = 6e-8): 1e-5. The
+    # Gaussian model alone, without the bias the joint filter then subtracts.
     preset = black_and_white("cobblestones", mask)
     size, uv = (16, 12), (0.0, 0.0, 1.3, 0.9)
-    gpu = render_composite(renderer, preset, size, uv)
+    gpu = render_composite(renderer, preset, size, uv, bias=False)
     from stylize.engine.composite import parse_composite
 
     transfer = parse_composite(preset.extra["composite"]).layers[1].transfer

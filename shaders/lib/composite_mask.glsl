@@ -27,6 +27,10 @@ uniform float u_mask_variance; // Var[h] over the plane (stylize.composite.stati
 // field's u_footprint_limit does for the height (the same, or less where the noise's own reach
 // would gather more Gaussians than COMPOSITE_MAX_TERMS: stylize.composite.mask_footprint_limit).
 uniform float u_mask_footprint_limit;
+// Per layer: how far the Gaussian model's weight at a footprint of u_mask_footprint_limit,
+// averaged over the plane, overshoots the plane's true average E[T(h)]
+// (stylize.engine.composite_render.joint_bias); 0 for the base.
+uniform float u_layer_bias[COMPOSITE_MAX_LAYERS];
 
 // One Gaussian of the mask in noise space.
 struct CompositeTerm {
@@ -139,6 +143,7 @@ struct CompositeMask {
     float mean;
     float variance;
     float contrast;
+    float width; // the clamped footprint's σ over σ_c, 0 to 1 (largest eigenvalue)
 };
 
 CompositeMask composite_mask(vec2 p, vec3 footprint)
@@ -147,7 +152,11 @@ CompositeMask composite_mask(vec2 p, vec3 footprint)
     vec3 clamped = gauss_clamp_eigenvalues(footprint, u_mask_footprint_limit);
     float contrast = sqrt(lcsn_far_field_slope_contrast(
         footprint, clamped, u_kernel_variance * far_field.scale * far_field.scale));
-    CompositeMask mask = CompositeMask(far_field.mean_height, u_mask_variance, contrast);
+    float half_trace = 0.5 * (clamped.x + clamped.z);
+    float half_diff = 0.5 * (clamped.x - clamped.z);
+    float largest = half_trace + sqrt(half_diff * half_diff + clamped.y * clamped.y);
+    float width = sqrt(clamp(largest / u_mask_footprint_limit, 0.0, 1.0));
+    CompositeMask mask = CompositeMask(far_field.mean_height, u_mask_variance, contrast, width);
     if (mask.contrast < LCSN_FAR_FIELD_SKIP) {
         mask.contrast = 0.0;
         return mask;
@@ -158,14 +167,55 @@ CompositeMask composite_mask(vec2 p, vec3 footprint)
     return mask;
 }
 
-// The weight of a layer with transfer `kind`, `edges` and plane average `plane_weight` under
-// the mask's distribution: exact at the clamped footprint, then blended to the plane's average
-// as the far field blends the height (c = 1, no blend, for footprints within its limit).
-float composite_joint_weight(int kind, vec2 edges, float plane_weight, CompositeMask mask)
+// The weight of a layer with transfer `kind`, `edges`, plane average `plane_weight` and bias
+// `bias` under the mask's distribution: the Gaussian model's at the clamped footprint, less the
+// bias in proportion to the footprint's width, then blended to the plane's average as the far
+// field blends the height (c = 1, no blend, for footprints within its limit).
+//
+// Why the bias: filtering moves no mass, so over the plane the weights of any footprint average
+// to E[T(h)]; a sparse mask under a footprint a few spots wide is skewed (mostly near 0, a few
+// spots high), and a Gaussian of its mean and variance puts too much of it above a low edge:
+// rust_metal's rust weight averaged 0.41 at the clamp against 0.31 over the plane. The bias is
+// that overshoot, measured at the clamp; it vanishes for a point footprint (the Gaussian of a
+// zero variance is exact), and grows about linearly in the footprint's width in between
+// (measured on rust_metal's rust: 0.014, 0.046, 0.094 at 0.19, 0.38, 0.75 of σ_c).
+float composite_joint_weight(int i, CompositeMask mask)
 {
-    float clamped = mask.contrast == 0.0 ? 0.0 : composite_expected_transfer(
-        kind, edges, mask.mean, mask.variance);
-    return mix(plane_weight, clamped, mask.contrast);
+    float clamped = mask.contrast == 0.0 ? 0.0 : clamp(composite_expected_transfer(
+        u_layer_transfer[i], u_layer_edges[i], mask.mean, mask.variance)
+        - mask.width * u_layer_bias[i], 0.0, 1.0);
+    return mix(u_layer_plane_weight[i], clamped, mask.contrast);
+}
+
+// The share of the pixel each layer shows under the joint filter, from the layers' expected
+// weights p_i = E_P[T_i(h)]. Every T_i is a monotone function of the same mask h, so with
+// U = F(h), the footprint's quantile of h, layer i covers the suffix U > 1 - p_i of [0, 1]
+// (rising T_i) or the prefix U < p_i (falling: a threshold `below` or descending edges), and
+// the stack shows at each U the topmost layer that covers it. Top down, what is covered so far
+// is one prefix [0, P] and one suffix [1 - S, 1], so each layer's share is an interval's length
+// and the shares sum to 1. Exact for thresholds (under any distribution of h) and for ramps that
+// do not overlap; for two layers it is p_1, the weight itself. Mixing layer by layer with the
+// p_i instead treats the weights as independent, which one mask makes them not (rust_metal's
+// dark cores lie inside its rust: that mix showed metal through the cores).
+void composite_joint_coverage(CompositeMask mask, out float coverage[COMPOSITE_MAX_LAYERS])
+{
+    float prefix = 0.0;
+    float suffix = 0.0;
+    for (int i = COMPOSITE_MAX_LAYERS - 1; i >= 1; --i) {
+        coverage[i] = 0.0;
+        if (i >= u_layer_count) {
+            continue;
+        }
+        float p = composite_joint_weight(i, mask);
+        if (u_layer_edges[i].y < u_layer_edges[i].x) {
+            coverage[i] = max(min(p, 1.0 - suffix) - prefix, 0.0);
+            prefix = max(prefix, p);
+        } else {
+            coverage[i] = max(1.0 - suffix - max(1.0 - p, prefix), 0.0);
+            suffix = max(suffix, p);
+        }
+    }
+    coverage[0] = max(1.0 - prefix - suffix, 0.0);
 }
 
 // The variance over the true footprint, for display and tests: of the plane's variance Var[h],

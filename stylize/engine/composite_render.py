@@ -16,7 +16,7 @@ Three ways to filter the hierarchy, for comparison (``hierarchy``):
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import moderngl
 import numpy as np
@@ -25,6 +25,7 @@ from . import byexample
 from .composite import (
     MAX_LAYERS,
     Composite,
+    Layer,
     check_composite,
     mask_footprint_limit,
     stationary_mask_variance,
@@ -127,17 +128,58 @@ def layer_uniforms(composite: Composite, first_unit: int = FIRST_UNIT) -> dict:
     }
 
 
-def joint_uniforms(preset: Preset, composite: Composite) -> dict:
+def joint_uniforms(renderer, preset: Preset, composite: Composite, bias: bool = True) -> dict:
     """The joint filter's uniforms (``lib/composite_mask.glsl``): the mask's variance and each
-    layer's weight over the plane (their far-field limits), and the footprint up to which the
-    mask's moments are exact."""
+    layer's weight over the plane (their far-field limits), the footprint up to which the
+    mask's moments are exact, and each layer's bias there (:func:`joint_bias`; 0 without
+    ``bias``)."""
     weights = stationary_weights(preset, composite)
+    pad = [0.0] * (MAX_LAYERS - len(weights))
+    biases = joint_bias(renderer, preset, composite) if bias else [0.0] * len(weights)
     return {
         "u_mask_variance": stationary_mask_variance(preset),
-        "u_layer_plane_weight": np.array(weights + [0.0] * (MAX_LAYERS - len(weights)),
-                                         np.float32).tobytes(),
+        "u_layer_plane_weight": np.array(weights + pad, np.float32).tobytes(),
+        "u_layer_bias": np.array(biases + pad, np.float32).tobytes(),
         "u_mask_footprint_limit": mask_footprint_limit(preset),
     }
+
+
+BIAS_PIXELS = 96
+"""The side of the render :func:`joint_bias` averages: 96² pixels of a footprint σ_c wide,
+about 64 x 64 cells for the bundled composites, so the average's sampling error (a weight
+correlated over about a cell) is a few 10⁻³, under the plane weight's own (about 2 %)."""
+_BIASES: dict[str, list[float]] = {}
+
+
+def joint_bias(renderer, preset: Preset, composite: Composite) -> list[float]:
+    """Each layer's bias (0 for the base): the Gaussian model's weight at the footprint of
+    :func:`~stylize.engine.composite.mask_footprint_limit`, averaged over a
+    :data:`BIAS_PIXELS`² render of that footprint, less the weight over the plane
+    (:func:`~stylize.engine.composite.stationary_weights`). Filtering moves no mass, so the
+    true weights average to the plane's at any footprint; the shader subtracts the bias in
+    proportion to the footprint's width (``composite_joint_weight``). Measured once per preset
+    and process, on this renderer (the GPU's own model, float32 and all)."""
+    import json
+
+    key = json.dumps([preset.to_dict(), [layer.transfer and layer.transfer.edges
+                                         for layer in composite.layers]], sort_keys=True,
+                     default=str)
+    if key not in _BIASES:
+        plane = stationary_weights(preset, composite)
+        step = 2.0 * np.sqrt(mask_footprint_limit(preset)) / preset.frequency
+        side = BIAS_PIXELS * step
+        uv = (0.37, 0.61, 0.37 + side, 0.61 + side)
+        biases = [0.0]
+        for index in range(1, len(composite.layers)):
+            # The layer's mask between two colours: only its weight is read.
+            alone = Composite(layers=(Layer(kind="color"), replace(
+                composite.layers[index], kind="color", exemplar=None, preset=None)))
+            ((_, band),) = render_composite_bands(
+                renderer, preset, (BIAS_PIXELS, BIAS_PIXELS), uv, band_rows=BIAS_PIXELS,
+                composite=alone, bias=False)
+            biases.append(float(band.weight.mean()) - plane[index])
+        _BIASES[key] = biases
+    return list(_BIASES[key])
 
 
 def _sub_window(uv, size, y0: int, rows: int) -> tuple[float, float, float, float]:
@@ -150,27 +192,33 @@ def _sub_window(uv, size, y0: int, rows: int) -> tuple[float, float, float, floa
 def render_composite(renderer, preset: Preset, size: tuple[int, int] = (1024, 1024),
                      uv: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0),
                      filter: str = "analytic", hierarchy: str = "joint",
-                     progress: Callable[[int, int], None] | None = None) -> CompositeResult:
+                     progress: Callable[[int, int], None] | None = None,
+                     bias: bool = True) -> CompositeResult:
     """The composite ``preset`` over ``uv`` at ``size`` (pixel layout of
-    :meth:`Renderer.render_texture <stylize.engine.renderer.Renderer.render_texture>`)."""
+    :meth:`Renderer.render_texture <stylize.engine.renderer.Renderer.render_texture>`);
+    ``bias`` False: the joint filter's Gaussian model as it is (:func:`joint_bias`)."""
     ((_, result),) = render_composite_bands(renderer, preset, size, uv, band_rows=size[1],
                                             filter=filter, hierarchy=hierarchy,
-                                            progress=progress)
+                                            progress=progress, bias=bias)
     return result
 
 
 def render_composite_bands(renderer, preset: Preset, size: tuple[int, int],
                            uv: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0), *,
                            band_rows: int, filter: str = "analytic", hierarchy: str = "joint",
-                           progress: Callable[[int, int], None] | None = None
+                           progress: Callable[[int, int], None] | None = None,
+                           composite: Composite | None = None, bias: bool = True
                            ) -> Iterator[tuple[int, CompositeResult]]:
     """The composite ``band_rows`` rows at a time, as ``render_texture_bands``: each band is
-    the render of its own uv window, the same pixels as the whole image's."""
+    the render of its own uv window, the same pixels as the whole image's. ``composite``
+    replaces the preset's section (already checked), and ``bias`` False leaves the joint
+    filter's bias out (:func:`joint_bias` measures it so)."""
     if filter not in FILTERS:
         raise ValueError(f"filter must be one of {FILTERS}, not {filter!r}")
     if hierarchy not in HIERARCHIES:
         raise ValueError(f"hierarchy must be one of {HIERARCHIES}, not {hierarchy!r}")
-    composite = check_composite(preset)
+    if composite is None:
+        composite = check_composite(preset)
     joint = filter == "analytic" and hierarchy == "joint"
     defines = noise_defines(filter, controls=False)
     defines["COMPOSITE_JOINT"] = int(joint)
@@ -185,7 +233,7 @@ def render_composite_bands(renderer, preset: Preset, size: tuple[int, int],
             textures[name] = upload_exemplar(exemplars, byexample.bundled_tables(name))
         uniforms = layer_uniforms(composite)
         if joint:
-            uniforms.update(joint_uniforms(preset, composite))
+            uniforms.update(joint_uniforms(renderer, preset, composite, bias))
         for done, y0 in enumerate(bands, start=1):
             rows = min(band_rows, height - y0)
             window = _sub_window(uv, size, y0, rows)

@@ -118,7 +118,7 @@ class DrawValues:
         composite = check_composite(preset)
         values = layer_uniforms(composite, COMPOSITE_UNIT)
         if mode == "analytic":
-            values.update(joint_uniforms(preset, composite))
+            values.update(joint_uniforms(self.renderer, preset, composite))
         values["exemplars"] = [(COMPOSITE_UNIT + 2 * i, self.exemplar_textures(layer.exemplar))
                                for i, layer in enumerate(composite.layers)
                                if layer.kind == "exemplar"]
