@@ -39,7 +39,7 @@ def main() -> None:
                     "--size", "384", "--no-photos"], check=True)
     with Renderer() as renderer:
         rows = [filtering_figure(renderer, "fiber", 256, 6.0),
-                filtering_figure(renderer, "weave", 256, 14.0)]
+                filtering_figure(renderer, "hive", 256, 14.0)]
     write_image(ROOT / "samples/filtering.png", np.vstack(rows))
 
 

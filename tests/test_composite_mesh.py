@@ -137,7 +137,7 @@ def test_point_sampling_on_a_front_facing_plane_equals_the_flat_point_samples(me
 def preset_layer_composite() -> dict:
     data = load_preset("cobblestones").to_dict()
     data["composite"]["layers"].append(
-        {"preset": "leopard", "relief": 0.5, "mask": {"transfer": "threshold", "at": 0.9}})
+        {"preset": "hive", "relief": 0.5, "mask": {"transfer": "threshold", "at": 0.9}})
     data["name"] = "stones_with_spots"
     return data
 

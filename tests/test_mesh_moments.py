@@ -24,7 +24,7 @@ import math
 import numpy as np
 import pytest
 
-from stylize import load_preset, preset_from_dict
+from stylize import preset_from_dict
 from stylize.engine.gaussmath import covariance
 from stylize.engine.reference import evaluate
 from stylize.mesh.moments import (
@@ -39,6 +39,8 @@ from stylize.mesh.moments import (
     slope_second_moment,
     stationary_slope_variance_unit,
 )
+
+from .helpers import RINGS
 
 CASES = [
     # docs/MATH.md's worked case ("Slopes and normals"): Σ1, μ1, λ1, footprint Σ2, point x.
@@ -224,10 +226,11 @@ def test_cross_moment_of_a_gaussian_with_itself_is_its_second_moment():
 
 
 def test_kernel_slope_energy_of_a_ring_matches_quadrature():
-    # Bubbles' ring: a difference of two concentric Gaussians and a small off-centre highlight.
+    # A ring (helpers.RINGS): a difference of two concentric Gaussians and a small off-centre
+    # highlight.
     # The cross terms cancel most of the per-Gaussian energies (2.2 against 15.8 per axis),
     # which is why they may not be dropped.
-    preset = load_preset("bubbles")
+    preset = preset_from_dict(RINGS)
     gaussians = [(g.amplitude, np.asarray(g.offset), g.covariance()) for g in preset.kernel]
     step = min(math.sqrt(0.5 * np.linalg.eigvalsh(c).min()) for _, _, c in gaussians) / 4.0
     half = 8.0 * max(math.sqrt(np.linalg.eigvalsh(c).max()) for _, _, c in gaussians) + 0.2

@@ -44,7 +44,7 @@ from stylize.mesh.scene import load_scene
 from stylize.mesh.settings import Shading
 from stylize.mesh.shading import MeshRenderer
 
-from .helpers import unpack_glb
+from .helpers import RINGS, unpack_glb
 
 SIZE = (64, 48)
 SPP = 256
@@ -93,12 +93,13 @@ def test_slope_variance_brings_grazing_lit_closer(grazing):
 
 @pytest.mark.slow
 def test_slope_variance_of_a_signed_kernel_beats_mean_slopes(meshes):
-    """Bubbles' rings, differences of two Gaussians, at their own bump (0.01): the cross terms
-    between a kernel's Gaussians cancel most of their separate slope variances. Without them
-    the widened lobe dimmed the distant glint below mean-slope and even point-sampled shading
-    (320×200: lit RMSE 0.165 against 0.060 and 0.153; with them 0.028). 64 samples per pixel
-    keep it short: the reference's noise (~0.005) stays well inside the 0.8 margin."""
-    preset = load_preset("bubbles", ["filter_reach=4"])
+    """Rings, differences of two Gaussians (helpers.RINGS), at their own bump (0.01): the
+    cross terms between a kernel's Gaussians cancel most of their separate slope variances.
+    Without them the widened lobe dimmed the distant glint below mean-slope and even
+    point-sampled shading (320×200: lit RMSE 0.165 against 0.060 and 0.153; with them 0.028).
+    64 samples per pixel keep it short: the reference's noise (~0.005) stays well inside the
+    0.8 margin."""
+    preset = preset_from_dict(dict(RINGS, filter_reach=4))
     scene = load_scene("plane", "grazing")
     shading = Shading(bump=0.01, uv_scale=4.0)
     modes = compare(meshes, scene, preset, SIZE, 64, shading).metrics["modes"]
@@ -242,7 +243,7 @@ def test_renders_at_two_sizes_line_up(meshes):
 
 ISOLATED_KERNELS = {
     "ellipse": [{"amplitude": 1.0, "offset": [0, 0], "scale": [0.12, 0.07], "angle": 0.3}],
-    # A ring, as in Bubbles: two concentric Gaussians of opposite signs and an off-centre
+    # A ring, as in helpers.RINGS: two concentric Gaussians of opposite signs and an off-centre
     # highlight. The cross terms between one spot's Gaussians cancel most of their separate
     # slope variances; dropping them overstated this spot's hidden variance several times.
     "ring": [{"amplitude": 2.0, "offset": [0, 0], "scale": [0.12, 0.12], "angle": 0},

@@ -22,7 +22,7 @@ A ``composite`` section::
         {"exemplar": "gravel", "tiles": 2, "tint": [1.0, 0.9, 0.8], "seed": 4,
          "mask": {"transfer": "smoothstep", "edges": [0.25, 0.4]}},
         {"color": [0.1, 0.1, 0.1], "mask": {"transfer": "threshold", "at": 0.9}},
-        {"preset": "leopard", "relief": 1.0, "mask": {"transfer": "threshold", "at": 0.5}}
+        {"preset": "fiber", "relief": 1.0, "mask": {"transfer": "threshold", "at": 0.5}}
       ]
     }
 
