@@ -32,7 +32,7 @@ def test_the_remade_textures_are_measured():
 @pytest.mark.parametrize("name", COMPOSITES)
 def test_joint_filter_within_a_fifth_of_point_sampling(renderer, name):
     # 2 to 10 cells a pixel: point sampling aliases to noise of about the texture's spread
-    # (0.02-0.2 here), while the joint filter is left with its Gaussian model's error and the
+    # (0.03-0.25 here), while the joint filter is left with its Gaussian model's error and the
     # reference's own sampling (64 samples a pixel of a pattern uncorrelated beyond a cell: a
     # few 10⁻³). Measured 0.02-0.10x; bound 0.2x.
     preset = load_preset(name)
