@@ -116,11 +116,14 @@ def test_tiles_and_sheets():
 def test_goals_mark_the_cells_that_miss():
     row = {"photo": "p", "method": "m", "kind": "preset", "seconds": 0.5, "peak_bytes": 2e6,
            "metrics": {"tone_error": 20.0, "ssim": 0.9, "black_lifted": None,
-                       "white_dimmed": 0.25}}
-    cells = report.table_cells([row], report.Goals(tone=15, ssim=0.8))[0]
+                       "white_dimmed": 0.25, "faint": 0.3}}
+    cells = report.table_cells([row], report.Goals(tone=15, ssim=0.8, faint=0.45))[0]
     assert cells[2] == f"20.0 {report.MISS}" and cells[3] == "0.900"
-    assert cells[4] == "–" and cells[5] == "25%" and cells[7] == "2"
+    assert cells[4] == f"0.30 {report.MISS}"
+    assert cells[5] == "–" and cells[6] == "25%" and cells[8] == "2"
     assert report.MISS not in "".join(report.table_cells([row], report.Goals())[0])
+    entry = report.summary([row], report.Goals(faint=0.45))[0]
+    assert entry["faint"] == entry["faint_least"] == 0.3 and entry["misses"] == 1
     assert "---:" in report.markdown_table(report.HEADER, [cells])
 
 

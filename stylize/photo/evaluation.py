@@ -18,7 +18,17 @@ large shapes, which a good stylization keeps.
 - black lifted: of the photo's black pixels (blurred grey <= 10), the share whose result is
   lighter than 30: shadows turned grey;
 - white dimmed: of the photo's white pixels (>= 245), the share whose result is darker than
-  230: highlights washed grey.
+  230: highlights washed grey;
+- faint structure: how much of the photo's thin lines (cracks, hair, twigs, veins: a few
+  pixels wide, often a few per cent of contrast) the result still shows. The blur above takes
+  them out with the strokes, so this one is measured on the sharp greys: each is smoothed by
+  :data:`FAINT_SIGMA` (a pixel's grain), and its thin-structure response is the white top-hat
+  minus the black top-hat (morphological, an ellipse :data:`FAINT_SIDE` pixels across): light
+  lines narrower than the ellipse positive, dark ones negative, smooth ground and broad shapes
+  zero. The measure is the Pearson correlation over the picture of the photo's response and
+  the result's: 1 when the result draws every line with its sign, about 0 when they are gone
+  (or drowned in a texture of the strokes' own that has nothing to do with them), negative
+  when a line is drawn inverted.
 """
 
 from __future__ import annotations
@@ -45,6 +55,11 @@ SSIM_TRUNCATE = 3.5
 """Window radius in sigmas, scikit-image's (and scipy's gaussian_filter's) choice."""
 BLACK, BLACK_LIFTED = 10, 30
 WHITE, WHITE_DIMMED = 245, 230
+FAINT_SIGMA = 1.0
+"""Pixels; smooths the single-pixel grain of the strokes and of JPEG, not a 2-3 px line."""
+FAINT_SIDE = 9
+"""Pixels across the top-hats' ellipse: lines up to about 8 px wide (at 512 px) count as thin,
+while the presets' broad tone areas and the photo's shapes do not."""
 
 
 # -- metrics ---------------------------------------------------------------------------------
@@ -106,6 +121,36 @@ def ssim(a: np.ndarray, b: np.ndarray, sigma: float = SSIM_SIGMA,
     return float(index.mean())
 
 
+def thin_structure(grey: np.ndarray, sigma: float = FAINT_SIGMA,
+                   side: int = FAINT_SIDE) -> np.ndarray:
+    """The signed thin-structure response of a grey image (float32, its units): white top-hat
+    minus black top-hat of the grey smoothed by ``sigma`` pixels. A line of contrast c and
+    width w < ``side`` on a flat ground answers about ±c along it (less the smoothing's loss
+    for w near ``sigma``) and 0 beside it."""
+    smooth = blurred(grey, sigma)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))
+    white = cv2.morphologyEx(smooth, cv2.MORPH_TOPHAT, kernel, borderType=cv2.BORDER_REFLECT)
+    black = cv2.morphologyEx(smooth, cv2.MORPH_BLACKHAT, kernel, borderType=cv2.BORDER_REFLECT)
+    return (white - black).astype(np.float32)
+
+
+def correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson correlation of two arrays over their elements; 0 when either is constant
+    (nothing to correlate with)."""
+    x = np.asarray(a, np.float64).ravel()
+    y = np.asarray(b, np.float64).ravel()
+    x = x - x.mean()
+    y = y - y.mean()
+    norm = float(np.sqrt(np.dot(x, x) * np.dot(y, y)))
+    return float(np.dot(x, y) / norm) if norm > 1e-12 else 0.0
+
+
+def faint_structure(photo_grey: np.ndarray, result_grey: np.ndarray) -> float:
+    """Correlation of the photo's and the result's :func:`thin_structure` responses, both 8-bit
+    greys of one size (see the module's docstring)."""
+    return correlation(thin_structure(photo_grey), thin_structure(result_grey))
+
+
 @dataclass(frozen=True)
 class Metrics:
     """How one result compares with its photo (see the module's docstring)."""
@@ -118,6 +163,8 @@ class Metrics:
     """Share of those that came out grey; None when the photo has none."""
     white_share: float
     white_dimmed: float | None
+    faint: float = 0.0
+    """The :func:`faint_structure` correlation."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -129,8 +176,9 @@ def photo_metrics(photo8: np.ndarray, result8: np.ndarray,
     if photo8.shape[:2] != result8.shape[:2]:
         raise ValueError(f"the photo is {photo8.shape[1]}x{photo8.shape[0]} and the result "
                          f"{result8.shape[1]}x{result8.shape[0]}")
-    a = blurred(grey8(photo8), sigma)
-    b = blurred(grey8(result8), sigma)
+    photo_grey, result_grey = grey8(photo8), grey8(result8)
+    a = blurred(photo_grey, sigma)
+    b = blurred(result_grey, sigma)
     black = a <= BLACK
     white = a >= WHITE
     return Metrics(
@@ -140,6 +188,7 @@ def photo_metrics(photo8: np.ndarray, result8: np.ndarray,
         black_lifted=float(np.mean(b[black] > BLACK_LIFTED)) if black.any() else None,
         white_share=float(white.mean()),
         white_dimmed=float(np.mean(b[white] < WHITE_DIMMED)) if white.any() else None,
+        faint=faint_structure(photo_grey, result_grey),
     )
 
 

@@ -133,18 +133,25 @@ MISS = "✗"
 
 @dataclass(frozen=True)
 class Goals:
-    """Marks for the tables: a tone error above ``tone`` or an SSIM below ``ssim`` misses."""
+    """Marks for the tables: a tone error above ``tone``, an SSIM below ``ssim`` or a faint-
+    structure correlation below ``faint`` misses."""
 
     tone: float | None = None
     ssim: float | None = None
+    faint: float | None = None
 
-    def misses(self, tone: float, ssim_value: float) -> list[str]:
+    def misses(self, tone: float, ssim_value: float, faint: float | None = None) -> list[str]:
         missed = []
         if self.tone is not None and tone > self.tone:
             missed.append("tone_error")
         if self.ssim is not None and ssim_value < self.ssim:
             missed.append("ssim")
+        if self.faint is not None and faint is not None and faint < self.faint:
+            missed.append("faint")
         return missed
+
+    def any(self) -> bool:
+        return self.tone is not None or self.ssim is not None or self.faint is not None
 
 
 def _share(value: float | None) -> str:
@@ -155,8 +162,16 @@ def _mark(text: str, missed: bool) -> str:
     return f"{text} {MISS}" if missed else text
 
 
-HEADER = ["photo", "method", "tone error", "SSIM", "black lifted", "white dimmed", "time s",
-          "peak MB"]
+HEADER = ["photo", "method", "tone error", "SSIM", "faint", "black lifted", "white dimmed",
+          "time s", "peak MB"]
+
+
+def _row_misses(metrics: dict, goals: Goals) -> list[str]:
+    return goals.misses(metrics["tone_error"], metrics["ssim"], metrics.get("faint"))
+
+
+def _faint_cell(value: float | None, missed: list[str]) -> str:
+    return "–" if value is None else _mark(f"{value:.2f}", "faint" in missed)
 
 
 def table_cells(rows: Sequence[dict], goals: Goals) -> list[list[str]]:
@@ -164,11 +179,12 @@ def table_cells(rows: Sequence[dict], goals: Goals) -> list[list[str]]:
     cells = []
     for row in rows:
         metrics = row["metrics"]
-        missed = goals.misses(metrics["tone_error"], metrics["ssim"])
+        missed = _row_misses(metrics, goals)
         cells.append([
             row["photo"], row["method"],
             _mark(f"{metrics['tone_error']:.1f}", "tone_error" in missed),
             _mark(f"{metrics['ssim']:.3f}", "ssim" in missed),
+            _faint_cell(metrics.get("faint"), missed),
             _share(metrics["black_lifted"]), _share(metrics["white_dimmed"]),
             f"{row['seconds']:.2f}",
             "–" if row.get("peak_bytes") is None else f"{row['peak_bytes'] / 1e6:.0f}",
@@ -176,8 +192,8 @@ def table_cells(rows: Sequence[dict], goals: Goals) -> list[list[str]]:
     return cells
 
 
-SUMMARY_HEADER = ["method", "photos", "mean tone error", "mean SSIM", "misses", "mean time s",
-                  "max peak MB"]
+SUMMARY_HEADER = ["method", "photos", "mean tone error", "mean SSIM", "mean faint",
+                  "least faint", "misses", "mean time s", "max peak MB"]
 
 
 def summary(rows: Sequence[dict], goals: Goals) -> list[dict]:
@@ -188,14 +204,16 @@ def summary(rows: Sequence[dict], goals: Goals) -> list[dict]:
     out = []
     for method, group in methods.items():
         peaks = [r["peak_bytes"] for r in group if r.get("peak_bytes") is not None]
+        faint = [r["metrics"]["faint"] for r in group if r["metrics"].get("faint") is not None]
         out.append({
             "method": method,
             "kind": group[0]["kind"],
             "photos": len(group),
             "tone_error": float(np.mean([r["metrics"]["tone_error"] for r in group])),
             "ssim": float(np.mean([r["metrics"]["ssim"] for r in group])),
-            "misses": sum(bool(goals.misses(r["metrics"]["tone_error"], r["metrics"]["ssim"]))
-                          for r in group),
+            "faint": float(np.mean(faint)) if faint else None,
+            "faint_least": float(min(faint)) if faint else None,
+            "misses": sum(bool(_row_misses(r["metrics"], goals)) for r in group),
             "seconds": float(np.mean([r["seconds"] for r in group])),
             "peak_bytes": max(peaks) if peaks else None,
         })
@@ -205,12 +223,14 @@ def summary(rows: Sequence[dict], goals: Goals) -> list[dict]:
 def summary_cells(entries: Sequence[dict], goals: Goals) -> list[list[str]]:
     cells = []
     for entry in entries:
-        missed = goals.misses(entry["tone_error"], entry["ssim"])
+        missed = goals.misses(entry["tone_error"], entry["ssim"], entry.get("faint_least"))
         cells.append([
             entry["method"], str(entry["photos"]),
             _mark(f"{entry['tone_error']:.1f}", "tone_error" in missed),
             _mark(f"{entry['ssim']:.3f}", "ssim" in missed),
-            str(entry["misses"]) if goals.tone is not None or goals.ssim is not None else "–",
+            "–" if entry.get("faint") is None else f"{entry['faint']:.2f}",
+            _faint_cell(entry.get("faint_least"), missed),
+            str(entry["misses"]) if goals.any() else "–",
             f"{entry['seconds']:.2f}",
             "–" if entry["peak_bytes"] is None else f"{entry['peak_bytes'] / 1e6:.0f}",
         ])
@@ -284,15 +304,19 @@ def results_markdown(results: dict) -> str:
     settings = [f"size {results['size']} (longer side)",
                 f"blur sigma {results['blur_sigma']:g} px",
                 f"renderer: {results['renderer']}"]
-    if goals.tone is not None or goals.ssim is not None:
+    if goals.any():
         wanted = [f"tone error <= {goals.tone:g}" if goals.tone is not None else "",
-                  f"SSIM >= {goals.ssim:g}" if goals.ssim is not None else ""]
+                  f"SSIM >= {goals.ssim:g}" if goals.ssim is not None else "",
+                  f"faint >= {goals.faint:g}" if goals.faint is not None else ""]
         settings.append(f"goals: {', '.join(w for w in wanted if w)} ({MISS}: missed)")
     parts = [
         "# Photo preset evaluation\n",
         "; ".join(settings) + ".\n",
         "Tone error: mean absolute difference of the blurred 8-bit greys (0-255). SSIM: "
-        "their mean structural similarity. Black lifted / white dimmed: of the photo's "
+        "their mean structural similarity. Faint: the correlation of the photo's and the "
+        "result's thin-structure responses (white minus black top-hat of the sharp grey, "
+        "lines up to about 8 px wide; 1: every line kept, 0: gone). Black lifted / white "
+        "dimmed: of the photo's "
         f"black (<= {BLACK}) / white (>= {WHITE}) pixels, the share lighter than "
         f"{BLACK_LIFTED} / darker than {WHITE_DIMMED} in the result (– where the photo has "
         "none). Time and peak memory are those of the stylization alone (peak: tracemalloc, "

@@ -29,10 +29,12 @@ from ._common import (
 _METRICS_HELP = (
     "Both pictures become 8-bit sRGB grey blurred by a Gaussian of 4 px; tone error is their "
     "mean absolute difference (grey levels, 0-255), SSIM their mean structural similarity "
-    "(Wang et al. 2004, window sigma 1.5). Time is the stylization's wall time (shaders are "
-    "compiled beforehand, on a small warm-up render); peak MB is tracemalloc's peak during "
-    "it: the Python objects and NumPy arrays it allocated, not OpenCV's internal buffers "
-    "nor GPU memory."
+    "(Wang et al. 2004, window sigma 1.5). Faint is the correlation of the two sharp greys' "
+    "thin-structure responses (white minus black top-hat, 9 px ellipse): 1 when the result "
+    "keeps the photo's thin lines, 0 when they are gone. Time is the stylization's wall time "
+    "(shaders are compiled beforehand, on a small warm-up render); peak MB is tracemalloc's "
+    "peak during it: the Python objects and NumPy arrays it allocated, not OpenCV's internal "
+    "buffers nor GPU memory."
 )
 
 
@@ -66,6 +68,8 @@ def register(subparsers) -> None:
                    help="mark tone errors above E (grey levels) with ✗")
     q.add_argument("--goal-ssim", type=float, metavar="S",
                    help="mark SSIM values below S with ✗")
+    q.add_argument("--goal-faint", type=float, metavar="F",
+                   help="mark faint-structure correlations below F with ✗")
     q.add_argument("--sheet-format", choices=("png", "jpg"), default="png",
                    help="format of the contact sheets (default png)")
     q.add_argument("--no-gmic", action="store_true",
@@ -128,7 +132,7 @@ def _plan(args: argparse.Namespace):
     gmic = None if args.no_gmic else gmic_executable()
     check_writes(args, _reads(specs, named),
                  _writes(out, named, presets, args.sheet_format, gmic is not None))
-    return presets, named, out, Goals(args.goal_tone, args.goal_ssim), gmic
+    return presets, named, out, Goals(args.goal_tone, args.goal_ssim, args.goal_faint), gmic
 
 
 def _reads(specs: list[str], photos: list[tuple[str, Path]]) -> list[FileUse]:
@@ -203,7 +207,7 @@ def _evaluate(renderer, plan, args: argparse.Namespace) -> int:
         "renderer": renderer.info.get("renderer", "unknown"),
         "size": int(args.size) if str(args.size).strip().isdigit() else args.size,
         "blur_sigma": ev.BLUR_SIGMA,
-        "goals": {"tone": goals.tone, "ssim": goals.ssim},
+        "goals": {"tone": goals.tone, "ssim": goals.ssim, "faint": goals.faint},
         "presets": list(presets),
         "filters": list(ev.OPENCV_FILTERS),
         "gmic": gmic_info,
@@ -264,11 +268,13 @@ def _one_photo(renderer, name, source, presets, out, goals, args, rows, failed, 
                      "metrics": metrics.to_dict(), "seconds": cost.seconds,
                      "peak_bytes": cost.peak_bytes if kind == "preset" else None,
                      "output": output,
-                     "misses": goals.misses(metrics.tone_error, metrics.ssim), **extra})
+                     "misses": goals.misses(metrics.tone_error, metrics.ssim, metrics.faint),
+                     **extra})
         missed = bool(rows[-1]["misses"])
         tiles.append(report.labelled_tile(
             result8, method, f"tone {metrics.tone_error:.1f}  SSIM {metrics.ssim:.3f}"
-                             f"  {cost.seconds:.2f}s", tile, flagged=missed))
+                             f"  faint {metrics.faint:.2f}  {cost.seconds:.2f}s", tile,
+            flagged=missed))
 
     for method, apply in ev.OPENCV_FILTERS.items():
         result8, cost = ev.measured(lambda apply=apply: apply(photo8))
