@@ -20,10 +20,10 @@ The set (written to ``--photos``, default build/eval-photos/, rebuilt on every r
     (from 89 to 166 of 255).
 
 Then ``stylize evaluate photos`` writes its sheets and tables to ``-o`` (default build/eval/),
-with the goals tone error <= 15 and SSIM >= 0.8 marked, and G'MIC's filters beside the
-presets when the ``gmic`` program is installed (samples/photo/make_gmic_comparison.py then
-draws the side-by-side sheets). scikit-image must be installed
-(``pip install -e '.[bench]'``).
+with the goals tone error <= 15, SSIM >= 0.8 and faint >= 0.45 marked, and G'MIC's filters
+beside the presets when the ``gmic`` program is installed
+(samples/photo/make_gmic_comparison.py then draws the side-by-side sheets). scikit-image
+must be installed (``pip install -e '.[bench]'``).
 """
 
 from __future__ import annotations
@@ -85,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", help="photo presets, comma-separated (default: all)")
     parser.add_argument("--goal-tone", default="15", help="tone error goal (default 15)")
     parser.add_argument("--goal-ssim", default="0.8", help="SSIM goal (default 0.8)")
+    parser.add_argument("--goal-faint", default="0.45",
+                        help="faint-structure goal (default 0.45)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
@@ -102,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     photos = build_set(Path(args.photos))
     print(f"built {len(photos)} photos in {args.photos}", file=sys.stderr)
     command = ["evaluate", "photos", args.photos, "-o", args.output, "--size", args.size,
-               "--goal-tone", args.goal_tone, "--goal-ssim", args.goal_ssim]
+               "--goal-tone", args.goal_tone, "--goal-ssim", args.goal_ssim,
+               "--goal-faint", args.goal_faint]
     if args.preset:
         command += ["--preset", args.preset]
     if args.quiet:

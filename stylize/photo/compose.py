@@ -119,3 +119,22 @@ def ink_lines(canvas: np.ndarray, coverage: np.ndarray, lines: LineStyle) -> np.
     alpha = (lines.strength * np.clip(coverage, 0.0, 1.0))[..., None]
     color = np.asarray(lines.color, dtype=np.float32)
     return (canvas * (1.0 - alpha) + color * alpha).astype(np.float32)
+
+
+BLACK_LOW, BLACK_HIGH = 8 / 255, 16 / 255
+"""Photo tones (sRGB-encoded) at and below which the result is the photo itself, and above
+which the layers are left alone, with a smooth step between: 8 levels is the black of a JPEG's
+border, 16 above any of its ringing."""
+
+
+def keep_black(canvas: np.ndarray, photo: np.ndarray, photo_tone: np.ndarray) -> np.ndarray:
+    """The canvas with the photo's blacks (a border, a vignette's corners, the dark around a
+    circular field of view) put back as the photo has them: plain, without the strokes that
+    reach over their rim from the picture, nor a halo; ``photo`` (linear RGB) and
+    ``photo_tone`` have the canvas' size. Pixel by pixel, so the rim stays as sharp as the
+    photo's."""
+    step = np.clip((BLACK_HIGH - photo_tone) / (BLACK_HIGH - BLACK_LOW), 0.0, 1.0)
+    weight = (step * step * (3.0 - 2.0 * step))[..., None]
+    if not np.any(weight):
+        return canvas
+    return (canvas * (1.0 - weight) + photo * weight).astype(np.float32)

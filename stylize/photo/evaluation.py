@@ -47,6 +47,7 @@ import cv2
 import numpy as np
 
 from ..io.images import srgb_encode
+from .fine import thin_structure
 
 BLUR_SIGMA = 4.0
 """Pixels; at 512 px this is about the size of a stroke of the coarser presets."""
@@ -58,8 +59,9 @@ WHITE, WHITE_DIMMED = 245, 230
 FAINT_SIGMA = 1.0
 """Pixels; smooths the single-pixel grain of the strokes and of JPEG, not a 2-3 px line."""
 FAINT_SIDE = 9
-"""Pixels across the top-hats' ellipse: lines up to about 8 px wide (at 512 px) count as thin,
-while the presets' broad tone areas and the photo's shapes do not."""
+"""Pixels across the top-hats' ellipse (:func:`.fine.thin_structure`): lines up to about 8 px
+wide count as thin, while the presets' broad tone areas and the photo's shapes do not. Both
+are pixels of the compared pictures, not scaled with --size, as the tone blur is not."""
 
 
 # -- metrics ---------------------------------------------------------------------------------
@@ -121,19 +123,6 @@ def ssim(a: np.ndarray, b: np.ndarray, sigma: float = SSIM_SIGMA,
     return float(index.mean())
 
 
-def thin_structure(grey: np.ndarray, sigma: float = FAINT_SIGMA,
-                   side: int = FAINT_SIDE) -> np.ndarray:
-    """The signed thin-structure response of a grey image (float32, its units): white top-hat
-    minus black top-hat of the grey smoothed by ``sigma`` pixels. A line of contrast c and
-    width w < ``side`` on a flat ground answers about ±c along it (less the smoothing's loss
-    for w near ``sigma``) and 0 beside it."""
-    smooth = blurred(grey, sigma)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))
-    white = cv2.morphologyEx(smooth, cv2.MORPH_TOPHAT, kernel, borderType=cv2.BORDER_REFLECT)
-    black = cv2.morphologyEx(smooth, cv2.MORPH_BLACKHAT, kernel, borderType=cv2.BORDER_REFLECT)
-    return (white - black).astype(np.float32)
-
-
 def correlation(a: np.ndarray, b: np.ndarray) -> float:
     """Pearson correlation of two arrays over their elements; 0 when either is constant
     (nothing to correlate with)."""
@@ -148,7 +137,8 @@ def correlation(a: np.ndarray, b: np.ndarray) -> float:
 def faint_structure(photo_grey: np.ndarray, result_grey: np.ndarray) -> float:
     """Correlation of the photo's and the result's :func:`thin_structure` responses, both 8-bit
     greys of one size (see the module's docstring)."""
-    return correlation(thin_structure(photo_grey), thin_structure(result_grey))
+    return correlation(thin_structure(photo_grey, FAINT_SIGMA, FAINT_SIDE),
+                       thin_structure(result_grey, FAINT_SIGMA, FAINT_SIDE))
 
 
 @dataclass(frozen=True)

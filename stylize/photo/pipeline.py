@@ -2,7 +2,8 @@
 (:mod:`stylize.photo.layers`) driven through its measured tone response
 (:mod:`stylize.photo.calibration`), then ink where the strokes cannot reach the photo's
 darkest tones (:func:`stylize.photo.compose.ink_fill`) and the preset's line drawing
-(:mod:`stylize.photo.lines`) over everything.
+(:mod:`stylize.photo.lines`) and the photo's thin, faint lines (:mod:`stylize.photo.fine`)
+over everything; the photo's blacks stay its own (:func:`stylize.photo.compose.keep_black`).
 """
 
 from __future__ import annotations
@@ -14,11 +15,14 @@ import numpy as np
 from ..base.errors import StylizeError
 from ..engine.model import Preset
 from ..engine.renderer import Renderer
+from .analysis import resize_map
 from .calibration import tone_curve
-from .compose import ink_fill, ink_lines
+from .compose import ink_fill, ink_lines, keep_black
+from .fine import fine_layer
 from .layers import output_photo, progress_steps, render_layers
 from .maps import PhotoAnalysis, check_mapping, checked_photo
 from .style import photo_style
+from .tone import tone_of
 
 
 def stylize_photo(
@@ -82,4 +86,11 @@ def stylize_photo(
     if style.lines is not None and style.lines.strength > 0:
         stage(steps)
         canvas = ink_lines(canvas, work.contours, style.lines)
-    return canvas
+    # The photo as it is, before levels, sharpening and the drive tone: its lines and its
+    # blacks as they are.
+    source = rgb if (width, height) == (rgb.shape[1], rgb.shape[0]) else resize_map(
+        rgb, (width, height))
+    source_tone = tone_of(source)
+    if style.fine > 0:
+        canvas = fine_layer(canvas, source_tone, style.fine)
+    return keep_black(canvas, source, source_tone)

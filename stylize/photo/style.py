@@ -22,7 +22,8 @@ local contrast ``t - blur(t)`` (unsharp masking, the usual preparation for halft
 a blur of ``sharpen_radius`` working pixels. ``fill`` (0..1, default 1) is how much ink
 fills the gaps between strokes where the photo is darker than the densest strokes reach
 (solid blacks); the ink is the first layer's colour, or the photo's where it takes the
-photo's.
+photo's. ``fine`` (0..1, default 1) is the tone contrast the photo's thin, faint lines are
+drawn with over everything (:mod:`stylize.photo.fine`; 0: not at all).
 
 ``structure_sigma`` and ``structure_smoothing`` are the analysis scales of
 :func:`stylize.photo.analysis.orientation_field`, and ``structure_flow`` its ``flow``: the
@@ -187,6 +188,8 @@ PHOTO_FIELDS: dict[str, PresetField] = {
                                   0.5, 64.0),
     "fill": PresetField("number", "ink filling the gaps where the photo is darker than the "
                         "densest strokes reach", 1.0, 0.0, 1.0),
+    "fine": PresetField("number", "tone contrast the photo's thin, faint lines are drawn with "
+                        "over the layers (0: none)", 1.0, 0.0, 1.0),
     "lines": PresetField("switch", "a flow-guided contour drawing inked over the layers "
                          "(true: the defaults)", False, fields=LINE_FIELDS),
     "layers": PresetField("list", "the layers over layer 0", (), length=MAX_LAYERS - 1,
@@ -274,6 +277,7 @@ class PhotoStyle:
     flat_angle: float = _default(PHOTO_FIELDS, "flat_angle")
     tone: str = _default(PHOTO_FIELDS, "tone")
     fill: float = _default(PHOTO_FIELDS, "fill")
+    fine: float = _default(PHOTO_FIELDS, "fine")
     levels: float = _default(PHOTO_FIELDS, "levels")
     sharpen: float = _default(PHOTO_FIELDS, "sharpen")
     sharpen_radius: float = _default(PHOTO_FIELDS, "sharpen_radius")
