@@ -113,6 +113,29 @@ def record_stream(page) -> tuple[list[dict], list[dict]]:
     return sent, received
 
 
+def watch_attributes(page, selector: str) -> None:
+    """Log every attribute change of ``selector``'s element in the page, with the page's own
+    clock, for :func:`attribute_log`. An attribute that is on for a moment (a busy state of
+    a few hundred ms) can fall between two polls from here, whose round trips take as long
+    on a loaded machine; the page's observer sees each change."""
+    page.evaluate("""(selector) => {
+        const element = document.querySelector(selector), log = [];
+        new MutationObserver((records) => {
+            for (const r of records) {
+                log.push({ t: performance.now(), name: r.attributeName,
+                           value: element.getAttribute(r.attributeName) });
+            }
+        }).observe(element, { attributes: true });
+        (window.testAttributeLogs ||= {})[selector] = log;
+    }""", selector)
+
+
+def attribute_log(page, selector: str) -> list[dict]:
+    """The changes :func:`watch_attributes` logged: ``{"t": ms, "name", "value"}``, the
+    value after the change (None once removed)."""
+    return page.evaluate("(selector) => window.testAttributeLogs[selector]", selector)
+
+
 def open_chooser(page, button, refusals: int = 100):
     """Focus ``button``, press Enter, and return the file chooser it opens.
 

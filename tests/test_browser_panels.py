@@ -5,7 +5,6 @@ tests/test_browser.py."""
 from __future__ import annotations
 
 import re
-import time
 
 import cv2
 import pytest
@@ -13,12 +12,14 @@ import pytest
 from . import test_browser
 from .browser_pages import (
     CHROMIUM,
+    attribute_log,
     open_page,
     open_texture,
     record_stream,
     shot,
     until,
     wait_attr,
+    watch_attributes,
 )
 from .test_browser_access import (
     BUSY_S,
@@ -186,19 +187,19 @@ def test_readouts_say_what_they_are(browser, server):
     # The size named is the download's long side, whatever the preview's shape.
     page.locator("#tex-size").select_option("512")
     button = page.locator("#tex-png")
-    start, busy_seen = time.monotonic(), False
-
-    def enabled_again() -> bool:
-        nonlocal busy_seen
-        busy_seen = busy_seen or button.get_attribute("data-busy") == "true"
-        return button.is_enabled()
-
+    watch_attributes(page, "#tex-png")
     with page.expect_download() as download:
         button.click()
-        until(page, enabled_again, "the download button stays disabled")
-    took = time.monotonic() - start
+        until(page, button.is_enabled, "the download button stays disabled")
     image = cv2.imread(download.value.path(), cv2.IMREAD_COLOR)
     assert max(image.shape[:2]) == 512
+    # How long the page kept the button disabled, by its own clock: a download that took
+    # twice the busy delay must have said it was busy.
+    log = attribute_log(page, "#tex-png")
+    disabled = [e["t"] for e in log if e["name"] == "disabled"]
+    assert len(disabled) >= 2, log
+    took = (disabled[-1] - disabled[0]) / 1000.0
+    busy_seen = any(e["name"] == "data-busy" and e["value"] == "true" for e in log)
     if took > 2 * BUSY_S:
         assert busy_seen, f"a {took:.1f} s download showed no busy state"
     assert button.get_attribute("data-busy") is None
