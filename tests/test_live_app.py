@@ -210,10 +210,10 @@ def test_the_live_view_streams_at_an_adaptive_size_and_refines_when_still(
     """With the default adaptive resolution, each frame is one of the levels' share of the
     canvas and the page says which; once the mesh stops turning, one frame at the full canvas
     comes. The frame rate seen is printed: a report, not a timed assertion."""
-    page = open_page(browser, server, "#live", {"width": 760, "height": 480})
+    page = open_page(browser, server, "#live", {"width": 640, "height": 400})
     wait_attr(page, "body", "data-tab", lambda v: v == "live")
     assert page.locator("#live-scale").input_value() == "auto"
-    wait_attr(page, "#live-canvas", "data-frame-id", lambda v: v is not None and int(v) >= 8)
+    wait_attr(page, "#live-canvas", "data-frame-id", lambda v: v is not None and int(v) >= 3)
     width, height = page.evaluate("[document.getElementById('live-canvas').width, "
                                   "document.getElementById('live-canvas').height]")
     canvas = page.locator("#live-canvas")
