@@ -127,16 +127,59 @@ def read_header(path: str | os.PathLike, max_pixels: int = MAX_PIXELS) -> oiio.I
     return spec
 
 
-def _decode(path: str, handle, spec: oiio.ImageSpec) -> np.ndarray:
+READ_BAND_ROWS = 64
+"""Rows :func:`_decode` asks the reader for at a time: where a truncated file's data stops is
+then known to within this many rows."""
+
+
+def _colour_channels(channels: int) -> int:
+    """How many leading channels hold colour (sRGB-encoded in integer files): RGB of RGB(A),
+    the grey of grey(+alpha)."""
+    return min(channels, 3) if channels != 2 else 1
+
+
+def _read_rows(path: str, handle, spec: oiio.ImageSpec, decode: bool) -> np.ndarray:
+    """The first subimage as (H, W, C) float32, read :data:`READ_BAND_ROWS` scanlines at a
+    time and sRGB-decoded band by band where ``decode`` (so that the decoding's temporaries
+    are a band's); a band the decoder cannot give is an :class:`ImageError` naming the rows
+    where the file's data stops."""
+    height, channels = spec.height, spec.nchannels
+    pixels = np.empty((height, spec.width, channels), dtype=np.float32)
+    for y in range(0, height, READ_BAND_ROWS):
+        end = min(height, y + READ_BAND_ROWS)
+        band = handle.read_scanlines(spec.y + y, spec.y + end, spec.z, 0, channels, oiio.FLOAT)
+        error = _first_line(handle.geterror())  # retrieved always: OIIO warns of unread ones
+        if band is None or error:
+            raise ImageError(f"{path}: cannot decode, the file is truncated or damaged: its "
+                             f"data ends or breaks in rows {y}-{end - 1} of {height} "
+                             f"({error or 'no pixels'})")
+        band = np.asarray(band, dtype=np.float32).reshape(end - y, spec.width, channels)
+        if decode:
+            colour = _colour_channels(channels)
+            band[..., :colour] = srgb_decode(band[..., :colour])
+        pixels[y:end] = band
+    return pixels
+
+
+def _decode(path: str, handle, spec: oiio.ImageSpec, decode: bool) -> np.ndarray:
     """The first subimage as float32 through the reader itself, not an ImageBuf: a decoder
     that meets the end of a truncated file says so only as the reader's error (libjpeg's
     "Premature end of JPEG file", with the rest of the picture filled in grey), which an
-    ImageBuf drops. Any error refuses the file."""
-    pixels = handle.read_image(oiio.FLOAT)
-    error = _first_line(handle.geterror())  # retrieved always: OIIO warns of unread ones
-    if pixels is None or error:
-        raise ImageError(f"{path}: cannot decode, the file is truncated or damaged "
-                         f"({error or 'no pixels'})")
+    ImageBuf drops. Any error refuses the file. Flat images are read in bands of scanlines
+    (:func:`_read_rows`), so that the error says where the data stops. Colour channels are
+    sRGB-decoded where ``decode``."""
+    if spec.depth <= 1:
+        pixels = _read_rows(path, handle, spec, decode)
+    else:
+        pixels = handle.read_image(oiio.FLOAT)
+        error = _first_line(handle.geterror())
+        if pixels is None or error:
+            raise ImageError(f"{path}: cannot decode, the file is truncated or damaged "
+                             f"({error or 'no pixels'})")
+        if decode:
+            pixels = np.asarray(pixels, dtype=np.float32)
+            colour = _colour_channels(pixels.shape[-1])
+            pixels[..., :colour] = srgb_decode(pixels[..., :colour])
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim == 4:  # volume images: keep the first slice
         pixels = pixels[0]
@@ -163,15 +206,14 @@ def read_image(path: str | os.PathLike, max_pixels: int = MAX_PIXELS, raw: bool 
     path = str(path)
     handle, spec = _open(path, max_pixels)
     try:
-        pixels = _decode(path, handle, spec)
+        # Only integer files are sRGB-decoded, and they hold no NaN or infinity: decoding
+        # before the clean-up below gives what decoding after it would.
+        pixels = _decode(path, handle, spec, not raw and not _is_linear(spec))
     finally:
         handle.close()
     if not np.all(np.isfinite(pixels)):
         pixels = np.nan_to_num(pixels, nan=0.0, posinf=0.0, neginf=0.0)
     names = list(spec.channelnames)
-    if not raw and not _is_linear(spec):
-        colour = min(pixels.shape[2], 3) if pixels.shape[2] != 2 else 1
-        pixels[..., :colour] = srgb_decode(pixels[..., :colour])
     metadata = {}
     for key in ("ImageDescription", "Software", PARAMS_ATTRIBUTE):
         value = spec.getattribute(key)

@@ -34,15 +34,28 @@ def output_photo(rgb: np.ndarray, work: PhotoAnalysis,
     same = (width, height) == (rgb.shape[1], rgb.shape[0])
     photo = rgb if same else analysis.resize_map(rgb, (width, height))
     target = target_tone(photo, work.style, pixel_scale=height / work.size[1])
-    drive = work.curve.drive(target) if work.curve is not None else target
-    return tone.with_tone(photo, drive), target
+    # The drive tone and the toning are per pixel: a band at a time, their temporaries are a
+    # band's (about 40 bytes a pixel for the whole image at once).
+    toned = np.empty(photo.shape, dtype=np.float32)
+    rows = band_rows(width)
+    for y in range(0, height, rows):
+        band = target[y:y + rows]
+        drive = work.curve.drive(band) if work.curve is not None else band
+        toned[y:y + rows] = tone.with_tone(photo[y:y + rows], drive)
+    return toned, target
+
+
+def band_rows(width: int) -> int:
+    """Rows of one band of a layer's render: about a tile's pixels (1024² / width, at most a
+    tile's height), so that a layer's render costs a band's memory, not the image's."""
+    return max(1, min(TILE, TILE * TILE // max(1, width)))
 
 
 def progress_steps(size: tuple[int, int], layers: int) -> int:
     """Steps the progress of a photo counts: one per tile of every layer (as
-    ``Renderer.render_texture`` reports its tiles)."""
+    ``Renderer.render_texture_bands`` reports its tiles, bands of :func:`band_rows`)."""
     width, height = size
-    return layers * math.ceil(width / TILE) * math.ceil(height / TILE)
+    return layers * math.ceil(width / TILE) * math.ceil(height / band_rows(width))
 
 
 def render_layers(
@@ -54,7 +67,8 @@ def render_layers(
     progress: Callable[[int, int], None] | None = None,
 ) -> np.ndarray:
     """The canvas with every layer of ``work.style`` laid on it, (H, W, 3) float32 linear RGB
-    of ``photo``'s size (the output photo, :func:`output_photo`)."""
+    of ``photo``'s size (the output photo, :func:`output_photo`). Each layer is rendered
+    and laid a band of :func:`band_rows` rows at a time."""
     style = work.style
     height, width = photo.shape[:2]
     uv = photo_uv(width, height)
@@ -76,8 +90,12 @@ def render_layers(
             if progress is not None:
                 progress(index * total + done, layers * total)
 
-        result = renderer.render_texture(noise, size=(width, height), uv=uv,
-                                         filter=noise.filter or "analytic", controls=maps,
-                                         progress=report)
-        canvas = composite_layer(canvas, result, noise.background, layer, noise.frequency)
+        # Compositing is per pixel, so each band of the render is laid on its rows of the
+        # canvas as it comes: the same pixels as the whole render's, a band's memory.
+        rows = band_rows(width)
+        for y, band in renderer.render_texture_bands(
+                noise, size=(width, height), uv=uv, band_rows=rows,
+                filter=noise.filter or "analytic", controls=maps, progress=report):
+            canvas[y:y + rows] = composite_layer(canvas[y:y + rows], band, noise.background,
+                                                 layer, noise.frequency)
     return canvas
