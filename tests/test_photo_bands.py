@@ -4,8 +4,10 @@ the canvas a band at a time, with the same pixels as one whole render. Images ar
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -129,3 +131,43 @@ def test_written_output_equals_the_array(tmp_path):
     pixels = noise_photo()
     path = write_image(tmp_path / "o.png", pixels)
     assert np.abs(read_image(path).pixels - pixels).max() < 0.02  # 8-bit sRGB steps
+
+
+# The child's rename of its finished output into place announces itself and waits (other
+# renames, the tone curve cache's, go through), so the signal arrives with the temporary on
+# disk, every time.
+HELD_OUTPUT = textwrap.dedent("""
+    import os, sys, time
+    replace = os.replace
+    def held_replace(src, dst):
+        if os.path.basename(dst) != "out.png":
+            return replace(src, dst)
+        print("writing", src, flush=True)
+        time.sleep(60)
+    os.replace = held_replace
+    from stylize.cli.command_line import main
+    sys.exit(main(sys.argv[1:]))
+""")
+
+
+@pytest.mark.slow
+def test_ctrl_c_while_a_photo_is_written_keeps_the_previous_output(tmp_path):
+    # Ctrl-C with the finished temporary on disk: it goes, the old output stays as it was.
+    source = write_image(tmp_path / "in.png", noise_photo())
+    out = tmp_path / "out.png"
+    out.write_bytes(b"the previous output")
+    child = subprocess.Popen(
+        [sys.executable, "-c", HELD_OUTPUT, "photo", str(source), "-o", str(out), "--preset",
+         "stipple", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = child.stdout.readline()  # blocks until the temporary is complete
+        assert line.startswith("writing "), child.communicate()[1]
+        temporary = Path(line.split(" ", 1)[1].strip())
+        assert temporary.exists() and temporary.name.startswith(".out.")
+        child.send_signal(signal.SIGINT)
+        _, err = child.communicate(timeout=60)
+    finally:
+        child.kill()
+    assert child.returncode == 128 + signal.SIGINT, err
+    assert out.read_bytes() == b"the previous output"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.png", "out.png"]

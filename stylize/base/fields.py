@@ -49,3 +49,25 @@ def requested_choice(field: str, value, choices) -> str:
         raise FieldError(field, f"{json.dumps(value)[:40]} is not one of {', '.join(choices)}",
                          "request")
     return value
+
+
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def parse_memory(value, where: str = "memory") -> int:
+    """Bytes from ``"1G"``, ``"512M"``, ``"1.5GiB"`` or a plain number of bytes (K, M, G, T
+    are powers of 1024; a trailing ``B`` or ``iB`` is allowed).
+
+    >>> parse_memory("1G"), parse_memory("512MiB"), parse_memory(2048)
+    (1073741824, 536870912, 2048)
+    """
+    text = str(value).strip().upper().removesuffix("B").removesuffix("I")
+    unit = text[-1] if text and text[-1] in "KMGT" else ""
+    number = text[:-1] if unit else text
+    try:
+        amount = float(number)
+    except ValueError:
+        amount = float("nan")
+    if not 0 < amount < 2**50 or isinstance(value, bool):
+        raise FieldError(where, f"{str(value)[:40]!r}: expected a size such as 1G or 512M")
+    return int(amount * _UNITS[unit])

@@ -119,7 +119,8 @@ class PhotoWorker(RendererWorker):
             try:
                 stylize_photo_file(self.renderer, PhotoFile(Path(source), where), self.preset,
                                    size=self.options.size, bits=self.options.bits,
-                                   control=self.control)
+                                   control=self.control,
+                                   memory=self.options.memory)
                 if gather:
                     result["data"] = where.read_bytes()
             except StylizeError as exc:
@@ -192,6 +193,7 @@ def run_photo_cluster(args: argparse.Namespace, jobs: list[PhotoFile], batch: bo
                   file=sys.stderr)
         return 0
     options = argparse.Namespace(size=args.size, bits=args.bits,
+                                 memory=getattr(args, "memory", None),
                                  control=os.path.abspath(args.control) if args.control else None,
                                  mapping=args.mapping)
     delay = float(os.environ.get(TEST_DELAY_VARIABLE) or 0)

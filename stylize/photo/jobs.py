@@ -230,16 +230,63 @@ def _bits(source: Path, requested_bits: int | None) -> int:
     return 16 if read_header(source).format.basetype == oiio.UINT16 else 8
 
 
+# -- memory ----------------------------------------------------------------------------------
+MEMORY_FIXED = 400 * 2**20
+"""Bytes a photo job needs whatever its size: Python, numpy, OpenCV, OpenImageIO, the GL
+driver (about 190 MiB for a 16-pixel photo), the working image's analysis (1024 pixels long
+at most) and a band of each stage (about 1 Mpx)."""
+
+MEMORY_PER_OUTPUT_PIXEL = 100
+MEMORY_PER_INPUT_PIXEL = 12
+"""Peak bytes per pixel of the output and of the input (its float32 RGB): the full-size
+arrays the pipeline holds at once (the input, the toned photo, the target tone, the canvas,
+the filled canvas and their temporaries). Fitted above the peaks that
+``benchmarks/photo_memory.py`` measured (docs/photos.md, "Memory and time": 668 MiB at 3 Mpx
+and 1536 MiB at 12 Mpx for painterly, the hungriest preset), so the estimate errs high."""
+
+
+def photo_memory(photo_size: tuple[int, int], size: tuple[int, int]) -> int:
+    """Estimated peak bytes of one photo job from ``photo_size`` to ``size`` (both (W, H))."""
+    return (MEMORY_FIXED + MEMORY_PER_OUTPUT_PIXEL * size[0] * size[1]
+            + MEMORY_PER_INPUT_PIXEL * photo_size[0] * photo_size[1])
+
+
+def _mib(count: int) -> str:
+    return f"{count / 2**30:.1f} GiB" if count >= 2**30 else f"{count / 2**20:.0f} MiB"
+
+
+def check_memory(source, photo_size: tuple[int, int], size: tuple[int, int],
+                 memory: int | None) -> None:
+    """A StylizeError naming ``source`` and the option to raise when the job's estimated
+    peak (:func:`photo_memory`) is over the ``memory`` budget (bytes; None: no budget)."""
+    if memory is None:
+        return
+    need = photo_memory(photo_size, size)
+    if need > memory:
+        raise StylizeError(
+            f"{source}: stylizing {photo_size[0]}x{photo_size[1]} into {size[0]}x{size[1]} "
+            f"needs about {_mib(need)}, over the memory budget of {_mib(memory)} (raise "
+            f"--memory, or ask for a smaller --size)")
+
+
 def stylize_photo_file(renderer: Renderer, job: PhotoFile, preset: Preset, *,
                        size=None, bits: int | None = None, control: Control | None = None,
-                       progress=None) -> str:
+                       progress=None, memory: int | None = None) -> str:
     """Stylize ``job.source`` into ``job.target`` with its parameters, and return the size
     written (``"WxH"``). ``size`` is the requested output size (see :func:`output_size`;
     None: the photo's), ``bits`` the file's bits per channel (None: 16 for a 16-bit input,
-    else 8). Reads as :func:`read_image_quietly` does."""
-    from ..io.images import write_image
+    else 8), ``memory`` a budget in bytes checked from the header, before any pixel is
+    decoded (:func:`check_memory`; None: none). Reads as :func:`read_image_quietly` does."""
+    from ..io.images import read_header, write_image
     from .pipeline import stylize_photo
 
+    if memory is not None:
+        spec = read_header(job.source)
+        # EXIF orientations 5 to 8 turn the picture a quarter: its width is the header's height.
+        turned = int(spec.getattribute("Orientation") or 1) >= 5
+        photo_size = (spec.height, spec.width) if turned else (spec.width, spec.height)
+        check_memory(job.source, photo_size, output_size(photo_size, size, str(job.source)),
+                     memory)
     rgb = read_image_quietly(job.source).rgb()
     size = output_size((rgb.shape[1], rgb.shape[0]), size, str(job.source))
     result = stylize_photo(renderer, rgb, preset,

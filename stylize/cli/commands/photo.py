@@ -64,6 +64,9 @@ def register(subparsers) -> None:
     p.add_argument("--bits", type=int, choices=(8, 16),
                    help="bits per channel for PNG and TIFF (default 16 for 16-bit inputs, "
                         "else 8)")
+    p.add_argument("--memory", metavar="SIZE",
+                   help="refuse, before decoding it, a photo whose job would need more memory "
+                        "than SIZE (e.g. 1G, 512M; default no limit)")
     add_overwrite_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     cluster = add_cluster_arguments(p, "", "spread the batch over a Ray cluster's workers", "",
@@ -89,11 +92,11 @@ def _stylize(renderer: Renderer, job: PhotoFile, preset: Preset, args,
     from ...photo.jobs import stylize_photo_file
 
     return stylize_photo_file(renderer, job, preset, size=args.size, bits=args.bits,
-                              control=control, progress=progress)
+                              control=control, progress=progress, memory=args.memory)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ...base.fields import requested
+    from ...base.fields import parse_memory, requested
     from ...engine.model import parse_size
     from ...engine.presets import parse_assignment
     from ...engine.renderer import Renderer
@@ -107,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
                           seed=args.seed)
     if args.size:
         requested("size", parse_size, args.size)
+    if args.memory is not None:
+        args.memory = requested("memory", parse_memory, args.memory)
     control = _control(args)
     jobs, batch = plan_photo_files(args.inputs, args.output, args.extension, check_output)
     check_writes(args, _reads(args, jobs), _writes(jobs, batch))
