@@ -185,8 +185,7 @@ def profile(photo: Path, out: Path, preset_name: str) -> list[tuple[str, float, 
         ("working image + analysis", pipeline, "PhotoAnalysis"),
         ("output photo + target tone", pipeline, "output_photo"),
         ("layers (canvas, renders)", pipeline, "render_layers"),
-        ("ink fill", pipeline, "ink_fill"),
-        ("ink lines (contours)", pipeline, "ink_lines"),
+        ("ink fill and lines", pipeline, "finished"),
         ("write", images, "write_image"),
     )]
     preset = photo_preset(preset_name)

@@ -4,6 +4,7 @@ the canvas a band at a time, with the same pixels as one whole render. Images ar
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from stylize.base.errors import ImageError
 from stylize.engine.presets import load_preset
 from stylize.io import images
 from stylize.io.images import read_image, srgb_decode, write_image
-from stylize.photo import layers, photo_style, stylize_photo
+from stylize.photo import layers, photo_style, pipeline, stylize_photo
 
 
 def noise_photo(width: int = 96, height: int = 64, seed: int = 0) -> np.ndarray:
@@ -103,14 +104,20 @@ def test_photo_of_a_truncated_tiff_writes_nothing(tmp_path):
 
 
 # -- rendering in bands ----------------------------------------------------------------------
-@pytest.mark.parametrize("name", ["stipple", "painterly"])
+@pytest.mark.parametrize("name", ["stipple", "painterly", "hatching"])
 def test_layers_laid_in_bands_equal_one_whole_render(renderer, monkeypatch, name):
-    # Each pixel of a render depends on its position only, and compositing is per pixel, so
-    # bands of 16 rows (one short) give the whole render's canvas bit for bit. painterly has
-    # a residual layer, which reads the canvas the bands laid before it.
+    # Each pixel of a render depends on its position only, and compositing, toning and
+    # inking are per pixel, so bands of 24 rows (one short) give the whole image's result bit
+    # for bit. painterly has a residual layer, which reads the canvas the bands laid before
+    # it; stipple and hatching an ink fill, whose blur each band reads beyond its rows;
+    # hatching a line drawing.
     photo, preset = noise_photo(), load_preset(name)
     whole = stylize_photo(renderer, photo, preset)
     monkeypatch.setattr(layers, "band_rows", lambda width: 24)
+    monkeypatch.setattr(pipeline, "band_rows", lambda width: 24)
+    # The fill's blur reaches 4 grid cells' worth of sigma and 2 rows: under the band's 24
+    # rows at these frequencies, so the finishing stage runs in 3 bands too.
+    assert math.ceil(4.0 * 64 / photo_style(preset).noise[0].frequency) + 2 <= 24
     steps = []
     banded = stylize_photo(renderer, photo, preset, progress=lambda d, t: steps.append((d, t)))
     assert np.array_equal(whole, banded)

@@ -239,8 +239,8 @@ at most) and a band of each stage (about 1 Mpx)."""
 MEMORY_PER_OUTPUT_PIXEL = 100
 MEMORY_PER_INPUT_PIXEL = 12
 """Peak bytes per pixel of the output and of the input (its float32 RGB): the full-size
-arrays the pipeline holds at once (the input, the toned photo, the target tone, the canvas,
-the filled canvas and their temporaries). Fitted above the peaks that
+arrays the pipeline holds at once (the input, the toned photo, the target tone, the canvas
+and the temporaries of the stages that work on the whole image). Fitted above the peaks that
 ``benchmarks/photo_memory.py`` measured (docs/photos.md, "Memory and time": 668 MiB at 3 Mpx
 and 1536 MiB at 12 Mpx for painterly, the hungriest preset), so the estimate errs high."""
 

@@ -7,6 +7,7 @@ darkest tones (:func:`stylize.photo.compose.ink_fill`) and the preset's line dra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -14,9 +15,10 @@ import numpy as np
 from ..base.errors import StylizeError
 from ..engine.model import Preset
 from ..engine.renderer import Renderer
+from .analysis import resize_map
 from .calibration import tone_curve
 from .compose import ink_fill, ink_lines
-from .layers import output_photo, progress_steps, render_layers
+from .layers import band_rows, output_photo, progress_steps, render_layers
 from .maps import PhotoAnalysis, check_mapping, checked_photo
 from .style import photo_style
 
@@ -77,9 +79,47 @@ def stylize_photo(
     work = PhotoAnalysis(rgb, style, curve=curve)
     photo, target = output_photo(rgb, work, (width, height))
     canvas = render_layers(renderer, work, photo, control, mapping, progress)
-    if style.fill > 0 and curve is not None:
-        canvas = ink_fill(canvas, photo, target, style, curve.darkest, height)
-    if style.lines is not None and style.lines.strength > 0:
+    lines = style.lines is not None and style.lines.strength > 0
+    if lines:
         stage(steps)
-        canvas = ink_lines(canvas, work.contours, style.lines)
+    return finished(canvas, photo, target, work, curve, lines)
+
+
+def finished(canvas: np.ndarray, photo: np.ndarray, target: np.ndarray, work: PhotoAnalysis,
+             curve, lines: bool) -> np.ndarray:
+    """The canvas with the ink fill and the line drawing laid on it, in place, a band of rows
+    at a time, so that their temporaries are a band's.
+
+    The fill judges the canvas' tone blurred over a grid cell (sigma = pixels per cell), so
+    each band is computed on a window reaching ``reach`` rows beyond it, past the Gaussian's
+    support (OpenCV's float kernel spans 4 sigma each side, plus a row of rounding): its rows
+    are then those of the whole image. A band's result is laid only after the next band has
+    been computed from the canvas as it was, which needs bands at least ``reach`` tall.
+    """
+    style = work.style
+    height, width = canvas.shape[:2]
+    fill = style.fill > 0 and curve is not None
+    if not fill and not lines:
+        return canvas
+    coverage = None
+    if lines:
+        coverage = work.contours
+        if coverage.shape != (height, width):
+            coverage = resize_map(coverage, (width, height))
+    reach = math.ceil(4.0 * height / style.noise[0].frequency) + 2 if fill else 0
+    rows = max(band_rows(width), reach)
+    pending = None
+    for y in range(0, height, rows):
+        low, high = max(0, y - reach), min(height, y + rows + reach)
+        part = canvas[low:high]
+        if fill:
+            part = ink_fill(part, photo[low:high], target[low:high], style, curve.darkest,
+                            height)
+        part = part[y - low:y - low + rows]
+        if lines:
+            part = ink_lines(part, coverage[y:y + rows], style.lines)
+        if pending is not None:
+            canvas[pending[0]:pending[0] + rows] = pending[1]
+        pending = (y, part)
+    canvas[pending[0]:pending[0] + rows] = pending[1]
     return canvas
