@@ -373,11 +373,15 @@ def test_photo_refuses_a_truncated_input_and_control_image(tmp_path, ext):
 
 # -- 9. signals during a write ---------------------------------------------------------------
 # The child holds its write open until told: the os.replace that would rename the finished
-# temporary into place announces itself on stdout and waits, so the signal arrives with the
-# temporary on disk, every time.
+# temporary into place as out.png announces itself on stdout and waits, so the signal
+# arrives with the temporary on disk, every time. Other renames (a tone curve written to its
+# cache) go through.
 HELD_WRITE = textwrap.dedent("""
     import os, sys, time
+    replace = os.replace
     def held_replace(src, dst):
+        if os.path.basename(dst) != "out.png":
+            return replace(src, dst)
         print("writing", src, flush=True)
         time.sleep(60)
     os.replace = held_replace

@@ -173,7 +173,9 @@ def test_the_live_tab_toggle_is_named_reachable_and_streamed(browser, server):  
     page.context.close()
 
 
-LEVELS = (1, 0.7, 0.5, 0.35, 0.25, 0.18, 0.125)  # app/scene.js's
+def page_levels(page) -> list[float]:
+    """The adaptive resolution's fractions of the view, as app/scene.js declares them."""
+    return page.evaluate("async () => (await import('/scene.js')).LEVELS")
 
 
 def test_the_adaptive_level_settles_where_frames_keep_up(browser, server):  # noqa: F811
@@ -190,16 +192,17 @@ def test_the_adaptive_level_settles_where_frames_keep_up(browser, server):  # no
                 state = nextLevel(state, overhead + full * s * s);
                 seen.push(state.level);
             }
-            return [LEVELS.length, seen.slice(-20)];
+            return seen.slice(-20);
         };
         return [run(40, 1000, 2), run(40, 1000, 6), run(20, 100, 4), run(400, 50, 0)];
     }""")
-    assert settled[0][0] == len(LEVELS)
+    levels = page_levels(page)
+    assert len(levels) > 1 and levels[0] == 1 and 0.35 in levels
     # 40 + 1000 s²: 0.35 takes 163 ms, under 0.9x the target, and 0.5 290 ms, over 1.1x;
     # 20 + 100 s²: even the full canvas keeps up; an overhead of 400 ms that no level
     # removes: the coarsest.
-    expected = [LEVELS.index(0.35), LEVELS.index(0.35), 0, len(LEVELS) - 1]
-    for (_, tail), level in zip(settled, expected, strict=True):
+    expected = [levels.index(0.35), levels.index(0.35), 0, len(levels) - 1]
+    for tail, level in zip(settled, expected, strict=True):
         assert tail == [level] * 20, (tail, level)
     page.context.close()
 
@@ -218,7 +221,7 @@ def test_the_live_view_streams_at_an_adaptive_size_and_refines_when_still(
                                   "document.getElementById('live-canvas').height]")
     canvas = page.locator("#live-canvas")
     scale = float(canvas.get_attribute("data-scale"))
-    assert scale in LEVELS[1:]
+    assert scale in page_levels(page)[1:]
     shown = canvas.get_attribute("data-size")
     want = (max(16, round(width * scale)), max(16, round(height * scale)))
     assert shown == f"{want[0]}x{want[1]}"

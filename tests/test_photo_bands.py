@@ -8,7 +8,6 @@ import math
 import signal
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,8 @@ from stylize.engine.presets import load_preset
 from stylize.io import images
 from stylize.io.images import read_image, srgb_decode, write_image
 from stylize.photo import layers, photo_style, pipeline, stylize_photo
+
+from .test_faults_cli import HELD_WRITE
 
 
 def noise_photo(width: int = 96, height: int = 64, seed: int = 0) -> np.ndarray:
@@ -140,23 +141,6 @@ def test_written_output_equals_the_array(tmp_path):
     assert np.abs(read_image(path).pixels - pixels).max() < 0.02  # 8-bit sRGB steps
 
 
-# The child's rename of its finished output into place announces itself and waits (other
-# renames, the tone curve cache's, go through), so the signal arrives with the temporary on
-# disk, every time.
-HELD_OUTPUT = textwrap.dedent("""
-    import os, sys, time
-    replace = os.replace
-    def held_replace(src, dst):
-        if os.path.basename(dst) != "out.png":
-            return replace(src, dst)
-        print("writing", src, flush=True)
-        time.sleep(60)
-    os.replace = held_replace
-    from stylize.cli.command_line import main
-    sys.exit(main(sys.argv[1:]))
-""")
-
-
 @pytest.mark.slow
 def test_ctrl_c_while_a_photo_is_written_keeps_the_previous_output(tmp_path):
     # Ctrl-C with the finished temporary on disk: it goes, the old output stays as it was.
@@ -164,7 +148,7 @@ def test_ctrl_c_while_a_photo_is_written_keeps_the_previous_output(tmp_path):
     out = tmp_path / "out.png"
     out.write_bytes(b"the previous output")
     child = subprocess.Popen(
-        [sys.executable, "-c", HELD_OUTPUT, "photo", str(source), "-o", str(out), "--preset",
+        [sys.executable, "-c", HELD_WRITE, "photo", str(source), "-o", str(out), "--preset",
          "stipple", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = child.stdout.readline()  # blocks until the temporary is complete
