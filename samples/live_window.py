@@ -38,7 +38,7 @@ from live_demo import DISTANCE, FAR, NEAR, STROKES, Scene, orbit, stylize_frame
 from stylize.engine import gl
 from stylize.engine.presets import load_preset, photo_preset_names
 from stylize.engine.renderer import Renderer
-from stylize.io.images import write_image
+from stylize.io.images import srgb_decode, write_image
 from stylize.live.postprocess import FramePostProcessor
 
 # The stylized frame to the window: row 0 of the frame is its top and the window's is its
@@ -235,9 +235,8 @@ class LiveWindow(mglw.WindowConfig):
         width, height = self.wnd.fbo.size
         shown = np.frombuffer(self.wnd.fbo.read(components=3), np.uint8)
         shown = shown.reshape(height, width, 3)[::-1] / 255.0
-        linear = np.where(shown <= 0.04045, shown / 12.92, ((shown + 0.055) / 1.055) ** 2.4)
         self.save.mkdir(parents=True, exist_ok=True)
-        write_image(self.save / f"window_{self.count:03d}.png", linear.astype(np.float32))
+        write_image(self.save / f"window_{self.count:03d}.png", srgb_decode(shown))
 
     def on_close(self) -> None:
         self._release_frame_objects()
